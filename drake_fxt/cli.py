@@ -1,0 +1,117 @@
+"""The ``drake-fxt`` command line: argument parsing only; each subcommand calls one function.
+
+Exit codes: 0 success; 2 bad usage or bad config; 3 run stopped early
+(``incomplete``: left the envelope, non-finite state, interrupted);
+4 run ``failed`` (integrator error).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="drake-fxt",
+        description="The adaptive neural fixed-time sliding mode controller (with input "
+                    "saturation and prescribed constraints) as Drake systems.",
+        epilog="Exit codes: 0 ok, 2 bad usage/config, 3 run incomplete, 4 run failed.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("simulate", help="run a scenario and write a run folder",
+                       description="Run the scenario with Drake's Simulator and write "
+                                   "trajectory.npz, metrics.json, config.yaml, manifest.json, "
+                                   "fig01..fig12 PNGs and diagram.svg to the output folder.")
+    s.add_argument("--config", metavar="FILE", type=Path, default=None,
+                   help="YAML config; absent keys take the paper's defaults "
+                        "(default: the shipped paper config)")
+    s.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="output folder (default: runs/<config name>/)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
+    sub.add_parser("config", help="print the default (paper) config as YAML",
+                   description="Print the shipped paper config, to copy and edit.")
+
+    d = sub.add_parser("diagram", help="export the closed-loop diagram (.dot and .svg)",
+                       description="Write <name>.dot and <name>.svg of the closed-loop "
+                                   "diagram built from the config.")
+    d.add_argument("--config", metavar="FILE", type=Path, default=None,
+                   help="YAML config (default: the shipped paper config)")
+    d.add_argument("--out", metavar="DIR", type=Path, default=Path("diagrams"),
+                   help="output folder (default: diagrams/)")
+    d.add_argument("--name", default="paper_closed_loop",
+                   help="file stem (default: paper_closed_loop)")
+    return p
+
+
+def _error(msg: str) -> int:
+    print(f"drake-fxt: error: {msg}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``drake-fxt simulate``."""
+    from .config import ConfigError, load_config
+    from .metrics import summary_lines
+    from .outputs import run_and_write
+
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        return _error(str(e))
+    out = args.out if args.out is not None else Path("runs") / cfg.name
+    res, metrics = run_and_write(cfg, out, progress=not args.quiet)
+    if not args.quiet:
+        print("\n".join(summary_lines(metrics)))
+    print(f"run folder: {out}/ ({res.status})")
+    if res.status == "incomplete":
+        print(f"drake-fxt: run incomplete: {res.reason}", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    if res.status == "failed":
+        print(f"drake-fxt: run failed: {res.reason}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    """``drake-fxt config``."""
+    from .config import paper_config_path
+
+    sys.stdout.write(paper_config_path().read_text())
+    return EXIT_OK
+
+
+def cmd_diagram(args: argparse.Namespace) -> int:
+    """``drake-fxt diagram``."""
+    from .closed_loop import make_closed_loop
+    from .config import ConfigError, load_config
+    from .diagram import GraphvizMissingError, write_diagram
+
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        return _error(str(e))
+    loop = make_closed_loop(cfg, log=False)
+    try:
+        paths = write_diagram(loop.diagram, args.out / f"{args.name}.svg",
+                              args.out / f"{args.name}.dot")
+    except GraphvizMissingError as e:
+        return _error(str(e))
+    for path in paths:
+        print(path)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``drake-fxt`` console script."""
+    args = _parser().parse_args(argv)
+    return {"simulate": cmd_simulate, "config": cmd_config, "diagram": cmd_diagram}[
+        args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,341 @@
+"""YAML-loadable configuration dataclasses, with validation on load.
+
+The paper's Section 4 defaults ship as ``drake_fxt/configs/paper.yaml``.  Load
+with :func:`load_config`; every problem is reported as one
+:class:`ConfigError` that names the field (as a dotted path) and says what
+would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
+"""
+
+import dataclasses as dc
+import math
+import typing
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+
+from .math.control import ControlParams
+from .math.envelope import inside_envelope, performance_function
+from .math.trajectory import sinusoidal_reference
+
+# NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
+# reads the real types from the dataclass fields.
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown, mistyped or out of range."""
+
+
+@dc.dataclass
+class DesiredTrajectoryConfig:
+    """``q_d(t) = offset + cos_amplitude cos(frequency t) + sin_amplitude sin(frequency t)``.
+
+    One value per joint in each list (rad, rad, rad, rad/s).
+    """
+
+    offset: list[float] = dc.field(default_factory=lambda: [0.6, 0.3])
+    cos_amplitude: list[float] = dc.field(default_factory=lambda: [0.5, 0.0])
+    sin_amplitude: list[float] = dc.field(default_factory=lambda: [0.0, 0.8])
+    frequency: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+
+
+@dc.dataclass
+class ScenarioConfig:
+    """The simulated case of Section 4.
+
+    ``u_max`` is the saturation bound of (2), one value for every joint or
+    one per joint (N m).  ``disturbance_amplitude`` is ``a`` in
+    ``tau_d = a sin(t)`` on every joint (N m).
+    """
+
+    t_final: float = 20.0
+    q0: list[float] = dc.field(default_factory=lambda: [1.4, 0.8])
+    qdot0: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    u_max: list[float] = dc.field(default_factory=lambda: [50.0])
+    disturbance_amplitude: float = 0.3
+    q_desired: DesiredTrajectoryConfig = dc.field(default_factory=DesiredTrajectoryConfig)
+
+
+@dc.dataclass
+class ControllerConfig:
+    """Design constants of the controller, named after their paper symbols.
+
+    Diagonal matrices are given by their diagonals.  ``k1``/``k2`` are the
+    lower/upper envelope coefficients of (16); ``sigma0``, ``sigma_inf`` and
+    ``varpi`` define sigma(t) (17)/(56); ``eta`` is the RBF width per joint
+    and ``rbf_centers`` the 1-D centres whose ``2n``-fold product is the RBF
+    grid (14); ``U`` is the bound of ``|u - v|`` in (2), (24), (41);
+    ``sign_width > 0`` replaces sign(x) by tanh(x / sign_width).
+    """
+
+    M0: list[float] = dc.field(default_factory=lambda: [2.0, 4.0])
+    H1: list[float] = dc.field(default_factory=lambda: [10.0, 10.0])
+    H2: list[float] = dc.field(default_factory=lambda: [10.0, 10.0])
+    Lambda1: list[float] = dc.field(default_factory=lambda: [5.0, 3.0])
+    Lambda2: list[float] = dc.field(default_factory=lambda: [5.0, 4.0])
+    K1: list[float] = dc.field(default_factory=lambda: [8.0, 8.0])
+    K2: list[float] = dc.field(default_factory=lambda: [8.0, 8.0])
+    m1: int = 21
+    n1: int = 17
+    p1: int = 11
+    q1: int = 17
+    m2: int = 23
+    n2: int = 17
+    p2: int = 17
+    q2: int = 23
+    m3: int = 37
+    n3: int = 29
+    p3: int = 31
+    q3: int = 33
+    mu: float = 0.1
+    kN: float = 5.0
+    kd: float = 15.0
+    r1: float = 3.0
+    r2: float = 3.0
+    r3: float = 0.9
+    r4: float = 0.9
+    k1: list[float] = dc.field(default_factory=lambda: [1.0, 0.8])
+    k2: list[float] = dc.field(default_factory=lambda: [0.8, 1.0])
+    sigma0: list[float] = dc.field(default_factory=lambda: [1.5, 1.5])
+    sigma_inf: list[float] = dc.field(default_factory=lambda: [0.02, 0.02])
+    varpi: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+    eta: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])
+    rbf_centers: list[float] = dc.field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
+    U: float = 0.0
+    sign_width: float = 0.0
+
+    def params(self) -> ControlParams:
+        """The constants as the NumPy :class:`ControlParams` the math uses."""
+        kw = {}
+        for f in dc.fields(self):
+            val = getattr(self, f.name)
+            kw[f.name] = np.asarray(val, float) if isinstance(val, list) else val
+        return ControlParams(**kw)
+
+
+@dc.dataclass
+class OutputConfig:
+    """What is logged: ``log_period`` is the sampling period of every logger (s)."""
+
+    log_period: float = 0.001
+
+
+def _default_simulator() -> SimulatorConfig:
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=4e-4,
+                           accuracy=1e-4, use_error_control=False)
+
+
+@dc.dataclass
+class Config:
+    """The whole configuration: ``scenario``, ``controller``, ``simulator``, ``output``."""
+
+    scenario: ScenarioConfig = dc.field(default_factory=ScenarioConfig)
+    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    simulator: SimulatorConfig = dc.field(default_factory=_default_simulator)
+    output: OutputConfig = dc.field(default_factory=OutputConfig)
+    name: str = "paper"
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.scenario.q0)
+
+    def u_max(self) -> np.ndarray:
+        """The saturation bound (2) as one value per joint."""
+        return np.broadcast_to(np.asarray(self.scenario.u_max, float), (self.n,)).copy()
+
+
+# ----------------------------------------------------------------------------
+# Loading and dumping
+
+PAPER_CONFIG = "paper.yaml"
+
+
+def paper_config_path() -> Path:
+    """Path of the shipped paper defaults."""
+    return Path(str(resources.files("drake_fxt") / "configs" / PAPER_CONFIG))
+
+
+def _fields_of(schema: type) -> dict:
+    if dc.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dc.fields(schema)}
+    return {f.name: f.type for f in schema.__fields__}
+
+
+def _type_name(tp: type) -> str:
+    origin = typing.get_origin(tp)
+    if origin in (list, list):
+        return f"a list of {_type_name(typing.get_args(tp)[0])}s"
+    return {float: "number", int: "integer", str: "string", bool: "boolean"}.get(
+        tp, getattr(tp, "__name__", str(tp)))
+
+
+def _check_raw(raw: object, schema: type, path: str) -> None:
+    """Check unknown keys and value types of raw YAML data against a schema."""
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path or 'config'}: expected a mapping of fields, got {raw!r}")
+    fields = _fields_of(schema)
+    for key, val in raw.items():
+        where = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            raise ConfigError(f"{where}: unknown key; valid keys here are "
+                              f"{', '.join(sorted(fields))}")
+        tp = fields[key]
+        if dc.is_dataclass(tp) or hasattr(tp, "__fields__"):
+            _check_raw(val, tp, where)
+        elif typing.get_origin(tp) in (list, list):
+            item = typing.get_args(tp)[0]
+            if not isinstance(val, list) or not val:
+                raise ConfigError(f"{where}: expected a non-empty list of numbers, got {val!r}")
+            for i, x in enumerate(val):
+                _check_scalar(x, item, f"{where}[{i}]")
+        else:
+            _check_scalar(val, tp, where)
+
+
+def _check_scalar(val: object, tp: type, where: str) -> None:
+    ok = {
+        float: isinstance(val, (int, float)) and not isinstance(val, bool),
+        int: isinstance(val, int) and not isinstance(val, bool),
+        bool: isinstance(val, bool),
+        str: isinstance(val, str),
+    }.get(tp, True)
+    if not ok:
+        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {val!r}")
+
+
+def config_from_yaml_text(text: str, name: str = "paper") -> Config:
+    """Parse, type-check and validate a config given as YAML text.
+
+    Keys that are absent take the paper's defaults.  A scalar
+    ``scenario.u_max`` means the same bound on every joint.
+    """
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"config is not valid YAML: {e}") from None
+    raw = {} if raw is None else raw
+    _check_raw(raw, Config, "")
+    scen = raw.get("scenario") or {}
+    if "u_max" in scen and not isinstance(scen["u_max"], list):
+        scen["u_max"] = [scen["u_max"]]
+    raw.setdefault("name", name)
+    try:
+        cfg = yaml_load_typed(schema=Config, data=yaml.safe_dump(raw), defaults=Config())
+    except (RuntimeError, ValueError) as e:  # not expected after _check_raw
+        raise ConfigError(f"config: {e}") from None
+    validate(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load a config file (default: the shipped paper config) and validate it."""
+    p = paper_config_path() if path is None else Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ConfigError(f"cannot read config file {str(p)!r}: {e.strerror}") from None
+    return config_from_yaml_text(text, name=p.stem)
+
+
+def dump_config(cfg: Config) -> str:
+    """The config as YAML text; loading it back gives an equal config."""
+    return yaml_dump_typed(cfg)
+
+
+# ----------------------------------------------------------------------------
+# Validation
+
+
+def _require(cond: bool, field: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"{field}: {msg}")
+
+
+def _vector(cfg_section: object, section: str, name: str, n: int, *, positive: bool = True,
+            allow_one: bool = False) -> np.ndarray:
+    val = np.asarray(getattr(cfg_section, name), float)
+    field = f"{section}.{name}"
+    sizes = (1, n) if allow_one else (n,)
+    _require(val.ndim == 1 and val.size in sizes, field,
+             f"expected {'one value or ' if allow_one else ''}{n} values (one per joint), "
+             f"got {val.size}")
+    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {val.tolist()}")
+    if positive:
+        _require(bool(np.all(val > 0)), field,
+                 f"every value must be > 0, got {val.tolist()}")
+    return val
+
+
+def _odd(x: int) -> bool:
+    return x % 2 == 1
+
+
+def validate(cfg: Config) -> None:
+    """Check ranges, shapes and the paper's conditions; raise :class:`ConfigError`."""
+    sc, c, o, sim = cfg.scenario, cfg.controller, cfg.output, cfg.simulator
+    n = len(sc.q0)
+    _require(n >= 1, "scenario.q0", "expected one value per joint")
+    _require(sc.t_final > 0 and math.isfinite(sc.t_final), "scenario.t_final",
+             f"must be a finite number > 0, got {sc.t_final}")
+    q0 = _vector(sc, "scenario", "q0", n, positive=False)
+    _vector(sc, "scenario", "qdot0", n, positive=False)
+    _vector(sc, "scenario", "u_max", n, allow_one=True)
+    _require(math.isfinite(sc.disturbance_amplitude), "scenario.disturbance_amplitude",
+             "must be finite")
+    for name in ("offset", "cos_amplitude", "sin_amplitude"):
+        _vector(sc.q_desired, "scenario.q_desired", name, n, positive=False)
+    _vector(sc.q_desired, "scenario.q_desired", "frequency", n, positive=False)
+    for name in ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2",
+                 "sigma0", "sigma_inf", "varpi", "eta"):
+        _vector(c, "controller", name, n)
+    _require(bool(np.all(np.asarray(c.sigma0) > np.asarray(c.sigma_inf))), "controller.sigma0",
+             f"must exceed sigma_inf elementwise (17), got {c.sigma0} vs {c.sigma_inf}")
+    centres = np.asarray(c.rbf_centers, float)
+    _require(centres.ndim == 1 and centres.size >= 1 and bool(np.all(np.isfinite(centres))),
+             "controller.rbf_centers", "expected a non-empty list of finite numbers")
+    for k in (1, 2, 3):
+        m, nn, p, q = (getattr(c, f"{x}{k}") for x in "mnpq")
+        for x in "mnpq":
+            val = getattr(c, f"{x}{k}")
+            _require(val > 0 and _odd(val), f"controller.{x}{k}",
+                     f"must be a positive odd integer (Lemma 1), got {val}")
+        _require(m > nn, f"controller.m{k}", f"must exceed n{k} (Lemma 1: m > n), "
+                 f"got m{k}={m}, n{k}={nn}")
+        _require(p < q, f"controller.p{k}", f"must be less than q{k} (Lemma 1: p < q), "
+                 f"got p{k}={p}, q{k}={q}")
+    for name in ("mu", "kN", "kd", "r1", "r2", "r3", "r4"):
+        val = getattr(c, name)
+        _require(val > 0 and math.isfinite(val), f"controller.{name}",
+                 f"must be a finite number > 0, got {val}")
+    for name in ("U", "sign_width"):
+        val = getattr(c, name)
+        _require(val >= 0 and math.isfinite(val), f"controller.{name}",
+                 f"must be a finite number >= 0, got {val}")
+    _require(o.log_period > 0 and math.isfinite(o.log_period), "output.log_period",
+             f"must be a finite number > 0, got {o.log_period}")
+    schemes = GetIntegrationSchemes()
+    _require(sim.integration_scheme in schemes, "simulator.integration_scheme",
+             f"must be one of {', '.join(schemes)}; got {sim.integration_scheme!r}")
+    _require(sim.max_step_size > 0, "simulator.max_step_size",
+             f"must be > 0, got {sim.max_step_size}")
+    _require(sim.accuracy > 0, "simulator.accuracy", f"must be > 0, got {sim.accuracy}")
+    _require(sim.start_time == 0.0, "simulator.start_time",
+             f"must be 0 (the paper's initial conditions are given at t = 0), "
+             f"got {sim.start_time}")
+    sigma, _, _ = performance_function(0.0, c.sigma0, c.sigma_inf, c.varpi)
+    qd0 = sinusoidal_reference(0.0, sc.q_desired.offset, sc.q_desired.cos_amplitude,
+                               sc.q_desired.sin_amplitude, sc.q_desired.frequency)[0]
+    z10 = q0 - qd0
+    inside = inside_envelope(z10, sigma, c.k1, c.k2)
+    if not np.all(inside):
+        i = int(np.argmin(inside))
+        raise ConfigError(
+            f"scenario.q0[{i}]: q0 - q_d(0) = {z10[i]:.4g} lies outside the prescribed "
+            f"envelope (16) at t = 0; it must lie strictly in "
+            f"({-c.k1[i] * sigma[i]:.4g}, {c.k2[i] * sigma[i]:.4g}), i.e. q0[{i}] in "
+            f"({qd0[i] - c.k1[i] * sigma[i]:.4g}, {qd0[i] + c.k2[i] * sigma[i]:.4g})")

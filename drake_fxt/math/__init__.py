@@ -1,0 +1,1 @@
+"""The paper's equations as plain NumPy functions (no Drake)."""

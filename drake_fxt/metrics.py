@@ -1,0 +1,87 @@
+"""Scalar metrics of a run, computed from a :class:`~drake_fxt.run.RunResult` alone."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .math.envelope import inside_envelope
+from .run import RunResult
+
+#: Start of the steady-state window [T_STEADY, t_final] of the metrics (s).
+T_STEADY = 5.0
+SETTLE_THRESHOLDS = (0.05, 0.02)
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | None:
+    """First time after which ``|err|`` stays below ``threshold`` to the end of ``t``.
+
+    ``None`` if the last sample is not below it.
+    """
+    below = np.abs(err) < threshold
+    if len(t) == 0 or not below[-1]:
+        return None
+    above = np.flatnonzero(~below)
+    return float(t[0]) if above.size == 0 else float(t[above[-1] + 1])
+
+
+def compute_metrics(res: RunResult) -> dict[str, Any]:
+    """Metrics of ``metrics.json`` (see the README for each key)."""
+    cfg = res.config
+    P = cfg.controller.params()
+    t, sg = res.t, res.signals
+    z1 = sg["z1"]
+    n = z1.shape[1]
+    t_final = float(cfg.scenario.t_final)
+    win = t >= T_STEADY
+    u_max = cfg.u_max()
+    inside = inside_envelope(z1, sg["sigma_joints"], P.k1, P.k2)
+    ok_rows = np.all(inside, axis=1)
+    left = np.flatnonzero(~ok_rows)
+    out: dict[str, Any] = {
+        "status": res.status,
+        "t_end": res.t_end,
+        "window": [T_STEADY, t_final],
+        "max_abs_z1_window": np.abs(z1[win]).max(axis=0).tolist() if win.any() else None,
+        "rms_z1_window": np.sqrt(np.mean(z1[win] ** 2, axis=0)).tolist() if win.any() else None,
+        "settling_time": {
+            str(th): [settling_time(t, z1[:, i], th) for i in range(n)]
+            for th in SETTLE_THRESHOLDS
+        },
+        "envelope_held": bool(ok_rows.all()) and res.status == "complete",
+        "envelope_first_exit_time": float(t[left[0]]) if left.size else None,
+        "saturated_fraction": np.mean(np.abs(sg["v"]) >= u_max, axis=0).tolist(),
+        "max_abs_v": np.abs(sg["v"]).max(axis=0).tolist(),
+        "max_abs_u": np.abs(sg["u"]).max(axis=0).tolist(),
+        "theta_hat_final": float(sg["theta_hat"][-1]),
+        "tau_hat_final": float(sg["tau_hat"][-1]),
+        "wall_time_s": res.wall_time,
+        "realtime_ratio": res.t_end / res.wall_time if res.wall_time > 0 else None,
+        "num_samples": int(len(t)),
+        "integrator": res.stats,
+    }
+    return out
+
+
+def summary_lines(m: dict[str, Any]) -> list[str]:
+    """A short human-readable summary of the metrics."""
+    def fmt(xs: Any) -> str:
+        if xs is None:
+            return "n/a"
+        return "[" + ", ".join("never" if x is None else f"{x:.4g}" for x in xs) + "]"
+
+    w = m["window"]
+    return [
+        f"status            {m['status']} (t = {m['t_end']:.4g} s)",
+        f"max |z1| [{w[0]:g}, {w[1]:g}] {fmt(m['max_abs_z1_window'])} rad",
+        f"rms z1            {fmt(m['rms_z1_window'])} rad",
+        f"settle < 0.05 rad {fmt(m['settling_time']['0.05'])} s",
+        f"settle < 0.02 rad {fmt(m['settling_time']['0.02'])} s",
+        f"envelope held     {m['envelope_held']}",
+        f"saturated         {fmt(m['saturated_fraction'])} of samples",
+        f"max |v|           {fmt(m['max_abs_v'])} N m",
+        f"theta_hat(end)    {m['theta_hat_final']:.4g}   tau_hat(end) {m['tau_hat_final']:.4g}",
+        f"wall time         {m['wall_time_s']:.2f} s "
+        f"({m['integrator'].get('num_derivative_evaluations', '?')} derivative evaluations)",
+    ]

@@ -1,0 +1,151 @@
+"""Thin Drake LeafSystems for the paper's controller: read ports, call the math, write outputs.
+
+Every equation lives in :mod:`drake_fxt.math`; these classes only route
+signals.  Ports have snake_case names and are connected by name in
+:func:`drake_fxt.closed_loop.make_closed_loop`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
+
+from ..math.adaptation import tau_hat_dot, theta_hat_dot
+from ..math.auxiliary import hbar_dot
+from ..math.control import ControllerSignals, ControlParams, controller_signals
+from ..math.rbf import rbf_sq_norm
+from ..math.trajectory import sinusoidal_reference
+
+
+class DesiredTrajectorySource(LeafSystem):
+    """Source of ``desired_state = [q_d; q_d_dot; q_d_ddot]`` (Section 4).
+
+    The reference is :func:`drake_fxt.math.trajectory.sinusoidal_reference`.
+    Output ``desired_state`` (3n) depends on time only.
+    """
+
+    def __init__(self, offset, cos_amplitude, sin_amplitude, frequency) -> None:
+        super().__init__()
+        self._args = tuple(np.asarray(a, float).copy() for a in
+                           (offset, cos_amplitude, sin_amplitude, frequency))
+        self.n = self._args[0].size
+        self.DeclareVectorOutputPort("desired_state", 3 * self.n, self._calc,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        qd, qd_dot, qd_ddot = sinusoidal_reference(context.get_time(), *self._args)
+        output.SetFromVector(np.concatenate([qd, qd_dot, qd_ddot]))
+
+
+class AuxiliarySystem(LeafSystem):
+    """The fixed-time anti-saturation system (24), with continuous state ``hbar``.
+
+    Inputs ``commanded_torque`` (v) and ``applied_torque`` (u = sat(v)).
+    Output ``hbar`` is the state alone, so it is not direct feedthrough.
+    """
+
+    def __init__(self, P: ControlParams, hbar0=None) -> None:
+        super().__init__()
+        self.P = P
+        n = P.n
+        x0 = np.zeros(n) if hbar0 is None else np.asarray(hbar0, float)
+        self.DeclareContinuousState(BasicVector(x0))
+        self.v_port = self.DeclareVectorInputPort("commanded_torque", n)
+        self.u_port = self.DeclareVectorInputPort("applied_torque", n)
+        self.DeclareVectorOutputPort(
+            "hbar", n, lambda c, o: o.SetFromVector(c.get_continuous_state_vector().CopyToVector()),
+            prerequisites_of_calc={self.xc_ticket()})
+
+    def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
+        """hbar_dot of eq. (24)."""
+        P = self.P
+        hbar = context.get_continuous_state_vector().CopyToVector()
+        v = self.v_port.Eval(context)
+        u = self.u_port.Eval(context)
+        derivatives.get_mutable_vector().SetFromVector(
+            hbar_dot(hbar, u, v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U, P.sign_width))
+
+
+class AdaptiveLaws(LeafSystem):
+    """The adaptive laws (42)-(43), with continuous state ``[theta_hat, tau_hat]``.
+
+    Inputs ``sliding_surface`` (s) and ``plant_state`` ([q; qdot], the RBF
+    input Z).  Outputs ``theta_hat`` and ``tau_hat`` depend on state only.
+    """
+
+    def __init__(self, P: ControlParams, theta0: float = 0.0, tau0: float = 0.0) -> None:
+        super().__init__()
+        self.P = P
+        n = P.n
+        self.DeclareContinuousState(BasicVector([theta0, tau0]))
+        self.s_port = self.DeclareVectorInputPort("sliding_surface", n)
+        self.x_port = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self.DeclareVectorOutputPort(
+            "theta_hat", 1, lambda c, o: o.SetAtIndex(0, c.get_continuous_state_vector()[0]),
+            prerequisites_of_calc={self.xc_ticket()})
+        self.DeclareVectorOutputPort(
+            "tau_hat", 1, lambda c, o: o.SetAtIndex(0, c.get_continuous_state_vector()[1]),
+            prerequisites_of_calc={self.xc_ticket()})
+
+    def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
+        """theta_hat_dot (42) and tau_hat_dot (43)."""
+        P = self.P
+        theta, tau = context.get_continuous_state_vector().CopyToVector()
+        s = self.s_port.Eval(context)
+        rbf_sq = rbf_sq_norm(self.x_port.Eval(context), P.rbf_centers, P.eta)
+        derivatives.get_mutable_vector().SetFromVector([
+            theta_hat_dot(theta, s, rbf_sq, P.kN, P.r1, P.r2, P.m3, P.n3, P.p3, P.q3),
+            tau_hat_dot(tau, s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3),
+        ])
+
+
+class FixedTimeController(LeafSystem):
+    """The adaptive neural fixed-time sliding mode controller (29)-(41).
+
+    Inputs: ``plant_state`` [q; qdot], ``desired_state`` [q_d; q_d_dot;
+    q_d_ddot], ``hbar``, ``theta_hat``, ``tau_hat``.  Outputs:
+    ``commanded_torque`` (v, 41), ``sliding_surface`` (s, 29),
+    ``tracking_error`` (z1), ``transformed_error`` (S1, 20) and
+    ``performance_bound`` (sigma, 56).  All outputs depend on time and every
+    input; the chain is evaluated once per context in a cache entry.
+    """
+
+    def __init__(self, P: ControlParams) -> None:
+        super().__init__()
+        self.P = P
+        n = P.n
+        self.n = n
+        self.ports = {
+            name: self.DeclareVectorInputPort(name, size)
+            for name, size in (("plant_state", 2 * n), ("desired_state", 3 * n),
+                               ("hbar", n), ("theta_hat", 1), ("tau_hat", 1))
+        }
+        deps = {self.time_ticket()} | {p.ticket() for p in self.ports.values()}
+        self._signals = self.DeclareCacheEntry(
+            "controller_signals",
+            ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_signals),
+            prerequisites_of_calc=deps)
+        for port_name, attr in (("commanded_torque", "v"), ("sliding_surface", "s"),
+                                ("tracking_error", "z1"), ("transformed_error", "S1"),
+                                ("performance_bound", "sigma")):
+            self.DeclareVectorOutputPort(port_name, n, self._make_output(attr),
+                                         prerequisites_of_calc={self._signals.ticket()})
+
+    def signals(self, context: Context) -> ControllerSignals:
+        """The cached :class:`ControllerSignals` for ``context``."""
+        return self._signals.Eval(context)
+
+    def _calc_signals(self, context: Context, value: AbstractValue) -> None:
+        n = self.n
+        x = self.ports["plant_state"].Eval(context)
+        d = self.ports["desired_state"].Eval(context)
+        value.set_value(controller_signals(
+            context.get_time(), x[:n], x[n:], d[:n], d[n:2 * n], d[2 * n:],
+            self.ports["hbar"].Eval(context), self.ports["theta_hat"].Eval(context)[0],
+            self.ports["tau_hat"].Eval(context)[0], self.P))
+
+    def _make_output(self, attr: str):
+        def calc(context: Context, output: BasicVector) -> None:
+            output.SetFromVector(getattr(self.signals(context), attr))
+        return calc
