@@ -56,6 +56,18 @@ def inside_envelope(z1: ArrayLike, sigma: ArrayLike, k1: ArrayLike, k2: ArrayLik
     return (z1 > lo) & (z1 < hi)
 
 
+def error_transform(S1: ArrayLike, k1: ArrayLike, k2: ArrayLike) -> Array:
+    """The smooth increasing map T(S1) of eq. (19), from (-k1, k2) to the reals' image.
+
+    ``T(S1) = (k2 e^S1 - k1 e^-S1) / (e^S1 + e^-S1)``; with (18),
+    ``z1 = sigma T(S1)``.
+    """
+    S1 = np.asarray(S1, float)
+    k1 = np.asarray(k1, float)
+    k2 = np.asarray(k2, float)
+    return (k2 * np.exp(S1) - k1 * np.exp(-S1)) / (np.exp(S1) + np.exp(-S1))
+
+
 def transformed_error(z1: ArrayLike, sigma: ArrayLike, k1: ArrayLike, k2: ArrayLike) -> Array:
     """Unconstrained error S1 = T^{-1}(z1 / sigma), eq. (20).
 
