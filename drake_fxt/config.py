@@ -219,10 +219,10 @@ def config_from_yaml_text(text: str, name: str = "paper") -> Config:
     except yaml.YAMLError as e:
         raise ConfigError(f"config is not valid YAML: {e}") from None
     raw = {} if raw is None else raw
-    _check_raw(raw, Config, "")
-    scen = raw.get("scenario") or {}
-    if "u_max" in scen and not isinstance(scen["u_max"], list):
+    scen = raw.get("scenario") if isinstance(raw, dict) else None
+    if isinstance(scen, dict) and "u_max" in scen and not isinstance(scen["u_max"], list):
         scen["u_max"] = [scen["u_max"]]
+    _check_raw(raw, Config, "")
     raw.setdefault("name", name)
     try:
         cfg = yaml_load_typed(schema=Config, data=yaml.safe_dump(raw), defaults=Config())

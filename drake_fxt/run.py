@@ -20,6 +20,7 @@ from .closed_loop import ClosedLoop, make_closed_loop
 from .config import Config
 from .math.envelope import inside_envelope, performance_function
 from .math.trajectory import sinusoidal_reference
+from .systems.paper_systems import EnvelopeViolationError
 
 #: Keys of ``RunResult.signals`` with one column per joint.
 PER_JOINT = ("q", "qdot", "q_des", "qdot_des", "qddot_des", "z1", "S1", "s", "v", "u", "hbar",
@@ -173,6 +174,8 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
                 status = "incomplete"
                 reason = monitor.reason.get("reason", st.message())
                 break
+    except EnvelopeViolationError as e:
+        status, reason = "incomplete", f"{e} during an integration step"
     except KeyboardInterrupt:
         status, reason = "incomplete", f"interrupted by the user at t = {ctx.get_time():.6g} s"
     except RuntimeError as e:

@@ -4,7 +4,9 @@ from .paper_systems import (
     AdaptiveLaws,
     AuxiliarySystem,
     DesiredTrajectorySource,
+    EnvelopeViolationError,
     FixedTimeController,
 )
 
-__all__ = ["AdaptiveLaws", "AuxiliarySystem", "DesiredTrajectorySource", "FixedTimeController"]
+__all__ = ["AdaptiveLaws", "AuxiliarySystem", "DesiredTrajectorySource", "EnvelopeViolationError",
+           "FixedTimeController"]

@@ -18,6 +18,19 @@ from ..math.rbf import rbf_sq_norm
 from ..math.trajectory import sinusoidal_reference
 
 
+class EnvelopeViolationError(RuntimeError):
+    """The tracking error reached or left the prescribed envelope (16).
+
+    Raised by :class:`FixedTimeController` when asked to evaluate a state at
+    which the transform (20) is undefined, for example in an integration stage.
+    """
+
+    def __init__(self, t: float, joint: int, z1: float, lower: float, upper: float) -> None:
+        self.t, self.joint, self.z1, self.lower, self.upper = t, joint, z1, lower, upper
+        super().__init__(f"tracking error of joint {joint} left the prescribed envelope (16) "
+                         f"at t = {t:.6g} s (z1 = {z1:.4g}, bounds {lower:.4g} .. {upper:.4g})")
+
+
 class DesiredTrajectorySource(LeafSystem):
     """Source of ``desired_state = [q_d; q_d_dot; q_d_ddot]`` (Section 4).
 
@@ -140,10 +153,17 @@ class FixedTimeController(LeafSystem):
         n = self.n
         x = self.ports["plant_state"].Eval(context)
         d = self.ports["desired_state"].Eval(context)
-        value.set_value(controller_signals(
-            context.get_time(), x[:n], x[n:], d[:n], d[n:2 * n], d[2 * n:],
+        t = context.get_time()
+        sg = controller_signals(
+            t, x[:n], x[n:], d[:n], d[n:2 * n], d[2 * n:],
             self.ports["hbar"].Eval(context), self.ports["theta_hat"].Eval(context)[0],
-            self.ports["tau_hat"].Eval(context)[0], self.P))
+            self.ports["tau_hat"].Eval(context)[0], self.P)
+        bad = ~np.isfinite(sg.S1)
+        if bad.any() and np.all(np.isfinite(x)):
+            i = int(np.argmax(bad))
+            raise EnvelopeViolationError(t, i, float(sg.z1[i]), -self.P.k1[i] * sg.sigma[i],
+                                         self.P.k2[i] * sg.sigma[i])
+        value.set_value(sg)
 
     def _make_output(self, attr: str):
         def calc(context: Context, output: BasicVector) -> None:

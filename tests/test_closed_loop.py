@@ -1,0 +1,90 @@
+"""System-level tests on short closed-loop runs of the real diagram."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_fxt.closed_loop import make_closed_loop
+from drake_fxt.config import config_from_yaml_text
+from drake_fxt.math.envelope import envelope_bounds
+from drake_fxt.run import simulate
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    cfg = config_from_yaml_text("scenario:\n  t_final: 1.0\n")
+    return simulate(cfg)
+
+
+def test_every_system_is_named_and_wired(paper_config):
+    loop = make_closed_loop(paper_config)
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    for expected in ("plant", "controller", "auxiliary_system", "adaptive_laws", "saturation",
+                     "disturbance", "torque_adder", "desired_trajectory", "log_hbar"):
+        assert expected in names
+    # No algebraic loop: the diagram's state-only outputs break it, so the
+    # derivative evaluation succeeds.
+    ctx = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(ctx)
+    xdot = loop.diagram.EvalTimeDerivatives(ctx).CopyToVector()
+    assert xdot.shape == (8,) and np.all(np.isfinite(xdot))
+
+
+def test_short_run_completes_inside_the_envelope(short_run):
+    res = short_run
+    assert res.status == "complete" and res.t_end == pytest.approx(1.0)
+    sg = res.signals
+    c = res.config.controller
+    lo, hi = envelope_bounds(sg["sigma_joints"], c.k1, c.k2)
+    assert np.all(sg["z1"] > lo) and np.all(sg["z1"] < hi)
+    np.testing.assert_allclose(sg["z1"], sg["q"] - sg["q_des"], atol=1e-12)
+
+
+def test_short_run_respects_saturation(short_run):
+    sg = short_run.signals
+    u_max = short_run.config.u_max()
+    assert np.all(np.abs(sg["u"]) <= u_max)
+    np.testing.assert_array_equal(sg["u"], np.clip(sg["v"], -u_max, u_max))
+    assert np.abs(sg["v"]).max() > u_max.max()  # the paper's case saturates
+
+
+def test_short_run_logs_every_signal_at_log_period(short_run):
+    res = short_run
+    assert len(res.t) == 1001
+    np.testing.assert_allclose(np.diff(res.t), 1e-3, atol=1e-12)
+    assert res.signals["theta_hat"].shape == (1001,)
+    assert res.signals["hbar"].shape == (1001, 2)
+    # initial conditions of Section 4: hbar, theta_hat, tau_hat start at zero
+    assert res.signals["theta_hat"][0] == 0.0 and res.signals["tau_hat"][0] == 0.0
+    np.testing.assert_array_equal(res.signals["hbar"][0], [0.0, 0.0])
+    np.testing.assert_allclose(res.signals["q"][0], [1.4, 0.8])
+    assert res.signals["theta_hat"][-1] > 0 and res.signals["tau_hat"][-1] > 0
+
+
+def test_auxiliary_state_only_moves_while_saturated(short_run):
+    sg = short_run.signals
+    sat = np.any(np.abs(sg["v"]) >= short_run.config.u_max(), axis=1)
+    assert sat.any() and (~sat).any()
+    assert np.abs(sg["hbar"][sat]).max() > 0.1
+
+
+def test_leaving_the_envelope_stops_the_run_incomplete():
+    # With 1 N m of torque the arm falls under gravity and z1 leaves (16).
+    cfg = config_from_yaml_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n")
+    res = simulate(cfg)
+    assert res.status == "incomplete"
+    assert "left the prescribed envelope" in res.reason
+    assert 0 < res.t_end < 3.0
+    assert len(res.t) > 0 and res.t[-1] <= res.t_end
+
+
+def test_integrator_failure_is_reported_failed(paper_config):
+    cfg = dataclasses.replace(paper_config)
+    cfg.simulator = type(paper_config.simulator)(
+        integration_scheme="runge_kutta3", max_step_size=0.05, use_error_control=False)
+    cfg.scenario = dataclasses.replace(paper_config.scenario, t_final=1.0)
+    res = simulate(cfg)
+    # A 50 ms explicit step blows the loop up: the monitor or the integrator stops it.
+    assert res.status in ("incomplete", "failed")
+    assert res.t_end < 1.0

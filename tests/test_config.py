@@ -1,0 +1,86 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_fxt.config import Config, ConfigError, config_from_yaml_text, dump_config, load_config
+
+
+def test_shipped_paper_config_equals_the_defaults(paper_config):
+    assert dump_config(paper_config) == dump_config(dataclasses.replace(Config(), name="paper"))
+
+
+def test_paper_values(paper_config):
+    c, s = paper_config.controller, paper_config.scenario
+    assert (c.m1, c.n1, c.p1, c.q1, c.m2, c.n2, c.p2, c.q2, c.m3, c.n3, c.p3, c.q3) == (
+        21, 17, 11, 17, 23, 17, 17, 23, 37, 29, 31, 33)
+    assert c.M0 == [2.0, 4.0] and c.Lambda1 == [5.0, 3.0] and c.Lambda2 == [5.0, 4.0]
+    assert c.k1 == [1.0, 0.8] and c.k2 == [0.8, 1.0] and c.eta == [3.0, 5.0]
+    assert (c.mu, c.kN, c.kd, c.r1, c.r2, c.r3, c.r4, c.U) == (0.1, 5, 15, 3, 3, 0.9, 0.9, 0)
+    assert s.t_final == 20.0 and s.q0 == [1.4, 0.8] and s.u_max == [50.0]
+    assert paper_config.output.log_period == 0.001
+    np.testing.assert_array_equal(paper_config.u_max(), [50.0, 50.0])
+
+
+def test_round_trip(paper_config):
+    again = config_from_yaml_text(dump_config(paper_config))
+    assert dump_config(again) == dump_config(paper_config)
+
+
+def test_partial_config_takes_defaults_and_scalar_or_list_u_max():
+    cfg = config_from_yaml_text("scenario:\n  t_final: 2.0\n  u_max: 30\n")
+    assert cfg.scenario.t_final == 2.0 and cfg.controller.kN == 5.0
+    np.testing.assert_array_equal(cfg.u_max(), [30.0, 30.0])
+    cfg = config_from_yaml_text("scenario:\n  u_max: [30, 60]\n")
+    np.testing.assert_array_equal(cfg.u_max(), [30.0, 60.0])
+
+
+def test_simulator_section_is_drakes_simulator_config():
+    cfg = config_from_yaml_text("simulator:\n  integration_scheme: runge_kutta5\n"
+                                "  accuracy: 1.0e-6\n  use_error_control: true\n")
+    assert type(cfg.simulator).__name__ == "SimulatorConfig"
+    assert cfg.simulator.integration_scheme == "runge_kutta5" and cfg.simulator.accuracy == 1e-6
+
+
+@pytest.mark.parametrize("text, field, hint", [
+    ("scenario:\n  tfinal: 3\n", "scenario.tfinal", "valid keys"),
+    ("bogus: 1\n", "bogus", "valid keys"),
+    ("controller:\n  mu: fast\n", "controller.mu", "expected number"),
+    ("controller:\n  m1: 21.5\n", "controller.m1", "expected integer"),
+    ("scenario:\n  q0: [1.4, x]\n", "scenario.q0[1]", "expected number"),
+    ("scenario:\n  q0: [1.4, 0.8, 0.1]\n", "scenario.qdot0", "3 values"),
+    ("controller:\n  K1: [8, 8, 8]\n", "controller.K1", "2 values"),
+    ("controller:\n  K1: [8, 0]\n", "controller.K1", "> 0"),
+    ("controller:\n  kd: -1\n", "controller.kd", "> 0"),
+    ("scenario:\n  u_max: 0\n", "scenario.u_max", "> 0"),
+    ("scenario:\n  t_final: 0\n", "scenario.t_final", "> 0"),
+    ("output:\n  log_period: 0\n", "output.log_period", "> 0"),
+    ("controller:\n  U: -1\n", "controller.U", ">= 0"),
+    ("controller:\n  m1: 20\n", "controller.m1", "odd"),
+    ("controller:\n  m2: 15\n", "controller.m2", "m > n"),
+    ("controller:\n  p3: 35\n", "controller.p3", "p < q"),
+    ("controller:\n  sigma_inf: [2, 0.02]\n", "controller.sigma0", "sigma_inf"),
+    ("scenario:\n  q0: [2.5, 0.8]\n", "scenario.q0[0]", "envelope"),
+    ("scenario:\n  q0: [1.4, -1.0]\n", "scenario.q0[1]", "envelope"),
+    ("simulator:\n  integration_scheme: rk4\n", "simulator.integration_scheme", "runge_kutta3"),
+    ("simulator:\n  max_step_size: -1\n", "simulator.max_step_size", "> 0"),
+    ("scenario: [1, 2]\n", "scenario", "mapping"),
+    ("scenario: {q0: [1, 2}\n", "config is not valid YAML", ""),
+])
+def test_bad_input_names_the_field(text, field, hint):
+    with pytest.raises(ConfigError) as e:
+        config_from_yaml_text(text)
+    msg = str(e.value)
+    assert msg.startswith(field), msg
+    assert hint in msg
+
+
+def test_missing_file_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read config file"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_config_name_comes_from_file_name(tmp_path):
+    p = tmp_path / "short_case.yaml"
+    p.write_text("scenario:\n  t_final: 1.0\n")
+    assert load_config(p).name == "short_case"
