@@ -88,3 +88,28 @@ def test_integrator_failure_is_reported_failed(paper_config):
     # A 50 ms explicit step blows the loop up: the monitor or the integrator stops it.
     assert res.status in ("incomplete", "failed")
     assert res.t_end < 1.0
+
+
+def test_diagram_derivatives_equal_the_numpy_closed_loop(paper_config, rng):
+    """The wiring (signs, saturation, disturbance, plant) against an independent composition."""
+    from drake_fxt.reference import closed_loop_rhs
+
+    loop = make_closed_loop(paper_config, log=False)
+    f = closed_loop_rhs(paper_config)
+    ctx = loop.diagram.CreateDefaultContext()
+    parts = [(loop.plant, 4), (loop.auxiliary, 2), (loop.adaptive, 2)]
+    for _ in range(20):
+        t = rng.uniform(0, 5)
+        x = np.concatenate([[0.6 + 0.5 * np.cos(t), 0.3 + 0.8 * np.sin(t)]
+                            + rng.uniform(-0.01, 0.01, 2),
+                            rng.normal(0, 1, 2), rng.normal(0, 0.5, 2), rng.uniform(0, 2, 2)])
+        ctx.SetTime(t)
+        k = 0
+        for system, size in parts:
+            sub = loop.diagram.GetMutableSubsystemContext(system, ctx)
+            sub.SetContinuousState(x[k:k + size])
+            k += size
+        full = ctx.get_continuous_state_vector().CopyToVector()
+        perm = [int(np.flatnonzero(full == xi)[0]) for xi in x]  # where each value went
+        xdot = loop.diagram.EvalTimeDerivatives(ctx).CopyToVector()[perm]
+        np.testing.assert_allclose(xdot, f(t, x), rtol=1e-9, atol=1e-9)

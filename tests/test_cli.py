@@ -1,0 +1,133 @@
+"""The drake-fxt command line, end to end."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
+
+LAYOUT_CHECK = Path(__file__).resolve().parents[2] / "shared" / "checks" / "check_run_layout.py"
+FILES = ["trajectory.npz", "metrics.json", "config.yaml", "manifest.json", "diagram.svg"]
+
+
+@pytest.fixture(scope="module")
+def short_run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    cfg = d / "short.yaml"
+    cfg.write_text("scenario:\n  t_final: 1.0\n")
+    out = d / "run"
+    rc = main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet"])
+    return rc, out
+
+
+def test_simulate_writes_every_file(short_run_dir):
+    rc, out = short_run_dir
+    assert rc == EXIT_OK
+    for f in FILES:
+        assert (out / f).stat().st_size > 0, f
+    figs = sorted(p.name for p in out.glob("fig*.png"))
+    assert figs == ["fig01_q1.png", "fig02_q2.png", "fig03_z1_1.png", "fig04_z1_2.png",
+                    "fig05_S1_1.png", "fig06_S1_2.png", "fig07_s1.png", "fig08_s2.png",
+                    "fig09_u1.png", "fig10_u2.png", "fig11_hbar.png", "fig12_theta_hat.png"]
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "complete"
+    assert set(man["files"]) == set(FILES) | set(figs)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_trajectory_npz_shapes(short_run_dir):
+    _, out = short_run_dir
+    d = np.load(out / "trajectory.npz")
+    N = d["t"].shape[0]
+    assert N == 1001
+    for k in ("q", "qdot", "q_des", "qdot_des", "z1", "S1", "s", "v", "u", "hbar"):
+        assert d[k].shape == (N, 2), k
+    for k in ("sigma", "theta_hat", "tau_hat"):
+        assert d[k].shape == (N,), k
+
+
+def test_metrics_json_keys(short_run_dir):
+    _, out = short_run_dir
+    m = json.loads((out / "metrics.json").read_text())
+    for k in ("max_abs_z1_window", "rms_z1_window", "settling_time", "envelope_held",
+              "saturated_fraction", "max_abs_v", "theta_hat_final", "tau_hat_final",
+              "wall_time_s", "integrator"):
+        assert k in m, k
+    assert m["envelope_held"] is True
+    assert m["integrator"]["num_derivative_evaluations"] > 0
+    assert set(m["settling_time"]) == {"0.05", "0.02"}
+
+
+def test_config_yaml_is_the_config_as_run(short_run_dir):
+    from drake_fxt.config import load_config
+
+    _, out = short_run_dir
+    cfg = load_config(out / "config.yaml")
+    assert cfg.scenario.t_final == 1.0
+
+
+@pytest.mark.skipif(not LAYOUT_CHECK.exists(), reason="shared/checks is not beside the project")
+def test_shared_layout_check_passes(short_run_dir):
+    _, out = short_run_dir
+    r = subprocess.run([sys.executable, str(LAYOUT_CHECK), str(out)], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_bad_config_exits_nonzero_naming_the_field(tmp_path, capsys):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("controller:\n  K1: [8, -1]\n")
+    rc = main(["simulate", "--config", str(cfg), "--out", str(tmp_path / "r"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE
+    assert "controller.K1" in err and "> 0" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_run_leaving_the_envelope_is_incomplete(tmp_path, capsys):
+    cfg = tmp_path / "weak.yaml"
+    cfg.write_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n")
+    out = tmp_path / "r"
+    rc = main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet"])
+    assert rc == EXIT_INCOMPLETE
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "incomplete"
+    assert "envelope" in man["reason"] and man["t_end"] < 3.0
+    assert (out / "trajectory.npz").exists() and (out / "metrics.json").exists()
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["envelope_held"] is False
+    assert "incomplete" in capsys.readouterr().err
+
+
+def test_config_subcommand_prints_loadable_defaults(capsys):
+    from drake_fxt.config import config_from_yaml_text, dump_config, load_config
+
+    assert main(["config"]) == EXIT_OK
+    text = capsys.readouterr().out
+    assert dump_config(config_from_yaml_text(text)) == dump_config(load_config())
+
+
+@pytest.mark.skipif(shutil.which("drake-fxt") is None, reason="console script not installed")
+def test_console_script_help():
+    for args in ([], ["simulate"], ["config"], ["diagram"]):
+        r = subprocess.run(["drake-fxt", *args, "--help"], capture_output=True, text=True)
+        assert r.returncode == 0
+        assert "usage: drake-fxt" in r.stdout
+    r = subprocess.run(["drake-fxt", "simulate", "--help"], capture_output=True, text=True)
+    for opt in ("--config", "--out", "--quiet"):
+        assert opt in r.stdout
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="graphviz not installed")
+def test_diagram_subcommand(tmp_path):
+    assert main(["diagram", "--out", str(tmp_path)]) == EXIT_OK
+    dot = (tmp_path / "paper_closed_loop.dot").read_text()
+    for name in ("controller", "auxiliary_system", "adaptive_laws", "saturation", "plant"):
+        assert name in dot
+    assert (tmp_path / "paper_closed_loop.svg").read_text().lstrip().startswith("<?xml")
