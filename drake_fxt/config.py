@@ -124,8 +124,9 @@ class OutputConfig:
 
 
 def _default_simulator() -> SimulatorConfig:
-    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=4e-4,
-                           accuracy=1e-4, use_error_control=False)
+    """Error-controlled RK3 at accuracy 1e-3: the converged default (docs/paper-notes.md)."""
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.01,
+                           accuracy=1e-3, use_error_control=True)
 
 
 @dc.dataclass

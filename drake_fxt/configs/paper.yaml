@@ -1,58 +1,65 @@
+# drake-fxt: the paper's Section 4 case (the defaults).
+# Copy this file, edit it and run:  drake-fxt simulate --config my.yaml
+# Absent keys take these values.  Diagonal matrices are given by their diagonals.
+# Equation numbers refer to the paper; interpretation choices: docs/paper-notes.md.
+
 scenario:
-  t_final: 20.0
-  q0: [1.4, 0.8]
-  qdot0: [0.0, 0.0]
-  u_max: [50.0]
-  disturbance_amplitude: 0.3
-  q_desired:
+  t_final: 20.0                 # simulated time (s)
+  q0: [1.4, 0.8]                # initial joint angles (rad); q1 from the horizontal
+  qdot0: [0.0, 0.0]             # initial joint velocities (rad/s)
+  u_max: [50.0]                 # saturation bound of (2) (N m): one value, or one per joint
+  disturbance_amplitude: 0.3    # tau_d = a sin(t) on every joint (N m)
+  q_desired:                    # q_d = offset + cos_amplitude cos(w t) + sin_amplitude sin(w t)
     offset: [0.6, 0.3]
     cos_amplitude: [0.5, 0.0]
     sin_amplitude: [0.0, 0.8]
-    frequency: [1.0, 1.0]
+    frequency: [1.0, 1.0]       # w (rad/s)
+
 controller:
-  M0: [2.0, 4.0]
-  H1: [10.0, 10.0]
+  M0: [2.0, 4.0]                # designed diagonal inertia of (3)
+  H1: [10.0, 10.0]              # auxiliary system gains (24)
   H2: [10.0, 10.0]
-  Lambda1: [5.0, 3.0]
+  Lambda1: [5.0, 3.0]           # sliding surface gains (29)
   Lambda2: [5.0, 4.0]
-  K1: [8.0, 8.0]
+  K1: [8.0, 8.0]                # control gains (41)
   K2: [8.0, 8.0]
-  m1: 21
+  m1: 21                        # exponents of (24): odd integers, m1 > n1, p1 < q1
   n1: 17
   p1: 11
   q1: 17
-  m2: 23
+  m2: 23                        # exponents of (29)-(30): odd integers, m2 > n2, p2 < q2
   n2: 17
   p2: 17
   q2: 23
-  m3: 37
+  m3: 37                        # exponents of (41)-(43): odd integers, m3 > n3, p3 < q3
   n3: 29
   p3: 31
   q3: 33
-  mu: 0.1
-  kN: 5.0
-  kd: 15.0
-  r1: 3.0
+  mu: 0.1                       # switching threshold of phi (30)
+  kN: 5.0                       # ||W*||_F^2 = kN theta* (Remark 1)
+  kd: 15.0                      # adaptive gain of tau_hat (43)
+  r1: 3.0                       # leakage gains of (42)-(43)
   r2: 3.0
   r3: 0.9
   r4: 0.9
-  k1: [1.0, 0.8]
-  k2: [0.8, 1.0]
-  sigma0: [1.5, 1.5]
-  sigma_inf: [0.02, 0.02]
-  varpi: [1.0, 1.0]
-  eta: [3.0, 5.0]
-  rbf_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]
-  U: 0.0
-  sign_width: 0.0
-simulator:
+  k1: [1.0, 0.8]                # lower envelope coefficients k1i of (16)
+  k2: [0.8, 1.0]                # upper envelope coefficients k2i of (16)
+  sigma0: [1.5, 1.5]            # sigma_i(0) of (17)/(56)
+  sigma_inf: [0.02, 0.02]       # sigma_i(inf)
+  varpi: [1.0, 1.0]             # decay rate of sigma_i (1/s)
+  eta: [3.0, 5.0]               # RBF width used by joint i (14)
+  rbf_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]  # 1-D centres; the grid is their 2n-fold product
+  U: 0.0                        # bound of |u - v| in (2), (24), (41); the paper gives none
+  sign_width: 0.0               # 0: exact sign(); > 0: tanh(x / sign_width)
+
+simulator:                      # Drake's SimulatorConfig (docs/paper-notes.md, Integration)
   integration_scheme: runge_kutta3
-  max_step_size: 0.0004
-  accuracy: 0.0001
-  use_error_control: false
+  max_step_size: 0.01
+  accuracy: 0.001
+  use_error_control: true
   start_time: 0.0
   target_realtime_rate: 0.0
   publish_every_time_step: false
+
 output:
-  log_period: 0.001
-name: paper
+  log_period: 0.001             # sampling period of every logged signal (s)

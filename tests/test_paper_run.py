@@ -1,0 +1,65 @@
+"""The complete 20 s paper run (Section 4) through the command line: about a minute."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_fxt.cli import EXIT_OK, main
+
+LAYOUT_CHECK = Path(__file__).resolve().parents[2] / "shared" / "checks" / "check_run_layout.py"
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper") / "run"
+    rc = main(["simulate", "--out", str(out), "--quiet"])
+    return rc, out, json.loads((out / "metrics.json").read_text())
+
+
+@pytest.mark.slow
+def test_paper_run_completes_inside_the_envelope(paper_run):
+    rc, out, m = paper_run
+    assert rc == EXIT_OK
+    assert m["status"] == "complete" and m["t_end"] == pytest.approx(20.0)
+    assert m["envelope_held"] is True and m["envelope_first_exit_time"] is None
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "complete"
+
+
+@pytest.mark.slow
+def test_paper_run_tracks_within_fixed_time(paper_run):
+    _, _, m = paper_run
+    # Figs. 3-4: the errors settle to a small region of zero within a few seconds.
+    assert max(m["max_abs_z1_window"]) < 0.01
+    assert max(m["rms_z1_window"]) < max(m["max_abs_z1_window"])
+    assert all(t is not None and t < 5.0 for t in m["settling_time"]["0.05"])
+    assert all(t is not None and t < 10.0 for t in m["settling_time"]["0.02"])
+
+
+@pytest.mark.slow
+def test_paper_run_saturates_and_adapts(paper_run):
+    _, out, m = paper_run
+    # Figs. 9-10: v exceeds the limit while u stays within it.
+    assert min(m["max_abs_v"]) > 50.0 and max(m["max_abs_u"]) <= 50.0
+    assert all(0.0 < f < 0.2 for f in m["saturated_fraction"])
+    d = np.load(out / "trajectory.npz")
+    np.testing.assert_array_equal(d["u"], np.clip(d["v"], -50, 50))
+    # Fig. 11: hbar is driven while saturated and returns to (near) zero.
+    assert np.abs(d["hbar"]).max() > 1.0
+    assert np.abs(d["hbar"][d["t"] > 5]).max() < 1e-3
+    # Fig. 12: theta_hat grows from 0 and stays bounded.
+    assert 0.0 < m["theta_hat_final"] < np.abs(d["theta_hat"]).max() * 1.0001
+    assert m["tau_hat_final"] > 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not LAYOUT_CHECK.exists(), reason="shared/checks is not beside the project")
+def test_paper_run_layout(paper_run):
+    _, out, _ = paper_run
+    r = subprocess.run([sys.executable, str(LAYOUT_CHECK), str(out)], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stdout
