@@ -8,7 +8,9 @@ Exit codes: 0 success; 2 bad usage or bad config; 3 run stopped early
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from pathlib import Path
 
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
@@ -106,9 +108,16 @@ def cmd_diagram(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _terminate_as_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``drake-fxt`` console script."""
     args = _parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (kill, timeout) ends a run like Ctrl-C: the folder is written, marked incomplete.
+        signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     return {"simulate": cmd_simulate, "config": cmd_config, "diagram": cmd_diagram}[
         args.command](args)
 

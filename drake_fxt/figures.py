@@ -6,6 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -44,7 +45,15 @@ def plot_error_envelope(res: RunResult, i: int) -> Figure:
     ax.plot(res.t, res.signals["z1"][:, i], "C0", label=f"z1{i + 1}")
     ax.plot(res.t, hi, "r--", lw=1, label=f"k2{i + 1} sigma")
     ax.plot(res.t, lo, "r-.", lw=1, label=f"-k1{i + 1} sigma")
-    ax.legend()
+    ax.legend(loc="upper right")
+    late = res.t >= 0.25 * res.t[-1] if len(res.t) else res.t
+    if late.any():  # zoom on the steady part, where the envelope is narrow
+        ins = ax.inset_axes([0.35, 0.12, 0.4, 0.35])
+        ins.plot(res.t[late], res.signals["z1"][late, i], "C0")
+        ins.plot(res.t[late], hi[late], "r--", lw=1)
+        ins.plot(res.t[late], lo[late], "r-.", lw=1)
+        ins.tick_params(labelsize=7)
+        ins.grid(True, alpha=0.3)
     return fig
 
 
@@ -73,6 +82,11 @@ def plot_input(res: RunResult, i: int) -> Figure:
         ax.axhline(-lim, color="r", ls="--", lw=1)
         ax.legend(loc="upper right")
     ax_v.set_yscale("symlog", linthresh=lim)
+    vmax = float(np.nanmax(np.abs(res.signals["v"][:, i]), initial=lim))
+    decades = [10.0 ** k for k in range(int(np.ceil(np.log10(lim * 5.0))),
+                                        int(np.ceil(np.log10(vmax))) + 1)]
+    ax_v.set_yticks(sorted([-d for d in decades] + [-lim, 0.0, lim] + decades))
+    ax_v.set_yticklabels([f"{x:g}" for x in ax_v.get_yticks()])
     return fig
 
 

@@ -18,7 +18,7 @@ from pydrake.systems.framework import Context, EventStatus
 
 from .closed_loop import ClosedLoop, make_closed_loop
 from .config import Config
-from .math.envelope import inside_envelope, performance_function
+from .math.envelope import envelope_bounds, inside_envelope, performance_function
 from .math.trajectory import sinusoidal_reference
 from .systems.paper_systems import EnvelopeViolationError
 
@@ -52,38 +52,71 @@ class RunResult:
         return {"t": self.t, **self.signals}
 
 
-def envelope_monitor(loop: ClosedLoop):
-    """A Simulator monitor that terminates on leaving (16) or on non-finite state.
+#: Relative distance to an envelope bound (of the envelope's width) below which
+#: an integrator failure is attributed to the envelope: there (20) is singular.
+BOUNDARY_FRACTION = 1e-3
 
-    Uses the same math functions as the controller: (17) and (16).
+
+def envelope_margin(loop: ClosedLoop, root_context: Context
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(margin, z1, lower, upper)`` of (16) at the context's time and plant state.
+
+    ``margin_i`` is the distance of z1_i to the nearer bound divided by the
+    envelope's width; it is negative outside.  Uses (17) and (16), the same
+    functions as the controller.
     """
     P = loop.config.controller.params()
     qd_cfg = loop.config.scenario.q_desired
-    n = P.n
-    plant = loop.plant
+    t = root_context.get_time()
+    q = loop.plant.GetPositions(loop.plant.GetMyContextFromRoot(root_context))[:P.n]
+    qd = sinusoidal_reference(t, qd_cfg.offset, qd_cfg.cos_amplitude, qd_cfg.sin_amplitude,
+                              qd_cfg.frequency)[0]
+    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
+    lo, hi = envelope_bounds(sigma, P.k1, P.k2)
+    z1 = q - qd
+    inside = inside_envelope(z1, sigma, P.k1, P.k2)
+    margin = np.where(inside, np.minimum(z1 - lo, hi - z1) / (hi - lo), -1.0)
+    return margin, z1, lo, hi
+
+
+def _envelope_text(i: int, t: float, z1: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
+    return (f"at t = {t:.6g} s (z1 = {z1[i]:.4g}, bounds {lo[i]:.4g} .. {hi[i]:.4g})")
+
+
+def envelope_monitor(loop: ClosedLoop):
+    """A Simulator monitor that terminates on leaving (16) or on non-finite state."""
     reason: dict[str, Any] = {}
 
     def monitor(root_context: Context) -> EventStatus:
         t = root_context.get_time()
         x = root_context.get_continuous_state_vector().CopyToVector()
         if not np.all(np.isfinite(x)):
-            reason.update(reason="state became non-finite", time=t)
+            reason.update(reason=f"state became non-finite at t = {t:.6g} s", time=t)
             return EventStatus.ReachedTermination(loop.diagram, reason["reason"])
-        q = plant.GetPositions(plant.GetMyContextFromRoot(root_context))[:n]
-        qd = sinusoidal_reference(t, qd_cfg.offset, qd_cfg.cos_amplitude, qd_cfg.sin_amplitude,
-                                  qd_cfg.frequency)[0]
-        sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
-        inside = inside_envelope(q - qd, sigma, P.k1, P.k2)
-        if not np.all(inside):
-            i = int(np.argmin(inside))
-            reason.update(reason=f"tracking error of joint {i} left the prescribed envelope (16)"
-                          f" at t = {t:.6g} s (z1 = {q[i] - qd[i]:.4g}, bounds "
-                          f"{-P.k1[i] * sigma[i]:.4g} .. {P.k2[i] * sigma[i]:.4g})", time=t)
+        margin, z1, lo, hi = envelope_margin(loop, root_context)
+        if np.any(margin < 0):
+            i = int(np.argmin(margin))
+            reason.update(reason=f"tracking error of joint {i + 1} left the prescribed envelope "
+                          f"(16) {_envelope_text(i, t, z1, lo, hi)}", time=t)
             return EventStatus.ReachedTermination(loop.diagram, reason["reason"])
         return EventStatus.Succeeded()
 
     monitor.reason = reason  # type: ignore[attr-defined]
     return monitor
+
+
+def _diagnose_failure(loop: ClosedLoop, root_context: Context, err: Exception
+                      ) -> tuple[str, str]:
+    """Status and reason for an integrator exception at the last accepted state."""
+    t = root_context.get_time()
+    margin, z1, lo, hi = envelope_margin(loop, root_context)
+    i = int(np.argmin(margin))
+    if margin[i] < BOUNDARY_FRACTION:
+        return "incomplete", (
+            f"tracking error of joint {i + 1} reached the boundary of the prescribed envelope (16) "
+            f"{_envelope_text(i, t, z1, lo, hi)}, where the transform (20) is singular; "
+            f"the integrator stopped: {err}")
+    return "failed", f"integration failed at t = {t:.6g} s: {err}"
 
 
 def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -127,6 +160,20 @@ def _integrator_stats(sim: Simulator) -> dict[str, Any]:
     return stats
 
 
+def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any
+             ) -> tuple[str, str | None]:
+    """Advance to ``t_final`` in ``chunks`` pieces; stop early on the monitor's word."""
+    ctx = sim.get_context()
+    sim.Initialize()
+    for k in range(1, chunks + 1):
+        st = sim.AdvanceTo(t_final * k / chunks)
+        if bar is not None:
+            bar.update(ctx.get_time() - bar.n)
+        if st.reason() == st.ReturnReason.kReachedTerminationCondition:
+            return "incomplete", monitor.reason.get("reason", st.message())
+    return "complete", None
+
+
 def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
              loop: ClosedLoop | None = None) -> RunResult:
     """Simulate ``config`` for ``scenario.t_final`` seconds.
@@ -156,7 +203,6 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
     monitor = envelope_monitor(loop)
     sim.set_monitor(monitor)
     t_final = float(config.scenario.t_final)
-    status, reason = "complete", None
     bar = None
     if progress:
         from tqdm import tqdm
@@ -164,22 +210,15 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
                    " sim-s [{elapsed}<{remaining}]")
     start = time.perf_counter()
     try:
-        sim.Initialize()
-        for k in range(1, chunks + 1):
-            t_next = t_final * k / chunks
-            st = sim.AdvanceTo(t_next)
-            if bar is not None:
-                bar.update(ctx.get_time() - bar.n)
-            if st.reason() == st.ReturnReason.kReachedTerminationCondition:
-                status = "incomplete"
-                reason = monitor.reason.get("reason", st.message())
-                break
+        # Non-finite values are detected and reported below, not warned about.
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            status, reason = _advance(sim, monitor, t_final, chunks, bar)
     except EnvelopeViolationError as e:
         status, reason = "incomplete", f"{e} during an integration step"
     except KeyboardInterrupt:
         status, reason = "incomplete", f"interrupted by the user at t = {ctx.get_time():.6g} s"
     except RuntimeError as e:
-        status, reason = "failed", f"integration failed at t = {ctx.get_time():.6g} s: {e}"
+        status, reason = _diagnose_failure(loop, ctx, e)
     finally:
         if bar is not None:
             bar.close()

@@ -131,3 +131,28 @@ def test_diagram_subcommand(tmp_path):
     for name in ("controller", "auxiliary_system", "adaptive_laws", "saturation", "plant"):
         assert name in dot
     assert (tmp_path / "paper_closed_loop.svg").read_text().lstrip().startswith("<?xml")
+
+
+@pytest.mark.skipif(shutil.which("drake-fxt") is None, reason="console script not installed")
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_interrupted_run_keeps_its_files(tmp_path, signame):
+    import signal
+    import time
+
+    out = tmp_path / "r"
+    p = subprocess.Popen(["drake-fxt", "simulate", "--out", str(out), "--quiet"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "manifest.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "incomplete"  # written before the run starts
+    time.sleep(4)
+    p.send_signal(getattr(signal, signame))
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == EXIT_INCOMPLETE, err
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "incomplete" and "interrupted" in man["reason"]
+    d = np.load(out / "trajectory.npz")
+    assert 0 < d["t"][-1] < 20.0
+    assert "trajectory.npz" in man["files"] and "metrics.json" in man["files"]

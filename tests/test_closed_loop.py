@@ -69,13 +69,17 @@ def test_auxiliary_state_only_moves_while_saturated(short_run):
     assert np.abs(sg["hbar"][sat]).max() > 0.1
 
 
-def test_leaving_the_envelope_stops_the_run_incomplete():
-    # With 1 N m of torque the arm falls under gravity and z1 leaves (16).
-    cfg = config_from_yaml_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n")
+@pytest.mark.parametrize("simulator", [
+    "",  # default: error control shrinks the step at the boundary, where (20) is singular
+    "simulator:\n  use_error_control: false\n  max_step_size: 4.0e-4\n",  # stage leaves (16)
+])
+def test_leaving_the_envelope_stops_the_run_incomplete(simulator):
+    # With 1 N m of torque the arm falls under gravity and z1 reaches the envelope.
+    cfg = config_from_yaml_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n" + simulator)
     res = simulate(cfg)
-    assert res.status == "incomplete"
-    assert "left the prescribed envelope" in res.reason
-    assert 0 < res.t_end < 3.0
+    assert res.status == "incomplete", res.reason
+    assert "joint 2" in res.reason and "prescribed envelope (16)" in res.reason
+    assert 0.3 < res.t_end < 0.5  # z1 of joint 2 meets k22 sigma near t = 0.385 s
     assert len(res.t) > 0 and res.t[-1] <= res.t_end
 
 

@@ -26,8 +26,9 @@ class EnvelopeViolationError(RuntimeError):
     """
 
     def __init__(self, t: float, joint: int, z1: float, lower: float, upper: float) -> None:
+        """``joint`` is 0-based; the message counts joints from 1, as the paper does."""
         self.t, self.joint, self.z1, self.lower, self.upper = t, joint, z1, lower, upper
-        super().__init__(f"tracking error of joint {joint} left the prescribed envelope (16) "
+        super().__init__(f"tracking error of joint {joint + 1} left the prescribed envelope (16) "
                          f"at t = {t:.6g} s (z1 = {z1:.4g}, bounds {lower:.4g} .. {upper:.4g})")
 
 
