@@ -57,7 +57,7 @@ def _error(msg: str) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``drake-fxt simulate``."""
-    from .config import ConfigError, load_config
+    from .config import ConfigError, config_name, load_config
     from .metrics import summary_lines
     from .outputs import run_and_write
 
@@ -65,7 +65,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         cfg = load_config(args.config)
     except ConfigError as e:
         return _error(str(e))
-    out = args.out if args.out is not None else Path("runs") / cfg.name
+    out = args.out if args.out is not None else Path("runs") / config_name(args.config)
     res, metrics = run_and_write(cfg, out, progress=not args.quiet)
     if not args.quiet:
         print("\n".join(summary_lines(metrics)))

@@ -137,7 +137,6 @@ class Config:
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     simulator: SimulatorConfig = dc.field(default_factory=_default_simulator)
     output: OutputConfig = dc.field(default_factory=OutputConfig)
-    name: str = "paper"
 
     @property
     def n(self) -> int:
@@ -209,7 +208,7 @@ def _check_scalar(val: object, tp: type, where: str) -> None:
         raise ConfigError(f"{where}: expected {_type_name(tp)}, got {val!r}")
 
 
-def config_from_yaml_text(text: str, name: str = "paper") -> Config:
+def config_from_yaml_text(text: str) -> Config:
     """Parse, type-check and validate a config given as YAML text.
 
     Keys that are absent take the paper's defaults.  A scalar
@@ -224,7 +223,6 @@ def config_from_yaml_text(text: str, name: str = "paper") -> Config:
     if isinstance(scen, dict) and "u_max" in scen and not isinstance(scen["u_max"], list):
         scen["u_max"] = [scen["u_max"]]
     _check_raw(raw, Config, "")
-    raw.setdefault("name", name)
     try:
         cfg = yaml_load_typed(schema=Config, data=yaml.safe_dump(raw), defaults=Config())
     except (RuntimeError, ValueError) as e:  # not expected after _check_raw
@@ -240,7 +238,12 @@ def load_config(path: str | Path | None = None) -> Config:
         text = p.read_text()
     except OSError as e:
         raise ConfigError(f"cannot read config file {str(p)!r}: {e.strerror}") from None
-    return config_from_yaml_text(text, name=p.stem)
+    return config_from_yaml_text(text)
+
+
+def config_name(path: str | Path | None) -> str:
+    """The name of a config: its file's stem, ``paper`` for the shipped defaults."""
+    return Path(PAPER_CONFIG if path is None else path).stem
 
 
 def dump_config(cfg: Config) -> str:

@@ -1,5 +1,3 @@
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -7,7 +5,7 @@ from drake_fxt.config import Config, ConfigError, config_from_yaml_text, dump_co
 
 
 def test_shipped_paper_config_equals_the_defaults(paper_config):
-    assert dump_config(paper_config) == dump_config(dataclasses.replace(Config(), name="paper"))
+    assert dump_config(paper_config) == dump_config(Config())
 
 
 def test_paper_values(paper_config):
@@ -81,6 +79,7 @@ def test_missing_file_is_a_config_error(tmp_path):
 
 
 def test_config_name_comes_from_file_name(tmp_path):
-    p = tmp_path / "short_case.yaml"
-    p.write_text("scenario:\n  t_final: 1.0\n")
-    assert load_config(p).name == "short_case"
+    from drake_fxt.config import config_name
+
+    assert config_name(tmp_path / "short_case.yaml") == "short_case"
+    assert config_name(None) == "paper"
