@@ -66,7 +66,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     except ConfigError as e:
         return _error(str(e))
     out = args.out if args.out is not None else Path("runs") / config_name(args.config)
-    res, metrics = run_and_write(cfg, out, progress=not args.quiet)
+    try:
+        res, metrics = run_and_write(cfg, out, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
+        return EXIT_INCOMPLETE
     if not args.quiet:
         print("\n".join(summary_lines(metrics)))
     print(f"run folder: {out}/ ({res.status})")

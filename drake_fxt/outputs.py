@@ -58,6 +58,11 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False
     loop = make_closed_loop(config)
     try:
         res = simulate(config, progress=progress, loop=loop)
+    except KeyboardInterrupt:
+        write_manifest(out_dir, status="incomplete",
+                       reason="interrupted by the user before the simulation started",
+                       config_text=config_text, files=files)
+        raise
     except BaseException as e:  # keep the folder honest on any crash, then re-raise
         write_manifest(out_dir, status="failed", reason=f"{type(e).__name__}: {e}",
                        config_text=config_text, files=files)

@@ -147,7 +147,7 @@ def test_interrupted_run_keeps_its_files(tmp_path, signame):
         time.sleep(0.2)
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "incomplete"  # written before the run starts
-    time.sleep(4)
+    time.sleep(6)
     p.send_signal(getattr(signal, signame))
     _, err = p.communicate(timeout=120)
     assert p.returncode == EXIT_INCOMPLETE, err
