@@ -72,3 +72,29 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False
                    files=files, extra={"t_end": res.t_end, "t_final": config.scenario.t_final,
                                        "wall_time_s": res.wall_time, "warnings": warnings})
     return res, metrics
+
+
+def read_run(run_dir: Path) -> RunResult:
+    """Rebuild the :class:`RunResult` of a run folder written by :func:`run_and_write`."""
+    import json
+
+    import numpy as np
+
+    from .config import load_config
+
+    run_dir = Path(run_dir)
+    for f in ("trajectory.npz", "config.yaml", "manifest.json"):
+        if not (run_dir / f).exists():
+            raise FileNotFoundError(f"{run_dir}: no {f}; is this a 'drake-fxt simulate' folder?")
+    cfg = load_config(run_dir / "config.yaml")
+    man = json.loads((run_dir / "manifest.json").read_text())
+    with np.load(run_dir / "trajectory.npz") as d:
+        arrays = {k: d[k] for k in d.files}
+    t = arrays.pop("t")
+    metrics = {}
+    if (run_dir / "metrics.json").exists():
+        metrics = json.loads((run_dir / "metrics.json").read_text())
+    return RunResult(config=cfg, t=t, signals=arrays, status=man["status"],
+                     reason=man.get("reason"), t_end=float(man.get("t_end", t[-1] if len(t) else 0)),
+                     wall_time=float(man.get("wall_time_s", 0.0)),
+                     stats=metrics.get("integrator", {}))

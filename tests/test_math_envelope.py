@@ -7,6 +7,7 @@ from drake_fxt.math.envelope import (
     inside_envelope,
     performance_function,
     psi_terms,
+    transform_gain_from_S1,
     s2_error,
     transform_gain,
     transformed_error,
@@ -105,3 +106,13 @@ def test_envelope_functions_work_for_n_joints(n, rng):
     S1 = transformed_error(z1, sigma, k1, k2)
     assert S1.shape == (n,)
     np.testing.assert_allclose(sigma * error_transform(S1, k1, k2), z1, rtol=1e-10)
+
+
+def test_gain_in_S1_equals_gain_in_z1(rng):
+    S = rng.uniform(-6, 6, size=(200, 2))
+    sigma = rng.uniform(0.02, 1.5, size=(200, 2))
+    z1 = sigma * error_transform(S, K1, K2)
+    np.testing.assert_allclose(transform_gain_from_S1(S, sigma, K1, K2),
+                               transform_gain(z1, sigma, K1, K2), rtol=1e-9)
+    # the minimum over S1 is at S1 = 0: h >= 2 / (sigma (k1 + k2))
+    np.testing.assert_allclose(transform_gain_from_S1(np.zeros(2), 1.0, K1, K2), 2 / (K1 + K2))

@@ -95,6 +95,19 @@ def transform_gain(z1: ArrayLike, sigma: ArrayLike, k1: ArrayLike, k2: ArrayLike
     return (k1 + k2) / (2.0 * sigma * (k1 + r) * (k2 - r))
 
 
+def transform_gain_from_S1(S1: ArrayLike, sigma: ArrayLike, k1: ArrayLike,
+                           k2: ArrayLike) -> Array:
+    """h_i of (21) written in S1: ``h_i = 2 cosh^2(S1_i) / (sigma_i (k1_i + k2_i))``.
+
+    With z1 = sigma T(S1) from (18)-(19), ``(k1 + r)(k2 - r) = (k1+k2)^2 / (4 cosh^2 S1)``.
+    This form stays finite for large |S1|, where z1/sigma rounds to a bound;
+    ``tests/test_math_envelope.py`` checks that it equals :func:`transform_gain`.
+    It also shows ``h_i >= 2 / (sigma_i (k1_i + k2_i))``, with equality at S1 = 0.
+    """
+    c = np.cosh(np.asarray(S1, float))
+    return 2.0 * c * c / (np.asarray(sigma, float) * (np.asarray(k1, float) + np.asarray(k2, float)))
+
+
 def psi_terms(
     sigma: ArrayLike, sigma_dot: ArrayLike, sigma_ddot: ArrayLike
 ) -> tuple[Array, Array]:

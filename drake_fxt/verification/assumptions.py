@@ -1,0 +1,104 @@
+"""Checks of the paper's assumptions on a run: |u - v| <= U, and the RBF fit of f(Z) (14)-(15).
+
+The ideal weights W* of (14) are unknown; they are estimated by a ridge-regularised
+least-squares fit (cvxpy) of the lumped uncertainty ``f(Z) = M0 qddot - u - tau_d``
+of (15) on trajectory samples, joint i on its own network of width eta_i.  From the
+fit, ``theta* = ||W*||_F^2 / kN`` (Remark 1) and ``eps* = max ||f - W*^T phi||``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..math.rbf import rbf_basis, rbf_grid
+from ..run import RunResult
+from .trajectory import Derivatives
+
+
+def saturation_defect(res: RunResult) -> dict[str, Any]:
+    """``max |u - v|`` per joint and the fraction of samples with ``||u - v|| > U``."""
+    P = res.config.controller.params()
+    du = res.signals["u"] - res.signals["v"]
+    norm = np.linalg.norm(du, axis=1)
+    return {"U": P.U, "max_abs_u_minus_v": np.abs(du).max(axis=0).tolist(),
+            "max_norm_u_minus_v": float(norm.max()),
+            "fraction_exceeding_U": float(np.mean(norm > P.U + 1e-12))}
+
+
+def lumped_uncertainty(res: RunResult, d: Derivatives) -> tuple[np.ndarray, np.ndarray]:
+    """``(Z, f)`` at every sample: Z = [q; qdot] and f(Z) = M0 qddot - u - tau_d (15)."""
+    cfg = res.config
+    P = cfg.controller.params()
+    n = P.n
+    qddot = d.xdot[:, n:2 * n]
+    tau_d = cfg.scenario.disturbance_amplitude * np.sin(res.t)[:, None]
+    f = P.M0 * qddot - res.signals["u"] - tau_d
+    return d.x[:, :2 * n], f
+
+
+def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.ndarray,
+                ridge: float = 1e-6) -> tuple[list[np.ndarray], np.ndarray]:
+    """Least-squares RBF weights, one column per joint: ``min ||Phi w - f||^2 + ridge ||w||^2``.
+
+    Returns the weight vectors and the (N, n) residuals on the fitting samples.
+    """
+    grid = rbf_grid(centers_1d, Z.shape[1])
+    weights, resid = [], np.empty_like(f)
+    for i in range(f.shape[1]):
+        Phi = np.stack([rbf_basis(z, grid, float(eta[i])) for z in Z])
+        w = cp.Variable(Phi.shape[1])
+        scale = max(float(np.abs(f[:, i]).max()), 1e-12)
+        obj = cp.sum_squares(Phi @ w - f[:, i] / scale) + ridge * cp.sum_squares(w)
+        cp.Problem(cp.Minimize(obj)).solve()
+        wi = np.asarray(w.value, float) * scale
+        weights.append(wi)
+        resid[:, i] = Phi @ wi - f[:, i]
+    return weights, resid
+
+
+def residual_norms(Z: np.ndarray, f: np.ndarray, weights: list[np.ndarray],
+                   centers_1d: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    """``||f(Z_k) - W^T phi(Z_k)||`` at every sample."""
+    grid = rbf_grid(centers_1d, Z.shape[1])
+    r = np.empty_like(f)
+    for i, w in enumerate(weights):
+        r[:, i] = np.array([rbf_basis(z, grid, float(eta[i])) @ w for z in Z]) - f[:, i]
+    return np.linalg.norm(r, axis=1)
+
+
+def estimate_constants(res: RunResult, d: Derivatives, stride: int = 10,
+                       ridges: tuple[float, ...] = (1e-6, 1e-3)) -> dict[str, Any]:
+    """theta* and eps* from fits on several sample sets, to show their sensitivity.
+
+    Sets: every ``stride``-th sample; the first and the second half of the run;
+    and the first set with each ridge weight in ``ridges``.  eps* is measured on
+    all samples, so a fit that does not generalise shows a larger eps*.
+    """
+    P = res.config.controller.params()
+    Z, f = lumped_uncertainty(res, d)
+    ok = np.all(np.isfinite(f), axis=1)
+    Z, f, t = Z[ok], f[ok], res.t[ok]
+    idx = np.arange(len(t))
+    half = t[-1] / 2
+    sets = {"every sample / stride": idx[::stride],
+            "first half": idx[(t <= half)][::max(stride // 2, 1)],
+            "second half": idx[(t > half)][::max(stride // 2, 1)]}
+    fits = []
+    for name, sel in sets.items():
+        for ridge in (ridges if name == "every sample / stride" else ridges[:1]):
+            w, _ = fit_weights(Z[sel], f[sel], P.rbf_centers, P.eta, ridge)
+            eps = residual_norms(Z, f, w, P.rbf_centers, P.eta)
+            fro2 = float(sum(wi @ wi for wi in w))
+            fits.append({"set": name, "ridge": ridge, "samples": int(len(sel)),
+                         "theta_star": fro2 / P.kN, "eps_star": float(eps.max()),
+                         "eps_rms": float(np.sqrt(np.mean(eps ** 2)))})
+    best = fits[0]
+    thetas = [x["theta_star"] for x in fits]
+    epss = [x["eps_star"] for x in fits]
+    return {"fits": fits, "theta_star": best["theta_star"], "eps_star": best["eps_star"],
+            "theta_star_range": [min(thetas), max(thetas)],
+            "eps_star_range": [min(epss), max(epss)],
+            "max_abs_f": np.abs(f).max(axis=0).tolist()}

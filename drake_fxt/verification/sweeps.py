@@ -1,0 +1,118 @@
+"""Fixed time, shown: settling time against the initial condition over many decades.
+
+* The auxiliary system (24) alone, with u = v, is simulated as the Drake
+  :class:`~drake_fxt.systems.AuxiliarySystem` with its inputs fixed, from
+  ``hbar(0) = x0 d`` (d a fixed unit direction), until ``||hbar|| <= tol``.
+  Each joint's component obeys a scalar ODE, so the exact settling time is also
+  computed by quadrature as a cross-check.
+* The S1 dynamics on the surface (s = 0, hbar = 0), ``S1_dot = H S2`` with
+  ``S2 = -Lambda1 Sig(S1) - Lambda2 phi(S1)`` (23), (29), are integrated with
+  SciPy from ``S1(0) = x0 d`` until ``||S1|| <= tol``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
+from scipy.integrate import quad, solve_ivp
+
+from ..math.control import ControlParams
+from ..math.envelope import performance_function, transform_gain_from_S1
+from ..math.surface import phi, sig
+from ..systems.paper_systems import AuxiliarySystem
+
+DIRECTION = np.array([0.8, -0.6])
+
+
+def _direction(n: int) -> np.ndarray:
+    d = DIRECTION if n == 2 else np.linspace(1.0, -0.5, n)
+    return d / np.linalg.norm(d)
+
+
+def aux_settling_time_drake(P: ControlParams, x0: float, tol: float = 1e-6,
+                            t_max: float = 5.0, accuracy: float = 1e-6) -> float:
+    """First time every ``|hbar_i| <= tol |d_i|`` for the Drake auxiliary system, u = v = 0."""
+    sys = AuxiliarySystem(P)
+    ctx = sys.CreateDefaultContext()
+    sys.GetInputPort("commanded_torque").FixValue(ctx, np.zeros(P.n))
+    sys.GetInputPort("applied_torque").FixValue(ctx, np.zeros(P.n))
+    ctx.SetContinuousState(x0 * _direction(P.n))
+    sim = Simulator(sys, ctx)
+    integ = sim.get_mutable_integrator()
+    integ.set_target_accuracy(accuracy)
+    integ.set_maximum_step_size(0.01)
+    hit: dict[str, float] = {}
+    limit = tol * np.abs(_direction(P.n))
+
+    def monitor(c) -> EventStatus:
+        if np.all(np.abs(c.get_continuous_state_vector().CopyToVector()) <= limit):
+            hit["t"] = c.get_time()
+            return EventStatus.ReachedTermination(sys, "settled")
+        return EventStatus.Succeeded()
+
+    sim.set_monitor(monitor)
+    sim.AdvanceTo(t_max)
+    return hit.get("t", float("inf"))
+
+
+def aux_settling_time_exact(P: ControlParams, x0: float, tol: float = 1e-6) -> float:
+    """The same settling time by quadrature of each component's scalar ODE.
+
+    ``|x_i|`` falls as ``-H1_i |x|^(m1/n1) - H2_i |x|^(p1/q1)``; the answer is
+    the last instant at which a component reaches ``tol |d_i|``.
+    """
+    d = _direction(P.n)
+    a, b = P.m1 / P.n1, P.p1 / P.q1
+    times = []
+    for i in range(P.n):
+        lo, hi = tol * abs(d[i]), x0 * abs(d[i])
+        if hi <= lo:
+            times.append(0.0)
+            continue
+        val, _ = quad(lambda x: 1.0 / (P.H1[i] * x ** a + P.H2[i] * x ** b), lo, hi, limit=200)
+        times.append(val)
+    return max(times)
+
+
+def surface_settling_time(P: ControlParams, x0: float, tol: float = 1e-8,
+                          t_max: float = 20.0, use_phi: bool = True) -> float:
+    """First time ``||S1|| <= tol`` on the surface from ``S1(0) = x0 d``."""
+    d = _direction(P.n)
+
+    def rhs(t: float, S1: np.ndarray) -> np.ndarray:
+        sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
+        h = transform_gain_from_S1(S1, sigma, P.k1, P.k2)
+        second = phi(S1, P.p2, P.q2, P.mu) if use_phi else sig(S1, P.p2 / P.q2)
+        return h * (-P.Lambda1 * sig(S1, P.m2 / P.n2) - P.Lambda2 * second)
+
+    def settled(t: float, S1: np.ndarray) -> float:
+        return float(np.linalg.norm(S1) - tol)
+
+    settled.terminal = True  # type: ignore[attr-defined]
+    settled.direction = -1  # type: ignore[attr-defined]
+    sol = solve_ivp(rhs, (0.0, t_max), x0 * d, method="LSODA", events=settled,
+                    rtol=1e-8, atol=1e-12)
+    return float(sol.t_events[0][0]) if sol.t_events[0].size else float("inf")
+
+
+def sweep(P: ControlParams, decades_aux: tuple[float, float] = (-2.0, 6.0),
+          decades_surface: tuple[float, float] = (-6.0, 2.0), points_per_decade: int = 2,
+          aux_tol: float = 1e-6, surface_tol: float = 1e-8) -> dict[str, Any]:
+    """Settling times over the given decades of |x0| (log10 range), for both systems."""
+    def grid(r: tuple[float, float]) -> np.ndarray:
+        k = int(round((r[1] - r[0]) * points_per_decade)) + 1
+        return np.logspace(r[0], r[1], k)
+
+    xa, xs = grid(decades_aux), grid(decades_surface)
+    return {
+        "aux": {"x0": xa.tolist(), "tol": aux_tol,
+                "drake": [aux_settling_time_drake(P, x, aux_tol) for x in xa],
+                "exact": [aux_settling_time_exact(P, x, aux_tol) for x in xa]},
+        "surface": {"x0": xs.tolist(), "tol": surface_tol,
+                    "phi": [surface_settling_time(P, x, surface_tol) for x in xs],
+                    "sig": [surface_settling_time(P, x, surface_tol, use_phi=False)
+                            for x in xs]},
+    }
