@@ -94,7 +94,8 @@ def read_run(run_dir: Path) -> RunResult:
     metrics = {}
     if (run_dir / "metrics.json").exists():
         metrics = json.loads((run_dir / "metrics.json").read_text())
+    t_end = float(man.get("t_end", t[-1] if len(t) else 0.0))
     return RunResult(config=cfg, t=t, signals=arrays, status=man["status"],
-                     reason=man.get("reason"), t_end=float(man.get("t_end", t[-1] if len(t) else 0)),
+                     reason=man.get("reason"), t_end=t_end,
                      wall_time=float(man.get("wall_time_s", 0.0)),
                      stats=metrics.get("integrator", {}))

@@ -105,7 +105,8 @@ def transform_gain_from_S1(S1: ArrayLike, sigma: ArrayLike, k1: ArrayLike,
     It also shows ``h_i >= 2 / (sigma_i (k1_i + k2_i))``, with equality at S1 = 0.
     """
     c = np.cosh(np.asarray(S1, float))
-    return 2.0 * c * c / (np.asarray(sigma, float) * (np.asarray(k1, float) + np.asarray(k2, float)))
+    width = np.asarray(k1, float) + np.asarray(k2, float)
+    return 2.0 * c * c / (np.asarray(sigma, float) * width)
 
 
 def psi_terms(

@@ -52,7 +52,7 @@ def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.nd
         w = cp.Variable(Phi.shape[1])
         scale = max(float(np.abs(f[:, i]).max()), 1e-12)
         obj = cp.sum_squares(Phi @ w - f[:, i] / scale) + ridge * cp.sum_squares(w)
-        cp.Problem(cp.Minimize(obj)).solve()
+        cp.Problem(cp.Minimize(obj)).solve(solver=cp.OSQP)
         wi = np.asarray(w.value, float) * scale
         weights.append(wi)
         resid[:, i] = Phi @ wi - f[:, i]
@@ -70,7 +70,7 @@ def residual_norms(Z: np.ndarray, f: np.ndarray, weights: list[np.ndarray],
 
 
 def estimate_constants(res: RunResult, d: Derivatives, stride: int = 10,
-                       ridges: tuple[float, ...] = (1e-6, 1e-3)) -> dict[str, Any]:
+                       ridges: tuple[float, ...] = (1e-6, 1e-3, 1e-1)) -> dict[str, Any]:
     """theta* and eps* from fits on several sample sets, to show their sensitivity.
 
     Sets: every ``stride``-th sample; the first and the second half of the run;

@@ -201,7 +201,10 @@ def theorem3_bound(k: Theorem3Constants, delta: float) -> float:
 
 
 def theorem3_residual(k: Theorem3Constants, delta: float) -> float:
-    """The residual set (54): ``V3 <= min{(F/(alpha (1-delta)))^(1/a), (F/(D (1-delta)))^(1/b)}``."""
+    """The residual set (54).
+
+    ``V3 <= min{(F/(alpha (1-delta)))^(1/a), (F/(D (1-delta)))^(1/b)}``.
+    """
     if k.C <= 0 or k.D <= 0:
         return math.inf
     return min((k.F / (k.alpha * (1 - delta))) ** (1 / k.a),

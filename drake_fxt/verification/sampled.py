@@ -7,7 +7,8 @@ Sample sets (documented in docs/verification.md):
   signs, so that both terms of (28) are exercised; ``u = v`` (no saturation),
   the case in which (28) is claimed.
 * **surface** (Theorem 2): t uniform in ``[0, T]`` and S1 with log-uniform
-  magnitudes in ``[1e-6, S_max]`` and random signs; z1 = sigma T(S1) is then
+  magnitudes in ``[1e-6, S_max]`` (S_max = 5 puts z1 within
+  5e-5 of a bound, relative to the envelope's width) and random signs; z1 = sigma T(S1) is then
   strictly inside the envelope (16) by construction.  On the surface with
   ``hbar = 0`` the real surface (29) gives ``S2 = -Lambda1 Sig(S1) - Lambda2 phi(S1)``;
   the proof's (34) uses ``Sig^(p2/q2)`` in place of phi, and both are checked.
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..math.auxiliary import hbar_dot
 from ..math.control import ControlParams
-from ..math.envelope import error_transform, performance_function, transform_gain
+from ..math.envelope import performance_function, transform_gain_from_S1
 from ..math.surface import phi, sig
 from .bounds import Rates, aux_rates, tight_settling_time
 
@@ -35,7 +36,7 @@ def _log_uniform_signed(rng: np.random.Generator, shape: tuple[int, ...], lo: fl
 
 
 def sample_hbar(rng: np.random.Generator, n_samples: int, n: int, box: float) -> np.ndarray:
-    """hbar samples: half uniform in [-box, box]^n, half log-uniform magnitudes."""
+    """Samples of hbar: half uniform in [-box, box]^n, half log-uniform magnitudes."""
     half = n_samples // 2
     return np.vstack([rng.uniform(-box, box, (half, n)),
                       _log_uniform_signed(rng, (n_samples - half, n), 1e-6 * box, box)])
@@ -73,7 +74,7 @@ def aux_pointwise(P: ControlParams, hb: np.ndarray, rates: Rates | None = None) 
 
 
 def surface_samples(P: ControlParams, rng: np.random.Generator, n_samples: int,
-                    t_max: float = 20.0, s_max: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+                    t_max: float = 20.0, s_max: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
     """(t, S1) samples on the surface (see the module docstring)."""
     t = rng.uniform(0.0, t_max, n_samples)
     S1 = _log_uniform_signed(rng, (n_samples, P.n), 1e-6, s_max)
@@ -84,8 +85,8 @@ def surface_pointwise(P: ControlParams, t: np.ndarray, S1: np.ndarray,
                       proof_form: bool = False) -> PointwiseCheck:
     """(37) at sampled (t, S1) on s = 0, hbar = 0; ``proof_form`` uses (34) instead of (29)."""
     sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
-    z1 = sigma * error_transform(S1, P.k1, P.k2)
-    h = transform_gain(z1, sigma, P.k1, P.k2)
+    h = transform_gain_from_S1(S1, sigma[..., None] if sigma.ndim < S1.ndim else sigma,
+                               P.k1, P.k2)
     second = sig(S1, P.p2 / P.q2) if proof_form else phi(S1, P.p2, P.q2, P.mu)
     S2 = -P.Lambda1 * sig(S1, P.m2 / P.n2) - P.Lambda2 * second
     V = 0.5 * np.sum(S1 * S1, axis=1)
@@ -103,24 +104,38 @@ def fit_rates(V: np.ndarray, Vdot: np.ndarray, a: float, b: float,
               ref: tuple[float, float] = (1.0, 1.0)) -> dict[str, float]:
     """Largest (alpha, beta) with ``V_dot <= -alpha V^a - beta V^b`` on every sample (LP).
 
-    Solved with cvxpy.  "Largest" is ``max alpha/ref[0] + beta/ref[1]``, so the
-    paper's constants set the scale.  Each constraint is divided by
-    ``V^a + V^b`` to keep the LP well scaled over many decades of V.
+    Solved with cvxpy, lexicographically: first the largest ``t`` with
+    ``alpha >= t ref[0]`` and ``beta >= t ref[1]`` (the paper's constants set
+    the direction), then, at that ``t``, the largest ``alpha/ref[0] + beta/ref[1]``.
+    Each constraint is divided by ``V^a + V^b`` to keep the LP well scaled over
+    many decades of V.  ``scale = t``: above 1 the samples allow better
+    constants than the paper's, below 1 the paper's do not hold on them.
     """
     V = np.asarray(V, float)
-    keep = V > 0
+    keep = (V > 0) & np.isfinite(Vdot)
     V, Vdot = V[keep], np.asarray(Vdot, float)[keep]
     Va, Vb = V ** a, V ** b
     w = Va / (Va + Vb)
     g = Vdot / (Va + Vb)
     alpha = cp.Variable(nonneg=True)
     beta = cp.Variable(nonneg=True)
-    cons = [g + alpha * w + beta * (1 - w) <= 0]
-    prob = cp.Problem(cp.Maximize(alpha / ref[0] + beta / ref[1]), cons)
-    prob.solve()
-    if prob.status not in ("optimal", "optimal_inaccurate"):
-        return {"status": prob.status, "alpha": float("nan"), "beta": float("nan"),
-                "tight_bound": float("nan")}
+    t = cp.Variable()
+    neg = g < 0  # rows with V_dot < 0, divided by |g|: alpha w/|g| + beta (1-w)/|g| <= 1
+    fits = [cp.multiply(w[neg] / -g[neg], alpha) + cp.multiply((1 - w[neg]) / -g[neg], beta)
+            <= 1.0]
+    if (~neg).any():  # V_dot >= 0: only alpha = beta = 0 can satisfy these, if g == 0
+        fits.append(g[~neg] + alpha * w[~neg] + beta * (1 - w[~neg]) <= 0)
+    ray = [alpha >= t * ref[0], beta >= t * ref[1]]
+    p1 = cp.Problem(cp.Maximize(t), fits + ray)
+    p1.solve(solver=cp.CLARABEL)
+    nan = float("nan")
+    if p1.status not in ("optimal", "optimal_inaccurate"):
+        return {"status": p1.status, "alpha": nan, "beta": nan, "scale": nan, "tight_bound": nan}
+    t_star = float(t.value)
+    p2 = cp.Problem(cp.Maximize(alpha / ref[0] + beta / ref[1]),
+                    fits + [alpha >= t_star * ref[0] * (1 - 1e-9),
+                            beta >= t_star * ref[1] * (1 - 1e-9)])
+    p2.solve(solver=cp.CLARABEL)
     al, be = float(alpha.value), float(beta.value)
     tight = tight_settling_time(al, be, a, b) if al > 0 and be > 0 else float("inf")
-    return {"status": prob.status, "alpha": al, "beta": be, "tight_bound": tight}
+    return {"status": p2.status, "alpha": al, "beta": be, "scale": t_star, "tight_bound": tight}

@@ -72,7 +72,9 @@ def aux_settling_time_exact(P: ControlParams, x0: float, tol: float = 1e-6) -> f
         if hi <= lo:
             times.append(0.0)
             continue
-        val, _ = quad(lambda x: 1.0 / (P.H1[i] * x ** a + P.H2[i] * x ** b), lo, hi, limit=200)
+        h1, h2 = float(P.H1[i]), float(P.H2[i])
+        val, _ = quad(lambda x, h1=h1, h2=h2: 1.0 / (h1 * x ** a + h2 * x ** b), lo, hi,
+                      limit=200)
         times.append(val)
     return max(times)
 

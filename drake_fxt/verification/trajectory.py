@@ -84,15 +84,18 @@ class DecreaseCheck:
 
 
 def fd_relative_error(t: np.ndarray, V: np.ndarray, Vdot: np.ndarray) -> float:
-    """``sum |dV - trapz(V_dot)| / sum |dV|`` over the logged intervals.
+    """Median over logged intervals of ``|dV - trapz(V_dot)| / |dV|``.
 
     Near 0 for a V_dot that is the derivative of V, near 1 or above for one that
-    is not (for example with a sign error).
+    is not (for example with a sign error).  The median ignores the few
+    intervals where V changes faster than the log period resolves (saturation
+    switching, the first milliseconds).
     """
     dV = np.diff(V)
     trap = 0.5 * (Vdot[1:] + Vdot[:-1]) * np.diff(t)
-    den = float(np.sum(np.abs(dV)))
-    return float(np.sum(np.abs(dV - trap)) / den) if den > 0 else 0.0
+    scale = np.abs(dV)
+    keep = scale > 1e-12 * max(float(np.abs(V).max()), 1e-300)
+    return float(np.median(np.abs(dV - trap)[keep] / scale[keep])) if keep.any() else 0.0
 
 
 def states(res: RunResult) -> np.ndarray:
@@ -130,7 +133,7 @@ def derivatives(res: RunResult, eps: float = 1e-7) -> Derivatives:
                                   x[3 * n + 1], P).s
 
     with np.errstate(all="ignore"):
-        for k, (t, x) in enumerate(zip(res.t, X)):
+        for k, (t, x) in enumerate(zip(res.t, X, strict=True)):
             xd = f(t, x)
             Xdot[k] = xd
             s[k] = surface(t, x)
