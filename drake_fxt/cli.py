@@ -35,6 +35,27 @@ def _parser() -> argparse.ArgumentParser:
                    help="output folder (default: runs/<config name>/)")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
+    v = sub.add_parser("verify", help="check the paper's Lyapunov inequalities and bounds",
+                       description="Check the settling-time bounds T1-T3 (printed, corrected, "
+                                   "tight, measured), the Lyapunov decrease (28), (37), (52) "
+                                   "along the run and on sampled states (with a cvxpy LP for "
+                                   "the best constants), the assumptions (|u - v| <= U, the "
+                                   "RBF fit of f(Z)) and the fixed-time sweeps; write "
+                                   "verification.json, verification.md and plots.")
+    src = v.add_mutually_exclusive_group()
+    src.add_argument("--run", metavar="DIR", type=Path, default=None,
+                     help="an existing 'drake-fxt simulate' folder to check")
+    src.add_argument("--config", metavar="FILE", type=Path, default=None,
+                     help="simulate this config first (default: the paper config) into "
+                          "runs/<config name>/, then check it")
+    v.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="report folder (default: <run folder>/verification/)")
+    v.add_argument("--samples", metavar="N", type=int, default=100_000,
+                   help="number of sampled states per check (default: 100000)")
+    v.add_argument("--sweep-points", metavar="K", type=int, default=2,
+                   help="initial conditions per decade in the fixed-time sweeps (default: 2)")
+    v.add_argument("--quiet", action="store_true", help="no progress bar")
+
     sub.add_parser("config", help="print the default (paper) config as YAML",
                    description="Print the shipped paper config, to copy and edit.")
 
@@ -83,6 +104,42 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_verify(args: argparse.Namespace) -> int:
+    """``drake-fxt verify``."""
+    from .config import ConfigError, config_name, load_config
+    from .outputs import read_run, run_and_write
+    from .verification.report import verify
+
+    if args.samples < 100:
+        return _error(f"--samples: must be at least 100, got {args.samples}")
+    if args.sweep_points < 1:
+        return _error(f"--sweep-points: must be at least 1, got {args.sweep_points}")
+    if args.run is not None:
+        try:
+            res = read_run(args.run)
+        except (FileNotFoundError, ConfigError) as e:
+            return _error(f"--run: {e}")
+        run_dir = args.run
+    else:
+        try:
+            cfg = load_config(args.config)
+        except ConfigError as e:
+            return _error(str(e))
+        run_dir = Path("runs") / config_name(args.config)
+        try:
+            res, _ = run_and_write(cfg, run_dir, progress=not args.quiet)
+        except KeyboardInterrupt:
+            print(f"drake-fxt: interrupted; see {run_dir}/manifest.json", file=sys.stderr)
+            return EXIT_INCOMPLETE
+    if res.status != "complete":
+        print(f"drake-fxt: warning: the run is {res.status} ({res.reason}); checking the "
+              f"{len(res.t)} samples it has", file=sys.stderr)
+    out = args.out if args.out is not None else Path(run_dir) / "verification"
+    verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points)
+    print(f"verification: {out}/verification.md")
+    return EXIT_OK
+
+
 def cmd_config(args: argparse.Namespace) -> int:
     """``drake-fxt config``."""
     from .config import paper_config_path
@@ -122,7 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         # SIGTERM (kill, timeout) ends a run like Ctrl-C: the folder is written, marked incomplete.
         signal.signal(signal.SIGTERM, _terminate_as_interrupt)
-    return {"simulate": cmd_simulate, "config": cmd_config, "diagram": cmd_diagram}[
+    return {"simulate": cmd_simulate, "verify": cmd_verify, "config": cmd_config,
+            "diagram": cmd_diagram}[
         args.command](args)
 
 

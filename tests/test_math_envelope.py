@@ -7,9 +7,9 @@ from drake_fxt.math.envelope import (
     inside_envelope,
     performance_function,
     psi_terms,
-    transform_gain_from_S1,
     s2_error,
     transform_gain,
+    transform_gain_from_S1,
     transformed_error,
 )
 

@@ -49,26 +49,38 @@ def tight_settling_time(alpha: float, beta: float, a: float, b: float) -> float:
     return (beta / alpha) ** (s / r) / beta * math.pi / (r * math.sin(math.pi * s / r))
 
 
+def _integral(alpha: float, beta: float, a: float, b: float, v0: float) -> float:
+    """``int_0^v0 dV / (alpha V^a + beta V^b)`` by quadrature (``v0`` may be inf).
+
+    Below ``v* = (beta/alpha)^(1/(a-b))``, where the terms are equal, in V; above
+    it in ``u = ln V``, where the integrand ``e^u / (alpha e^(au) + beta e^(bu))``
+    decays like ``e^(-(a-1)u)`` and quadrature stays accurate over any range.
+    """
+    v_star = (beta / alpha) ** (1.0 / (a - b))
+    lo, _ = quad(lambda v: 1.0 / (alpha * v ** a + beta * v ** b), 0.0, min(v0, v_star),
+                 limit=200)
+    if v0 <= v_star:
+        return lo
+    u1 = math.log(v0) if math.isfinite(v0) else math.inf
+
+    def g(u: float) -> float:
+        x = (a - 1.0) * u
+        return 0.0 if x > 700.0 else 1.0 / (alpha * math.exp(x) + beta * math.exp((b - 1.0) * u))
+
+    hi, _ = quad(g, math.log(v_star), u1, limit=200)
+    return lo + hi
+
+
 def tight_settling_time_quad(alpha: float, beta: float, a: float, b: float) -> float:
     """The integral of :func:`tight_settling_time` by adaptive quadrature."""
     _check_exponents(a, b)
-    v_star = (beta / alpha) ** (1.0 / (a - b))  # where the two terms are equal
-
-    def f(v: float) -> float:
-        return 1.0 / (alpha * v ** a + beta * v ** b)
-
-    lo, _ = quad(f, 0.0, v_star, limit=200)
-    hi, _ = quad(f, v_star, np.inf, limit=200)
-    return lo + hi
+    return _integral(alpha, beta, a, b, math.inf)
 
 
 def settling_time_from(v0: float, alpha: float, beta: float, a: float, b: float) -> float:
     """Settling time of ``V_dot = -alpha V^a - beta V^b`` from ``V(0) = v0`` (quadrature)."""
     _check_exponents(a, b)
-    if v0 <= 0:
-        return 0.0
-    val, _ = quad(lambda v: 1.0 / (alpha * v ** a + beta * v ** b), 0.0, v0, limit=200)
-    return val
+    return 0.0 if v0 <= 0 else _integral(alpha, beta, a, b, v0)
 
 
 @dataclass(frozen=True)

@@ -133,8 +133,8 @@ def fit_rates(V: np.ndarray, Vdot: np.ndarray, a: float, b: float,
         return {"status": p1.status, "alpha": nan, "beta": nan, "scale": nan, "tight_bound": nan}
     t_star = float(t.value)
     p2 = cp.Problem(cp.Maximize(alpha / ref[0] + beta / ref[1]),
-                    fits + [alpha >= t_star * ref[0] * (1 - 1e-9),
-                            beta >= t_star * ref[1] * (1 - 1e-9)])
+                    fits + [alpha >= t_star * ref[0] * (1 - 1e-7),
+                            beta >= t_star * ref[1] * (1 - 1e-7)])
     p2.solve(solver=cp.CLARABEL)
     al, be = float(alpha.value), float(beta.value)
     tight = tight_settling_time(al, be, a, b) if al > 0 and be > 0 else float("inf")
