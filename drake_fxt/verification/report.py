@@ -255,6 +255,13 @@ def render_markdown(r: dict[str, Any]) -> str:
     horizon = r["run"]["t_end"]
     verdict = ("says something within the horizon" if t3["min_over_delta"] < horizon
                else "says nothing within the horizon")
+    v3max = r["decrease_trajectory"][2].get("max_V")
+    vacuous = [dl for dl, v in by.items() if v3max is not None and v["residual_V3"] >= v3max]
+    if vacuous:
+        lines += ["", f"With these estimates the residual set (54) contains every state of the "
+                  f"run for δ = {', '.join(vacuous)} (max V3 along the run = {_f(v3max)}), so "
+                  "(52) and (54) hold there vacuously: F is dominated by θ*, which one "
+                  "trajectory does not identify (item 4)."]
     lines += ["", f"**Verdict T3:** the smallest T3 over δ is {_f(t3['min_over_delta'])} s, so "
               "the "
               f"bound {verdict} of {horizon:g} s.", "",
@@ -267,8 +274,9 @@ def render_markdown(r: dict[str, Any]) -> str:
                      f"{100 * c['violation_fraction']:.2f} % | {_f(c['worst_margin'])} "
                      f"({_f(c['worst_margin_time'])}) | {_f(c['worst_relative_margin'])} | "
                      f"{_f(c['fd_relative_error'])} | {att} |")
-    lines += ["", "FD error: median over the logged intervals of |ΔV − trapezoid(V̇)| / |ΔV|: "
-              "the derivative computed from the math functions against the logged V.", "",
+    lines += ["", "FD error: median over the logged intervals (where V changes by more than "
+              "0.1 %) of |ΔV − trapezoid(V̇)| / |ΔV|: the derivative computed from the math "
+              "functions against the logged V.", "",
               "## 3. Decrease on sampled states", "",
               "| inequality | samples | violated | worst relative margin | worst V |",
               "|---|---|---|---|---|"]

@@ -78,23 +78,26 @@ class DecreaseCheck:
             "worst_relative_margin": float(margin[k] / max(abs(self.rhs[k]), 1e-300))
             if n_active else None,
             "fd_relative_error": self.fd_rel_error,
+            "max_V": float(np.max(self.V)) if len(self.V) else None,
             "attribution": self.attribution() if bad.any() else {},
             "first_violation_time": float(self.t[np.argmax(bad)]) if bad.any() else None,
         }
 
 
-def fd_relative_error(t: np.ndarray, V: np.ndarray, Vdot: np.ndarray) -> float:
+def fd_relative_error(t: np.ndarray, V: np.ndarray, Vdot: np.ndarray,
+                      min_change: float = 1e-3) -> float:
     """Median over logged intervals of ``|dV - trapz(V_dot)| / |dV|``.
 
     Near 0 for a V_dot that is the derivative of V, near 1 or above for one that
-    is not (for example with a sign error).  The median ignores the few
-    intervals where V changes faster than the log period resolves (saturation
-    switching, the first milliseconds).
+    is not (for example with a sign error).  Only intervals in which V changes by
+    more than ``min_change`` of its size are used: once the sign terms chatter
+    faster than the log period, V_dot sampled every log period aliases while V
+    barely moves, and those intervals say nothing about the derivative.
     """
     dV = np.diff(V)
     trap = 0.5 * (Vdot[1:] + Vdot[:-1]) * np.diff(t)
     scale = np.abs(dV)
-    keep = scale > 1e-12 * max(float(np.abs(V).max()), 1e-300)
+    keep = (scale > min_change * np.maximum(np.abs(V[1:]), np.abs(V[:-1]))) & (scale > 0)
     return float(np.median(np.abs(dV - trap)[keep] / scale[keep])) if keep.any() else 0.0
 
 
