@@ -110,6 +110,14 @@ def test_lp_reports_weaker_constants_when_they_are_weaker():
     V = np.logspace(-6, 6, 500)
     fit = fit_rates(V, -0.5 * V ** 1.5 - 2 * V ** 0.5, 1.5, 0.5, ref=(1.0, 1.0))
     assert fit["scale"] == pytest.approx(0.5, rel=1e-5)
+    assert fit["beta_max_at_alpha"] == pytest.approx(2.0, rel=1e-3)
+
+
+def test_lp_is_infeasible_where_V_grows():
+    V = np.logspace(-3, 3, 50)
+    Vdot = -V.copy()
+    Vdot[10] = 0.1
+    assert fit_rates(V, Vdot, 1.5, 0.5)["status"] == "infeasible"
 
 
 # ---------------------------------------------------------------- sampled states

@@ -286,17 +286,23 @@ def render_markdown(r: dict[str, Any]) -> str:
                          f"{100 * c['violation_fraction']:.2f} % | "
                          f"{_f(c['worst_relative_margin'])} | {_f(c['worst_V'])} |")
     lp = r["lp"]
-    lines += ["", "Largest constants with V̇ ≤ −αV^a − βV^b on every sample (cvxpy LP):", "",
-              "| system | α (LP) | β (LP) | tight bound from LP (s) | paper α | paper β | "
-              "paper tight (s) |", "|---|---|---|---|---|---|---|",
-              f"| V1 (28) | {_f(lp['V1']['alpha'])} | {_f(lp['V1']['beta'])} | "
-              f"{_f(lp['V1']['tight_bound'])} | {_f(lp['V1']['paper_alpha'])} | "
-              f"{_f(lp['V1']['paper_beta'])} | {_f(lp['V1']['paper_tight_bound'])} |",
-              f"| V2 (37), φ | {_f(lp['V2_phi']['alpha'])} | {_f(lp['V2_phi']['beta'])} | "
-              f"{_f(lp['V2_phi']['tight_bound'])} | {_f(b['T2']['rates']['alpha'])} | "
-              f"{_f(b['T2']['rates']['beta'])} | {_f(b['T2']['tight'] - b['T1']['tight'])} |",
-              f"| V2 (37), Sig | {_f(lp['V2_sig']['alpha'])} | {_f(lp['V2_sig']['beta'])} | "
-              f"{_f(lp['V2_sig']['tight_bound'])} | | | |", "",
+    lines += ["", "Largest constants with V̇ ≤ −αV^a − βV^b on every sample (cvxpy LP), along "
+              "the direction of the paper's (α, β); scale > 1 means the samples allow more:", "",
+              "| system | scale | α | β | β max at that α | α max at that β | tight bound (s) |"
+              " paper α, β | paper tight (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    t2_tight = b["T2"]["tight"] - b["T1"]["tight"]
+    refs = {"V1 (28)": ("V1", lp["V1"]["paper_alpha"], lp["V1"]["paper_beta"],
+                        lp["V1"]["paper_tight_bound"]),
+            "V2 (37), φ": ("V2_phi", b["T2"]["rates"]["alpha"], b["T2"]["rates"]["beta"],
+                           t2_tight),
+            "V2 (37), Sig": ("V2_sig", b["T2"]["rates"]["alpha"], b["T2"]["rates"]["beta"],
+                             t2_tight)}
+    for label, (key, pa, pb, pt) in refs.items():
+        x = lp[key]
+        lines.append(f"| {label} | {_f(x['scale'])} | {_f(x['alpha'])} | {_f(x['beta'])} | "
+                     f"{_f(x['beta_max_at_alpha'])} | {_f(x['alpha_max_at_beta'])} | "
+                     f"{_f(x['tight_bound'])} | {_f(pa)}, {_f(pb)} | {_f(pt)} |")
+    lines += ["",
               "## 4. Assumptions", ""]
     sat = r["assumptions"]["saturation"]
     lines += [f"max |u − v| = {', '.join(_f(x) for x in sat['max_abs_u_minus_v'])} N m against "

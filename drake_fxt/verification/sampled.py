@@ -16,6 +16,7 @@ Sample sets (documented in docs/verification.md):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -104,12 +105,12 @@ def fit_rates(V: np.ndarray, Vdot: np.ndarray, a: float, b: float,
               ref: tuple[float, float] = (1.0, 1.0)) -> dict[str, float]:
     """Largest (alpha, beta) with ``V_dot <= -alpha V^a - beta V^b`` on every sample (LP).
 
-    Solved with cvxpy, lexicographically: first the largest ``t`` with
-    ``alpha >= t ref[0]`` and ``beta >= t ref[1]`` (the paper's constants set
-    the direction), then, at that ``t``, the largest ``alpha/ref[0] + beta/ref[1]``.
-    Each constraint is divided by ``V^a + V^b`` to keep the LP well scaled over
-    many decades of V.  ``scale = t``: above 1 the samples allow better
-    constants than the paper's, below 1 the paper's do not hold on them.
+    Solved with cvxpy.  The paper's constants ``ref`` set the direction: first the
+    largest ``t`` with ``(alpha, beta) = t ref`` feasible (``scale``; above 1 the
+    samples allow better constants than the paper's, below 1 the paper's do not
+    hold on them); then, from that point, the largest beta at that alpha and the
+    largest alpha at that beta.  Each constraint is divided by ``V^a + V^b`` and
+    by ``|V_dot|``, so the LP stays well scaled over many decades of V.
     """
     V = np.asarray(V, float)
     keep = (V > 0) & np.isfinite(Vdot)
@@ -117,25 +118,30 @@ def fit_rates(V: np.ndarray, Vdot: np.ndarray, a: float, b: float,
     Va, Vb = V ** a, V ** b
     w = Va / (Va + Vb)
     g = Vdot / (Va + Vb)
-    alpha = cp.Variable(nonneg=True)
-    beta = cp.Variable(nonneg=True)
-    t = cp.Variable()
-    neg = g < 0  # rows with V_dot < 0, divided by |g|: alpha w/|g| + beta (1-w)/|g| <= 1
-    fits = [cp.multiply(w[neg] / -g[neg], alpha) + cp.multiply((1 - w[neg]) / -g[neg], beta)
-            <= 1.0]
-    if (~neg).any():  # V_dot >= 0: only alpha = beta = 0 can satisfy these, if g == 0
-        fits.append(g[~neg] + alpha * w[~neg] + beta * (1 - w[~neg]) <= 0)
-    ray = [alpha >= t * ref[0], beta >= t * ref[1]]
-    p1 = cp.Problem(cp.Maximize(t), fits + ray)
-    p1.solve(solver=cp.CLARABEL)
     nan = float("nan")
-    if p1.status not in ("optimal", "optimal_inaccurate"):
-        return {"status": p1.status, "alpha": nan, "beta": nan, "scale": nan, "tight_bound": nan}
-    t_star = float(t.value)
-    p2 = cp.Problem(cp.Maximize(alpha / ref[0] + beta / ref[1]),
-                    fits + [alpha >= t_star * ref[0] * (1 - 1e-7),
-                            beta >= t_star * ref[1] * (1 - 1e-7)])
-    p2.solve(solver=cp.CLARABEL)
-    al, be = float(alpha.value), float(beta.value)
-    tight = tight_settling_time(al, be, a, b) if al > 0 and be > 0 else float("inf")
-    return {"status": p2.status, "alpha": al, "beta": be, "scale": t_star, "tight_bound": tight}
+    if np.any(g >= 0):  # V_dot >= 0 somewhere: no positive (alpha, beta) can hold there
+        return {"status": "infeasible", "alpha": 0.0, "beta": 0.0, "scale": 0.0,
+                "beta_max_at_alpha": 0.0, "alpha_max_at_beta": 0.0, "tight_bound": math.inf}
+    c_a, c_b = w / -g, (1 - w) / -g  # rows: c_a alpha + c_b beta <= 1
+
+    def largest(objective_var: cp.Variable, expr: cp.Expression) -> tuple[str, float]:
+        prob = cp.Problem(cp.Maximize(objective_var), [expr <= 1.0, objective_var >= 0])
+        prob.solve(solver=cp.CLARABEL)
+        return prob.status, (float(objective_var.value) if objective_var.value is not None
+                             else nan)
+
+    t = cp.Variable()
+    status, t_star = largest(t, t * (c_a * ref[0] + c_b * ref[1]))
+    if status not in ("optimal", "optimal_inaccurate"):
+        return {"status": status, "alpha": nan, "beta": nan, "scale": nan,
+                "beta_max_at_alpha": nan, "alpha_max_at_beta": nan, "tight_bound": nan}
+    # a relative 1e-5 below the solver's t*, so that the point is feasible despite the
+    # interior-point tolerance (~1e-6)
+    al, be = t_star * (1 - 1e-5) * ref[0], t_star * (1 - 1e-5) * ref[1]
+    x = cp.Variable()
+    _, be_max = largest(x, c_a * al + c_b * x)
+    y = cp.Variable()
+    _, al_max = largest(y, c_a * y + c_b * be)
+    tight = tight_settling_time(al, be, a, b) if al > 0 and be > 0 else math.inf
+    return {"status": status, "alpha": al, "beta": be, "scale": t_star,
+            "beta_max_at_alpha": be_max, "alpha_max_at_beta": al_max, "tight_bound": tight}
