@@ -274,9 +274,9 @@ def render_markdown(r: dict[str, Any]) -> str:
                      f"{100 * c['violation_fraction']:.2f} % | {_f(c['worst_margin'])} "
                      f"({_f(c['worst_margin_time'])}) | {_f(c['worst_relative_margin'])} | "
                      f"{_f(c['fd_relative_error'])} | {att} |")
-    lines += ["", "FD error: median over the logged intervals (where V changes by more than "
-              "0.1 %) of |ΔV − trapezoid(V̇)| / |ΔV|: the derivative computed from the math "
-              "functions against the logged V.", "",
+    lines += ["", "FD error: median of |ΔV − trapezoid(V̇)| / |ΔV| over the logged intervals "
+              "whose |ΔV| is at least 0.1 % of the largest: the derivative computed from the "
+              "math functions against the logged V.", "",
               "## 3. Decrease on sampled states", "",
               "| inequality | samples | violated | worst relative margin | worst V |",
               "|---|---|---|---|---|"]

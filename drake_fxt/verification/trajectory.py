@@ -89,16 +89,20 @@ def fd_relative_error(t: np.ndarray, V: np.ndarray, Vdot: np.ndarray,
     """Median over logged intervals of ``|dV - trapz(V_dot)| / |dV|``.
 
     Near 0 for a V_dot that is the derivative of V, near 1 or above for one that
-    is not (for example with a sign error).  Only intervals in which V changes by
-    more than ``min_change`` of its size are used: once the sign terms chatter
-    faster than the log period, V_dot sampled every log period aliases while V
-    barely moves, and those intervals say nothing about the derivative.
+    is not (for example with a sign error).  Only intervals whose change
+    ``|dV|`` is at least ``min_change`` of the largest change are used: where V
+    barely moves (the sign terms chattering faster than the log period, or the
+    last instants of a finite-time approach to 0) V_dot sampled at the log
+    period aliases and says nothing about the derivative.  NaN if no interval
+    qualifies.
     """
     dV = np.diff(V)
     trap = 0.5 * (Vdot[1:] + Vdot[:-1]) * np.diff(t)
     scale = np.abs(dV)
-    keep = (scale > min_change * np.maximum(np.abs(V[1:]), np.abs(V[:-1]))) & (scale > 0)
-    return float(np.median(np.abs(dV - trap)[keep] / scale[keep])) if keep.any() else 0.0
+    if not scale.size or scale.max() == 0:
+        return float("nan")
+    keep = scale >= min_change * scale.max()
+    return float(np.median(np.abs(dV - trap)[keep] / scale[keep]))
 
 
 def states(res: RunResult) -> np.ndarray:
