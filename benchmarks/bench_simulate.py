@@ -10,9 +10,8 @@ gives min / median / max wall time, derivative evaluations, and max|z1| over
 from __future__ import annotations
 
 import argparse
-import json
 
-from _common import median_runs, paper, rel_change, scheme_config
+from _common import median_runs, paper, rel_change, scheme_config, write_rows
 
 SCHEMES = [
     # (label, scheme, max step, error control, accuracy)
@@ -48,8 +47,7 @@ def main() -> None:
         print(f"{label:42s} {r['status']:>10s} {walls:>22s} {per:11.2f} {r['evals']:8d} "
               f"{'n/a' if dev is None else f'{100 * dev:.3f}%':>18s}", flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+        write_rows(args.json, rows)
 
 
 if __name__ == "__main__":

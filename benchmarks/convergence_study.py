@@ -9,9 +9,8 @@ Halve the fixed step, or tighten the accuracy, and report max|z1| over
 from __future__ import annotations
 
 import argparse
-import json
 
-from _common import paper, rel_change, run_once, scheme_config
+from _common import paper, rel_change, run_once, scheme_config, write_rows
 
 SEQUENCES = {
     "runge_kutta3, error control": [("runge_kutta3", 0.01, True, a)
@@ -53,8 +52,7 @@ def main() -> None:
                   f"{'' if change is None else f'{100 * change:7.2f}%':>8s} {st:>16s} "
                   f"{r['wall']:7.1f}", flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows, f, indent=2)
+        write_rows(args.json, rows)
 
 
 if __name__ == "__main__":

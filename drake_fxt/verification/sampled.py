@@ -28,6 +28,7 @@ from ..math.control import ControlParams
 from ..math.envelope import performance_function, transform_gain_from_S1
 from ..math.surface import phi, sig
 from .bounds import Rates, aux_rates, tight_settling_time
+from .lyapunov import v1_decrease, v2_decrease
 
 
 def _log_uniform_signed(rng: np.random.Generator, shape: tuple[int, ...], lo: float,
@@ -69,9 +70,9 @@ def aux_pointwise(P: ControlParams, hb: np.ndarray, rates: Rates | None = None) 
     """(28) at sampled hbar with u = v: V1_dot = hbar^T hbar_dot (27)."""
     zero = np.zeros_like(hb)
     hd = hbar_dot(hb, zero, zero, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U, P.sign_width)
-    V = 0.5 * np.sum(hb * hb, axis=1)
+    V, Vdot = v1_decrease(hb, hd)
     rates = aux_rates(P) if rates is None else rates
-    return PointwiseCheck("V1: (28), u = v", V, np.sum(hb * hd, axis=1), rates.rhs(V))
+    return PointwiseCheck("V1: (28), u = v", V, Vdot, rates.rhs(V))
 
 
 def surface_samples(P: ControlParams, rng: np.random.Generator, n_samples: int,
@@ -90,13 +91,7 @@ def surface_pointwise(P: ControlParams, t: np.ndarray, S1: np.ndarray,
                                P.k1, P.k2)
     second = sig(S1, P.p2 / P.q2) if proof_form else phi(S1, P.p2, P.q2, P.mu)
     S2 = -P.Lambda1 * sig(S1, P.m2 / P.n2) - P.Lambda2 * second
-    V = 0.5 * np.sum(S1 * S1, axis=1)
-    Vdot = np.sum(S1 * h * S2, axis=1)
-    a = (P.m2 + P.n2) / (2 * P.n2)
-    b = (P.p2 + P.q2) / (2 * P.q2)
-    alpha0 = np.min(h * P.Lambda1, axis=1)
-    beta0 = np.min(h * P.Lambda2, axis=1)
-    rhs = -alpha0 * P.n ** (1 - a) * 2 ** a * V ** a - beta0 * 2 ** b * V ** b
+    V, Vdot, rhs = v2_decrease(S1, S2, h, P)
     name = "V2: (37), s = 0 with " + ("(34) Sig" if proof_form else "(29)-(30) phi")
     return PointwiseCheck(name, V, Vdot, rhs)
 

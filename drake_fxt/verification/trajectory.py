@@ -21,6 +21,7 @@ from ..math.trajectory import sinusoidal_reference
 from ..reference import closed_loop_rhs
 from ..run import RunResult
 from .bounds import Rates, aux_rates, theorem3_constants
+from .lyapunov import v1_decrease, v2_decrease
 
 #: Violations smaller than this (relative to |V_dot| + |rhs|) are rounding.
 REL_TOL = 1e-9
@@ -156,9 +157,7 @@ def check_v1(res: RunResult, d: Derivatives, rates: Rates | None = None,
     """
     P = res.config.controller.params()
     n = P.n
-    hb = d.x[:, 2 * n:3 * n]
-    V = 0.5 * np.sum(hb * hb, axis=1)
-    Vdot = np.sum(hb * d.xdot[:, 2 * n:3 * n], axis=1)
+    V, Vdot = v1_decrease(d.x[:, 2 * n:3 * n], d.xdot[:, 2 * n:3 * n])
     rates = aux_rates(P) if rates is None else rates
     du = np.abs(res.signals["u"] - res.signals["v"])
     return DecreaseCheck(
@@ -177,9 +176,7 @@ def check_v2(res: RunResult, v_floor: float = 1e-14, s_tol: float = 1e-3,
     ``hbar != 0`` (which (34) drops), and ``|S1| <= mu`` (phi of (30) is then
     polynomial, not the Sig^(p2/q2) of (33)).
     """
-    cfg = res.config
-    P = cfg.controller.params()
-    n = P.n
+    P = res.config.controller.params()
     sg = res.signals
     sigma, sd, sdd = performance_function(res.t, P.sigma0, P.sigma_inf, P.varpi)
     psi, _ = psi_terms(sigma, sd, sdd)
@@ -187,14 +184,7 @@ def check_v2(res: RunResult, v_floor: float = 1e-14, s_tol: float = 1e-3,
     S1 = sg["S1"]
     S2 = s2_error(z1, sg["qdot"] - sg["qdot_des"], psi)
     h = transform_gain(z1, sigma, P.k1, P.k2)
-    V = 0.5 * np.sum(S1 * S1, axis=1)
-    Vdot = np.sum(S1 * h * S2, axis=1)
-    a = (P.m2 + P.n2) / (2 * P.n2)
-    b = (P.p2 + P.q2) / (2 * P.q2)
-    alpha0 = np.min(h * P.Lambda1, axis=1)
-    beta0 = np.min(h * P.Lambda2, axis=1)
-    Vp = np.maximum(V, 0.0)
-    rhs = -alpha0 * n ** (1 - a) * 2 ** a * Vp ** a - beta0 * 2 ** b * Vp ** b
+    V, Vdot, rhs = v2_decrease(S1, S2, h, P)
     return DecreaseCheck(
         name="V2: (37)", t=res.t, V=V, Vdot=Vdot, rhs=rhs, active=V > v_floor,
         causes={"s != 0 (off the surface)": np.any(np.abs(sg["s"]) > s_tol, axis=1),
