@@ -239,3 +239,18 @@ def test_verify_cli_bad_run_dir(tmp_path, capsys):
 
     assert main(["verify", "--run", str(tmp_path)]) == 2
     assert "--run" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_full_sweeps_level_off_below_the_tight_bounds(P):
+    from drake_fxt.verification.sweeps import sweep
+
+    sw = sweep(P, points_per_decade=2)
+    aux, surf = np.array(sw["aux"]["drake"]), np.array(sw["surface"]["phi"])
+    assert len(sw["aux"]["x0"]) == 17 and sw["aux"]["x0"][-1] / sw["aux"]["x0"][0] == 1e8
+    assert len(sw["surface"]["x0"]) == 17
+    np.testing.assert_allclose(aux, sw["aux"]["exact"], rtol=2e-2)
+    assert np.all(np.diff(aux) > 0) and aux.max() < aux_rates(P).tight
+    assert aux[-1] - aux[-5] < 0.1 * aux[-1]  # the last two decades add under 10 %
+    assert surf.max() < surface_rates(P).tight
+    assert surf[-1] - surf[-5] < 0.05 * surf[-1]
