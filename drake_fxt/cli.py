@@ -56,6 +56,23 @@ def _parser() -> argparse.ArgumentParser:
                    help="initial conditions per decade in the fixed-time sweeps (default: 2)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    c = sub.add_parser("compare", help="run every controller on equal terms",
+                       description="Run the paper's controller, its ablations and the "
+                                   "baselines in the same diagram (plant, saturation, "
+                                   "disturbance, trajectory); write comparison.csv, "
+                                   "comparison.md, overlay plots and one run folder each.")
+    c.add_argument("--config", metavar="FILE", type=Path, default=None,
+                   help="YAML config (default: the shipped paper config)")
+    c.add_argument("--controllers", metavar="LIST", default=None,
+                   help="comma-separated names (default: all of them): "
+                        + ", ".join(_controller_names()))
+    c.add_argument("--mismatch", action="store_true",
+                   help="simulate the mismatched plant: link masses x1.2 and a 0.5 kg "
+                        "payload at the tip; the controllers keep the nominal model")
+    c.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="output folder (default: runs/compare/<config name>[_mismatch]/)")
+    c.add_argument("--quiet", action="store_true", help="no progress output")
+
     sub.add_parser("config", help="print the default (paper) config as YAML",
                    description="Print the shipped paper config, to copy and edit.")
 
@@ -69,6 +86,12 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--name", default="paper_closed_loop",
                    help="file stem (default: paper_closed_loop)")
     return p
+
+
+def _controller_names() -> tuple[str, ...]:
+    from .compare import CONTROLLER_NAMES
+
+    return CONTROLLER_NAMES
 
 
 def _error(msg: str) -> int:
@@ -140,6 +163,34 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``drake-fxt compare``."""
+    from .compare import compare, variant, with_mismatch
+    from .config import ConfigError, config_name, load_config
+
+    try:
+        cfg = load_config(args.config)
+        names = ([x.strip() for x in args.controllers.split(",") if x.strip()]
+                 if args.controllers else list(_controller_names()))
+        if not names:
+            raise ConfigError("--controllers: the list is empty")
+        for name in names:
+            variant(cfg, name)
+    except ConfigError as e:
+        return _error(str(e))
+    tag = config_name(args.config) + ("_mismatch" if args.mismatch else "")
+    if args.mismatch:
+        cfg = with_mismatch(cfg)
+    out = args.out if args.out is not None else Path("runs") / "compare" / tag
+    title = f"Comparison: {tag} ({'mismatched' if args.mismatch else 'nominal'} plant)"
+    rows = compare(cfg, names, out, title=title, progress=not args.quiet)
+    print(f"comparison: {out}/comparison.md")
+    bad = [r["controller"] for r in rows if r["status"] != "complete"]
+    if bad:
+        print(f"drake-fxt: not complete: {', '.join(bad)}", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_config(args: argparse.Namespace) -> int:
     """``drake-fxt config``."""
     from .config import paper_config_path
@@ -179,8 +230,8 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         # SIGTERM (kill, timeout) ends a run like Ctrl-C: the folder is written, marked incomplete.
         signal.signal(signal.SIGTERM, _terminate_as_interrupt)
-    return {"simulate": cmd_simulate, "verify": cmd_verify, "config": cmd_config,
-            "diagram": cmd_diagram}[
+    return {"simulate": cmd_simulate, "verify": cmd_verify, "compare": cmd_compare,
+            "config": cmd_config, "diagram": cmd_diagram}[
         args.command](args)
 
 

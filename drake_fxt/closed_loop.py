@@ -1,6 +1,6 @@
 """The closed-loop diagram factory: ``make_closed_loop(config) -> ClosedLoop``.
 
-Data flow (every port connected by name)::
+Data flow of the paper controller (every port connected by name)::
 
     desired_trajectory --desired_state--> controller
     plant --state--> controller, adaptive_laws
@@ -11,20 +11,34 @@ Data flow (every port connected by name)::
     controller --sliding_surface (s)--> adaptive_laws
     v, u --> auxiliary_system
 
-Each logged signal goes to a ``VectorLogSink`` named ``log_<signal>``.
+``controller.kind`` swaps the part between the desired trajectory and the
+saturation for a baseline (:data:`CONTROLLERS`); the plant, the saturation, the
+disturbance and the trajectory stay the same.  Each logged signal goes to a
+``VectorLogSink`` named ``log_<signal>``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.controllers import InverseDynamicsController, PidController
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
-from pydrake.systems.primitives import Adder, Saturation, Sine, VectorLogSink
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Demultiplexer,
+    Saturation,
+    Sine,
+    VectorLogSink,
+)
 
 from .config import Config
-from .plant.arm import add_arm
+from .math.plant_model import PAPER_P
+from .plant.arm import add_arm, make_arm_plant, set_arm_parameters
+from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
 from .systems.paper_systems import (
     AdaptiveLaws,
     AuxiliarySystem,
@@ -35,62 +49,188 @@ from .systems.paper_systems import (
 
 @dataclass
 class ClosedLoop:
-    """The built diagram and handles to the parts that callers need."""
+    """The built diagram and handles to the parts that callers need.
+
+    ``controller`` is the system that outputs ``commanded_torque`` (v).
+    ``auxiliary`` and ``adaptive`` are the paper controller's systems (None
+    for baselines or when ablated); ``parts`` holds the other named systems.
+    """
 
     diagram: Diagram
     config: Config
     plant: MultibodyPlant
-    controller: FixedTimeController
-    auxiliary: AuxiliarySystem
-    adaptive: AdaptiveLaws
+    controller: LeafSystem
     desired: DesiredTrajectorySource
     saturation: Saturation
+    auxiliary: AuxiliarySystem | None = None
+    adaptive: AdaptiveLaws | None = None
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
+    parts: dict[str, Any] = field(default_factory=dict)
 
     def set_initial_conditions(self, root_context: Context) -> None:
-        """Write q(0), qdot(0) of the scenario into the plant's part of ``root_context``.
+        """Write q(0), qdot(0) and the plant mismatch into ``root_context``.
 
-        hbar(0), theta_hat(0) and tau_hat(0) are the systems' defaults (zero).
+        hbar(0), theta_hat(0), tau_hat(0) and any baseline state are the
+        systems' defaults (zero).
         """
         sc = self.config.scenario
         plant_ctx = self.plant.GetMyMutableContextFromRoot(root_context)
+        set_arm_parameters(self.plant, plant_ctx, sc.plant_mismatch.link_mass_scale,
+                           sc.plant_mismatch.payload_mass)
         self.plant.SetPositions(plant_ctx, np.asarray(sc.q0, float))
         self.plant.SetVelocities(plant_ctx, np.asarray(sc.qdot0, float))
 
+    @property
+    def uses_envelope(self) -> bool:
+        """Whether the controller needs z1 inside (16) (the paper's, with the transform)."""
+        c = self.config.controller
+        return c.kind == "paper" and c.ablation.prescribed_performance
 
-# Signals logged, as (log name, system attribute or name, output port name).
-LOGGED = (
-    ("plant_state", "plant", "state"),
-    ("desired_state", "desired_trajectory", "desired_state"),
-    ("commanded_torque", "controller", "commanded_torque"),
-    ("applied_torque", "saturation", "y0"),
-    ("sliding_surface", "controller", "sliding_surface"),
-    ("tracking_error", "controller", "tracking_error"),
-    ("transformed_error", "controller", "transformed_error"),
-    ("performance_bound", "controller", "performance_bound"),
-    ("hbar", "auxiliary_system", "hbar"),
-    ("theta_hat", "adaptive_laws", "theta_hat"),
-    ("tau_hat", "adaptive_laws", "tau_hat"),
-)
+
+@dataclass
+class _Block:
+    """What a controller factory hands back: its output ports and its systems."""
+
+    controller: LeafSystem
+    v: OutputPort
+    signals: dict[str, OutputPort]
+    systems: dict[str, Any]
+
+
+def _model_plant(mass_scale: float) -> tuple[MultibodyPlant, Context]:
+    model = make_arm_plant()
+    ctx = model.CreateDefaultContext()
+    set_arm_parameters(model, ctx, (mass_scale, mass_scale), 0.0)
+    return model, ctx
+
+
+def _paper(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
+           desired: LeafSystem) -> _Block:
+    P = config.controller.params()
+    n = P.n
+    ab = config.controller.ablation
+    ctrl = builder.AddNamedSystem("controller", FixedTimeController(P))
+    builder.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("plant_state"))
+    builder.Connect(desired.GetOutputPort("desired_state"), ctrl.GetInputPort("desired_state"))
+    systems: dict[str, Any] = {}
+    signals = {"sliding_surface": ctrl.GetOutputPort("sliding_surface")}
+    if ab.auxiliary:
+        aux = builder.AddNamedSystem("auxiliary_system", AuxiliarySystem(P))
+        builder.Connect(aux.GetOutputPort("hbar"), ctrl.GetInputPort("hbar"))
+        builder.Connect(ctrl.GetOutputPort("commanded_torque"),
+                        aux.GetInputPort("commanded_torque"))
+        systems["auxiliary_system"] = aux
+        signals["hbar"] = aux.GetOutputPort("hbar")
+    else:
+        zero = builder.AddNamedSystem("hbar_zero", ConstantVectorSource(np.zeros(n)))
+        builder.Connect(zero.get_output_port(), ctrl.GetInputPort("hbar"))
+    if ab.adaptation:
+        ad = builder.AddNamedSystem("adaptive_laws", AdaptiveLaws(P))
+        builder.Connect(ctrl.GetOutputPort("sliding_surface"), ad.GetInputPort("sliding_surface"))
+        builder.Connect(plant.GetOutputPort("state"), ad.GetInputPort("plant_state"))
+        for name in ("theta_hat", "tau_hat"):
+            builder.Connect(ad.GetOutputPort(name), ctrl.GetInputPort(name))
+            signals[name] = ad.GetOutputPort(name)
+        systems["adaptive_laws"] = ad
+    else:
+        for name in ("theta_hat", "tau_hat"):
+            zero = builder.AddNamedSystem(f"{name}_zero", ConstantVectorSource([0.0]))
+            builder.Connect(zero.get_output_port(), ctrl.GetInputPort(name))
+    return _Block(ctrl, ctrl.GetOutputPort("commanded_torque"), signals, systems)
+
+
+def _split_desired(builder: DiagramBuilder, desired: LeafSystem, n: int) -> Demultiplexer:
+    demux = builder.AddNamedSystem("desired_split", Demultiplexer([2 * n, n]))
+    builder.Connect(desired.GetOutputPort("desired_state"), demux.get_input_port())
+    return demux
+
+
+def _computed_torque(block_name: str):
+    def make(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
+             desired: LeafSystem) -> _Block:
+        b = getattr(config.controller, block_name)
+        n = config.n
+        model, ctx = _model_plant(b.model_mass_scale)
+        idc = builder.AddNamedSystem("controller", InverseDynamicsController(
+            model, np.asarray(b.kp, float), np.zeros(n), np.asarray(b.kd, float), True, ctx))
+        demux = _split_desired(builder, desired, n)
+        builder.Connect(plant.GetOutputPort("state"), idc.get_input_port_estimated_state())
+        builder.Connect(demux.get_output_port(0), idc.get_input_port_desired_state())
+        builder.Connect(demux.get_output_port(1), idc.get_input_port_desired_acceleration())
+        return _Block(idc, idc.get_output_port_generalized_force(), {},
+                      {"model": model, "desired_split": demux})
+    return make
+
+
+def _pd_gravity(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
+                desired: LeafSystem) -> _Block:
+    b = config.controller.pd_gravity
+    n = config.n
+    model, ctx = _model_plant(1.0)
+    pid = builder.AddNamedSystem("pd", PidController(np.asarray(b.kp, float), np.zeros(n),
+                                                     np.asarray(b.kd, float)))
+    grav = builder.AddNamedSystem("gravity_compensation", GravityCompensation(model, ctx))
+    add = builder.AddNamedSystem("controller", Adder(2, n))
+    demux = _split_desired(builder, desired, n)
+    builder.Connect(plant.GetOutputPort("state"), pid.get_input_port_estimated_state())
+    builder.Connect(demux.get_output_port(0), pid.get_input_port_desired_state())
+    builder.Connect(plant.GetOutputPort("state"), grav.GetInputPort("plant_state"))
+    builder.Connect(pid.get_output_port_control(), add.get_input_port(0))
+    builder.Connect(grav.GetOutputPort("gravity_torque"), add.get_input_port(1))
+    return _Block(add, add.get_output_port(), {},
+                  {"model": model, "pd": pid, "gravity_compensation": grav})
+
+
+def _error_feedback(make_system):
+    def make(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
+             desired: LeafSystem) -> _Block:
+        ctrl = builder.AddNamedSystem("controller", make_system(config))
+        builder.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("plant_state"))
+        builder.Connect(desired.GetOutputPort("desired_state"), ctrl.GetInputPort("desired_state"))
+        signals = {"sliding_surface": ctrl.GetOutputPort("sliding_surface")}
+        if ctrl.HasOutputPort("weight_norm"):
+            signals["weight_norm"] = ctrl.GetOutputPort("weight_norm")
+        return _Block(ctrl, ctrl.GetOutputPort("commanded_torque"), signals, {})
+    return make
+
+
+def _smc(config: Config) -> SlidingModeController:
+    b = config.controller.smc_boundary_layer
+    return SlidingModeController(b.Lambda, b.K, b.KD, b.boundary_layer, PAPER_P)
+
+
+def _rbf(config: Config) -> RbfSmcController:
+    b, c = config.controller.rbf_smc, config.controller
+    return RbfSmcController(b.Lambda, b.Kv, b.Gamma, b.kappa, c.rbf_centers, c.eta)
+
+
+#: The factory of each ``controller.kind``.
+CONTROLLERS = {
+    "paper": _paper,
+    "computed_torque": _computed_torque("computed_torque"),
+    "computed_torque_mismatched": _computed_torque("computed_torque_mismatched"),
+    "pd_gravity": _pd_gravity,
+    "smc_boundary_layer": _error_feedback(_smc),
+    "rbf_smc": _error_feedback(_rbf),
+}
 
 
 def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
-    """Build the paper's closed loop for ``config``.
+    """Build the closed loop of ``config`` with the controller ``controller.kind``.
 
     Parameters
     ----------
     config : Config
         A validated configuration (:func:`drake_fxt.config.load_config`).
     log : bool
-        Add a ``VectorLogSink`` for every signal of :data:`LOGGED`.
+        Add a ``VectorLogSink`` (``log_<signal>``) for every logged signal.
 
     Returns
     -------
     ClosedLoop
-        The diagram (named ``paper_closed_loop``) and handles to its parts.
+        The diagram (named ``<kind>_closed_loop``) and handles to its parts.
     """
-    P = config.controller.params()
-    n = P.n
+    n = config.n
     u_max = config.u_max()
     sc = config.scenario
 
@@ -99,51 +239,38 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
     if plant.num_velocities() != n or plant.num_actuators() != n:
         raise ValueError(f"scenario.q0: has {n} joints but the arm model has "
                          f"{plant.num_velocities()} joints and {plant.num_actuators()} actuators")
-
-    def add(system: LeafSystem, name: str) -> LeafSystem:
-        return builder.AddNamedSystem(name, system)
-
     qd = sc.q_desired
-    desired = add(DesiredTrajectorySource(qd.offset, qd.cos_amplitude, qd.sin_amplitude,
-                                          qd.frequency), "desired_trajectory")
-    controller = add(FixedTimeController(P), "controller")
-    auxiliary = add(AuxiliarySystem(P), "auxiliary_system")
-    adaptive = add(AdaptiveLaws(P), "adaptive_laws")
-    saturation = add(Saturation(-u_max, u_max), "saturation")
-    disturbance = add(Sine(sc.disturbance_amplitude, 1.0, 0.0, n), "disturbance")
-    adder = add(Adder(2, n), "torque_adder")
-
-    def connect(src: LeafSystem, out: str, dst: LeafSystem, inp: str) -> None:
-        builder.Connect(src.GetOutputPort(out), dst.GetInputPort(inp))
-
-    connect(plant, "state", controller, "plant_state")
-    connect(desired, "desired_state", controller, "desired_state")
-    connect(auxiliary, "hbar", controller, "hbar")
-    connect(adaptive, "theta_hat", controller, "theta_hat")
-    connect(adaptive, "tau_hat", controller, "tau_hat")
-    connect(controller, "commanded_torque", saturation, "u0")
-    connect(controller, "commanded_torque", auxiliary, "commanded_torque")
-    connect(saturation, "y0", auxiliary, "applied_torque")
-    connect(controller, "sliding_surface", adaptive, "sliding_surface")
-    connect(plant, "state", adaptive, "plant_state")
-    connect(saturation, "y0", adder, "u0")
-    connect(disturbance, "y0", adder, "u1")
+    desired = builder.AddNamedSystem("desired_trajectory", DesiredTrajectorySource(
+        qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency))
+    block = CONTROLLERS[config.controller.kind](builder, config, plant, desired)
+    saturation = builder.AddNamedSystem("saturation", Saturation(-u_max, u_max))
+    disturbance = builder.AddNamedSystem("disturbance",
+                                         Sine(sc.disturbance_amplitude, 1.0, 0.0, n))
+    adder = builder.AddNamedSystem("torque_adder", Adder(2, n))
+    builder.Connect(block.v, saturation.GetInputPort("u0"))
+    if "auxiliary_system" in block.systems:
+        builder.Connect(saturation.GetOutputPort("y0"),
+                        block.systems["auxiliary_system"].GetInputPort("applied_torque"))
+    builder.Connect(saturation.GetOutputPort("y0"), adder.GetInputPort("u0"))
+    builder.Connect(disturbance.GetOutputPort("y0"), adder.GetInputPort("u1"))
     builder.Connect(adder.get_output_port(), plant.get_actuation_input_port())
 
     loggers: dict[str, VectorLogSink] = {}
     if log:
-        named = {"plant": plant, "desired_trajectory": desired, "controller": controller,
-                 "saturation": saturation, "auxiliary_system": auxiliary,
-                 "adaptive_laws": adaptive, "disturbance": disturbance}
-        for sig_name, sys_name, port_name in LOGGED:
-            port: OutputPort = named[sys_name].GetOutputPort(port_name)
+        ports = {"plant_state": plant.GetOutputPort("state"),
+                 "desired_state": desired.GetOutputPort("desired_state"),
+                 "commanded_torque": block.v,
+                 "applied_torque": saturation.GetOutputPort("y0"), **block.signals}
+        for sig_name, port in ports.items():
             sink = builder.AddNamedSystem(
                 f"log_{sig_name}", VectorLogSink(port.size(), config.output.log_period))
             builder.Connect(port, sink.get_input_port())
             loggers[sig_name] = sink
 
     diagram = builder.Build()
-    diagram.set_name("paper_closed_loop")
-    return ClosedLoop(diagram=diagram, config=config, plant=plant, controller=controller,
-                      auxiliary=auxiliary, adaptive=adaptive, desired=desired,
-                      saturation=saturation, loggers=loggers)
+    diagram.set_name(f"{config.controller.kind}_closed_loop")
+    return ClosedLoop(diagram=diagram, config=config, plant=plant, controller=block.controller,
+                      desired=desired, saturation=saturation,
+                      auxiliary=block.systems.get("auxiliary_system"),
+                      adaptive=block.systems.get("adaptive_laws"), loggers=loggers,
+                      parts={"disturbance": disturbance, "torque_adder": adder, **block.systems})

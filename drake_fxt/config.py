@@ -43,6 +43,19 @@ class DesiredTrajectoryConfig:
 
 
 @dc.dataclass
+class PlantMismatchConfig:
+    """How the simulated arm differs from the model every controller assumes.
+
+    ``link_mass_scale[i]`` scales link i's mass (and, with its unit inertia kept,
+    its rotational inertia); ``payload_mass`` (kg) is a point mass at the tip of
+    link 2.  The defaults are the nominal arm.
+    """
+
+    link_mass_scale: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+    payload_mass: float = 0.0
+
+
+@dc.dataclass
 class ScenarioConfig:
     """The simulated case of Section 4.
 
@@ -57,6 +70,79 @@ class ScenarioConfig:
     u_max: list[float] = dc.field(default_factory=lambda: [50.0])
     disturbance_amplitude: float = 0.3
     q_desired: DesiredTrajectoryConfig = dc.field(default_factory=DesiredTrajectoryConfig)
+    plant_mismatch: PlantMismatchConfig = dc.field(default_factory=PlantMismatchConfig)
+
+
+@dc.dataclass
+class AblationConfig:
+    """Switches for the paper controller's parts (all on: the paper).
+
+    ``auxiliary``: the anti-saturation system (24) (off: hbar = 0);
+    ``prescribed_performance``: the transform (20) (off: S1 = z1, h = 1, Psi = 0);
+    ``adaptation``: the laws (42)-(43) (off: theta_hat = tau_hat = 0);
+    ``fixed_time_surface``: the exponents of (29)-(30) (off: all 1, a linear surface).
+    """
+
+    auxiliary: bool = True
+    prescribed_performance: bool = True
+    adaptation: bool = True
+    fixed_time_surface: bool = True
+
+
+@dc.dataclass
+class ComputedTorqueConfig:
+    """Computed torque through Drake's InverseDynamicsController.
+
+    ``tau = M_model(q)(qdd_d + kd (qd_d - qd) + kp (q_d - q)) + C_model qd + G_model``,
+    with the model's link masses scaled by ``model_mass_scale``.
+    """
+
+    kp: list[float] = dc.field(default_factory=lambda: [100.0, 100.0])
+    kd: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
+    model_mass_scale: float = 1.0
+
+
+@dc.dataclass
+class PdGravityConfig:
+    """PD plus gravity compensation: Drake's PidController and the model's G(q)."""
+
+    kp: list[float] = dc.field(default_factory=lambda: [200.0, 200.0])
+    kd: list[float] = dc.field(default_factory=lambda: [30.0, 30.0])
+
+
+@dc.dataclass
+class SlidingModeConfig:
+    """Classical sliding mode with a boundary layer (Slotine and Li).
+
+    ``s = e_dot + Lambda e``;
+    ``tau = M q_r_ddot + C q_r_dot + G - KD s - K sat(s / boundary_layer)`` with the
+    nominal model.
+    """
+
+    Lambda: list[float] = dc.field(default_factory=lambda: [5.0, 5.0])
+    K: list[float] = dc.field(default_factory=lambda: [5.0, 5.0])
+    KD: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
+    boundary_layer: float = 0.05
+
+
+@dc.dataclass
+class RbfSmcConfig:
+    """Adaptive RBF sliding mode with a full weight matrix (textbook style).
+
+    ``s = e_dot + Lambda e``; ``tau = W^T phi(Z) - Kv s``;
+    ``W_dot_i = -Gamma (phi_i s_i + kappa ||s|| W_i)`` (e-modification), with the
+    paper's RBF grid and widths.
+    """
+
+    Lambda: list[float] = dc.field(default_factory=lambda: [5.0, 5.0])
+    Kv: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
+    Gamma: float = 20.0
+    kappa: float = 0.01
+
+
+#: Controller kinds, selected by ``controller.kind``.
+KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
+         "smc_boundary_layer", "rbf_smc")
 
 
 @dc.dataclass
@@ -106,13 +192,32 @@ class ControllerConfig:
     rbf_centers: list[float] = dc.field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
     U: float = 0.0
     sign_width: float = 0.0
+    kind: str = "paper"
+    ablation: AblationConfig = dc.field(default_factory=AblationConfig)
+    computed_torque: ComputedTorqueConfig = dc.field(default_factory=ComputedTorqueConfig)
+    computed_torque_mismatched: ComputedTorqueConfig = dc.field(
+        default_factory=lambda: ComputedTorqueConfig(model_mass_scale=0.8))
+    pd_gravity: PdGravityConfig = dc.field(default_factory=PdGravityConfig)
+    smc_boundary_layer: SlidingModeConfig = dc.field(default_factory=SlidingModeConfig)
+    rbf_smc: RbfSmcConfig = dc.field(default_factory=RbfSmcConfig)
 
     def params(self) -> ControlParams:
-        """The constants as the NumPy :class:`ControlParams` the math uses."""
+        """The paper controller's constants as the NumPy :class:`ControlParams`.
+
+        With ``ablation.fixed_time_surface`` off, the surface exponents m2, n2,
+        p2, q2 are all 1, so (29)-(30) become the linear surface
+        ``S2 + (Lambda1 + Lambda2) S1 - hbar``.
+        """
+        names = {f.name for f in dc.fields(ControlParams)}
         kw = {}
         for f in dc.fields(self):
+            if f.name not in names:
+                continue
             val = getattr(self, f.name)
             kw[f.name] = np.asarray(val, float) if isinstance(val, list) else val
+        if not self.ablation.fixed_time_surface:
+            kw.update(m2=1, n2=1, p2=1, q2=1)
+        kw["prescribed_performance"] = self.ablation.prescribed_performance
         return ControlParams(**kw)
 
 
@@ -320,6 +425,32 @@ def validate(cfg: Config) -> None:
         val = getattr(c, name)
         _require(val >= 0 and math.isfinite(val), f"controller.{name}",
                  f"must be a finite number >= 0, got {val}")
+    _require(c.kind in KINDS, "controller.kind",
+             f"must be one of {', '.join(KINDS)}; got {c.kind!r}")
+    pm = sc.plant_mismatch
+    _vector(pm, "scenario.plant_mismatch", "link_mass_scale", 2)
+    _require(pm.payload_mass >= 0 and math.isfinite(pm.payload_mass),
+             "scenario.plant_mismatch.payload_mass",
+             f"must be a finite number >= 0 (kg), got {pm.payload_mass}")
+    for block in ("computed_torque", "computed_torque_mismatched"):
+        b = getattr(c, block)
+        for name in ("kp", "kd"):
+            _vector(b, f"controller.{block}", name, n)
+        _require(b.model_mass_scale > 0 and math.isfinite(b.model_mass_scale),
+                 f"controller.{block}.model_mass_scale",
+                 f"must be a finite number > 0, got {b.model_mass_scale}")
+    for name in ("kp", "kd"):
+        _vector(c.pd_gravity, "controller.pd_gravity", name, n)
+    for name in ("Lambda", "K", "KD"):
+        _vector(c.smc_boundary_layer, "controller.smc_boundary_layer", name, n)
+    _require(c.smc_boundary_layer.boundary_layer > 0, "controller.smc_boundary_layer."
+             "boundary_layer", f"must be > 0, got {c.smc_boundary_layer.boundary_layer}")
+    for name in ("Lambda", "Kv"):
+        _vector(c.rbf_smc, "controller.rbf_smc", name, n)
+    for name in ("Gamma", "kappa"):
+        val = getattr(c.rbf_smc, name)
+        _require(val > 0 and math.isfinite(val), f"controller.rbf_smc.{name}",
+                 f"must be a finite number > 0, got {val}")
     _require(o.log_period > 0 and math.isfinite(o.log_period), "output.log_period",
              f"must be a finite number > 0, got {o.log_period}")
     schemes = GetIntegrationSchemes()

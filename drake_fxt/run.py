@@ -18,7 +18,13 @@ from pydrake.systems.framework import Context, EventStatus
 
 from .closed_loop import ClosedLoop, make_closed_loop
 from .config import Config
-from .math.envelope import envelope_bounds, inside_envelope, performance_function
+from .math.baselines import error_surface
+from .math.envelope import (
+    envelope_bounds,
+    inside_envelope,
+    performance_function,
+    transformed_error,
+)
 from .math.trajectory import sinusoidal_reference
 from .systems.paper_systems import EnvelopeViolationError
 
@@ -55,6 +61,8 @@ class RunResult:
 #: Relative distance to an envelope bound (of the envelope's width) below which
 #: an integrator failure is attributed to the envelope: there (20) is singular.
 BOUNDARY_FRACTION = 1e-3
+#: A state component above this magnitude counts as divergence.
+DIVERGED = 1e6
 
 
 def envelope_margin(loop: ClosedLoop, root_context: Context
@@ -84,7 +92,11 @@ def _envelope_text(i: int, t: float, z1: np.ndarray, lo: np.ndarray, hi: np.ndar
 
 
 def envelope_monitor(loop: ClosedLoop):
-    """A Simulator monitor that terminates on leaving (16) or on non-finite state."""
+    """A Simulator monitor that stops on non-finite or diverging state, and on leaving (16).
+
+    The envelope (16) is a hard limit only for the paper controller with its
+    transform (20); other controllers are judged on it by the metrics.
+    """
     reason: dict[str, Any] = {}
 
     def monitor(root_context: Context) -> EventStatus:
@@ -93,6 +105,11 @@ def envelope_monitor(loop: ClosedLoop):
         if not np.all(np.isfinite(x)):
             reason.update(reason=f"state became non-finite at t = {t:.6g} s", time=t)
             return EventStatus.ReachedTermination(loop.diagram, reason["reason"])
+        if np.max(np.abs(x)) > DIVERGED:
+            reason.update(reason=f"state diverged (|x| > {DIVERGED:g}) at t = {t:.6g} s", time=t)
+            return EventStatus.ReachedTermination(loop.diagram, reason["reason"])
+        if not loop.uses_envelope:
+            return EventStatus.Succeeded()
         margin, z1, lo, hi = envelope_margin(loop, root_context)
         if np.any(margin < 0):
             i = int(np.argmin(margin))
@@ -111,7 +128,7 @@ def _diagnose_failure(loop: ClosedLoop, root_context: Context, err: Exception
     t = root_context.get_time()
     margin, z1, lo, hi = envelope_margin(loop, root_context)
     i = int(np.argmin(margin))
-    if margin[i] < BOUNDARY_FRACTION:
+    if loop.uses_envelope and margin[i] < BOUNDARY_FRACTION:
         return "incomplete", (
             f"tracking error of joint {i + 1} reached the boundary of the prescribed envelope (16) "
             f"{_envelope_text(i, t, z1, lo, hi)}, where the transform (20) is singular; "
@@ -119,8 +136,21 @@ def _diagnose_failure(loop: ClosedLoop, root_context: Context, err: Exception
     return "failed", f"integration failed at t = {t:.6g} s: {err}"
 
 
+#: The classical sliding variable s = e_dot + Lambda e is logged as ``s`` for the
+#: controllers that have no surface of their own, with this Lambda.
+S_EQUIVALENT_LAMBDA = 5.0
+
+
 def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    n = loop.config.n
+    """Signals of the run folder from the loggers; z1, S1 and sigma from (16)-(20).
+
+    For controllers without them, ``hbar``, ``theta_hat`` and ``tau_hat`` are
+    zero, ``s`` is ``e_dot + 5 e`` and ``theta_hat`` of the full-weight RBF
+    baseline is ``||W||_F^2 / kN``, the paper's theta read off its weights.
+    """
+    cfg = loop.config
+    n = cfg.n
+    P = cfg.controller.params()
     logs = {k: s.FindLog(context) for k, s in loop.loggers.items()}
     t = logs["plant_state"].sample_times().copy()
     m = len(t)
@@ -129,15 +159,28 @@ def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, 
         d = logs[key].data().T
         return d[:m].copy()  # every logger shares the sample times
 
-    x, d, sig = data("plant_state"), data("desired_state"), data("performance_bound")
+    x, d = data("plant_state"), data("desired_state")
+    q, qdot, q_des, qdot_des = x[:, :n], x[:, n:2 * n], d[:, :n], d[:, n:2 * n]
+    z1 = q - q_des
+    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0].reshape(m, n)
+    zeros = np.zeros((m, n))
+    if "sliding_surface" in logs:
+        s = data("sliding_surface")
+    else:
+        s = error_surface(q, qdot, q_des, qdot_des, S_EQUIVALENT_LAMBDA)
+    if "theta_hat" in logs:
+        theta = data("theta_hat")[:, 0]
+    elif "weight_norm" in logs:
+        theta = data("weight_norm")[:, 0] / P.kN
+    else:
+        theta = np.zeros(m)
     signals = {
-        "q": x[:, :n], "qdot": x[:, n:2 * n],
-        "q_des": d[:, :n], "qdot_des": d[:, n:2 * n], "qddot_des": d[:, 2 * n:],
-        "z1": data("tracking_error"), "S1": data("transformed_error"),
-        "s": data("sliding_surface"), "v": data("commanded_torque"),
-        "u": data("applied_torque"), "hbar": data("hbar"),
-        "sigma_joints": sig, "sigma": sig[:, 0].copy(),
-        "theta_hat": data("theta_hat")[:, 0], "tau_hat": data("tau_hat")[:, 0],
+        "q": q, "qdot": qdot, "q_des": q_des, "qdot_des": qdot_des, "qddot_des": d[:, 2 * n:],
+        "z1": z1, "S1": transformed_error(z1, sigma, P.k1, P.k2), "s": s,
+        "v": data("commanded_torque"), "u": data("applied_torque"),
+        "hbar": data("hbar") if "hbar" in logs else zeros,
+        "sigma_joints": sigma, "sigma": sigma[:, 0].copy(), "theta_hat": theta,
+        "tau_hat": data("tau_hat")[:, 0] if "tau_hat" in logs else np.zeros(m),
     }
     return t, signals
 

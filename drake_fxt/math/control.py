@@ -28,6 +28,8 @@ class ControlParams:
     q3, kN`` (41), ``kd, r1..r4`` (42)-(43), ``k1, k2`` (16),
     ``sigma0, sigma_inf, varpi`` (17), ``eta, rbf_centers`` (14), ``U`` (2).
     ``sign_width`` > 0 replaces sign(x) by tanh(x / sign_width).
+    ``prescribed_performance = False`` (an ablation) drops the transform (20):
+    S1 = z1, h = 1 and Psi = Psi_dot = 0.
     """
 
     M0: Array
@@ -65,6 +67,7 @@ class ControlParams:
     r4: float
     U: float = 0.0
     sign_width: float = 0.0
+    prescribed_performance: bool = True
 
     @property
     def n(self) -> int:
@@ -153,9 +156,12 @@ def controller_signals(
     sigma, sigma_dot, sigma_ddot = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)
     z1 = q - np.asarray(qd, float)
     z2 = qdot - np.asarray(qd_dot, float)
-    S1 = transformed_error(z1, sigma, P.k1, P.k2)
-    h = transform_gain(z1, sigma, P.k1, P.k2)
-    psi, psi_dot = psi_terms(sigma, sigma_dot, sigma_ddot)
+    if P.prescribed_performance:
+        S1 = transformed_error(z1, sigma, P.k1, P.k2)
+        h = transform_gain(z1, sigma, P.k1, P.k2)
+        psi, psi_dot = psi_terms(sigma, sigma_dot, sigma_ddot)
+    else:
+        S1, h, psi, psi_dot = z1, np.ones_like(z1), np.zeros_like(z1), np.zeros_like(z1)
     S2 = s2_error(z1, z2, psi)
     s = sliding_surface(S1, S2, hbar, P.Lambda1, P.Lambda2, P.m2, P.n2, P.p2, P.q2, P.mu)
     rbf_sq = rbf_sq_norm(np.concatenate([q, qdot]), P.rbf_centers, P.eta)

@@ -1,0 +1,208 @@
+"""Every controller on equal terms: ``compare(config, names, out_dir)``.
+
+Each controller runs in the same diagram (plant, ``Saturation`` block,
+disturbance, desired trajectory) and is judged by the same metrics.  A
+controller that fails (leaves its envelope, diverges, raises) is recorded as
+such and the others still run.  Each gets a run folder in the layout of
+``drake-fxt simulate``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import traceback
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .config import KINDS, AblationConfig, Config, ConfigError  # noqa: E402
+from .io import write_figure, write_text  # noqa: E402
+from .math.envelope import envelope_bounds  # noqa: E402
+from .metrics import T_STEADY  # noqa: E402
+from .outputs import run_and_write  # noqa: E402
+from .run import RunResult  # noqa: E402
+
+#: Ablations of the paper controller: name -> the switch that is turned off.
+ABLATIONS = {
+    "paper_no_auxiliary": "auxiliary",
+    "paper_no_prescribed_performance": "prescribed_performance",
+    "paper_no_adaptation": "adaptation",
+    "paper_linear_surface": "fixed_time_surface",
+}
+#: Every name ``--controllers`` accepts, in the default order.
+CONTROLLER_NAMES = ("paper", *ABLATIONS, *[k for k in KINDS if k != "paper"])
+
+#: The plant mismatch of ``--mismatch``: heavier links and a payload at the tip.
+MISMATCH = {"link_mass_scale": [1.2, 1.2], "payload_mass": 0.5}
+
+
+def variant(config: Config, name: str) -> Config:
+    """``config`` with controller ``name`` (a kind or an ablation of the paper's)."""
+    if name not in CONTROLLER_NAMES:
+        raise ConfigError(f"--controllers: unknown controller {name!r}; valid names are "
+                          f"{', '.join(CONTROLLER_NAMES)}")
+    c = config.controller
+    if name in ABLATIONS:
+        ablation = dataclasses.replace(AblationConfig(), **{ABLATIONS[name]: False})
+        c = dataclasses.replace(c, kind="paper", ablation=ablation)
+    else:
+        c = dataclasses.replace(c, kind=name, ablation=AblationConfig())
+    return dataclasses.replace(config, controller=c)
+
+
+def with_mismatch(config: Config) -> Config:
+    """``config`` with the plant of :data:`MISMATCH`."""
+    pm = dataclasses.replace(config.scenario.plant_mismatch, **MISMATCH)
+    return dataclasses.replace(config,
+                               scenario=dataclasses.replace(config.scenario, plant_mismatch=pm))
+
+
+def comparison_row(name: str, res: RunResult, metrics: dict[str, Any]) -> dict[str, Any]:
+    """One row of ``comparison.csv`` from a run's result and metrics."""
+    t, u = res.t, res.signals["u"]
+    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    u2 = float(np.trapezoid(np.sum(u * u, axis=1), t)) if len(t) > 1 else 0.0
+    tv = float(np.sum(np.abs(np.diff(u, axis=0)))) / span if span > 0 else math.nan
+    row = {"controller": name, "status": res.status,
+           "envelope_held": metrics["envelope_held"],
+           "envelope_first_exit_s": metrics["envelope_first_exit_time"],
+           "int_u2_dt": u2, "u_total_variation_per_s": tv, "wall_time_s": res.wall_time,
+           "reason": res.reason or ""}
+    n = u.shape[1]
+    for i in range(n):
+        j = i + 1
+        mz = metrics["max_abs_z1_window"]
+        rz = metrics["rms_z1_window"]
+        row[f"max_abs_z1_j{j}"] = mz[i] if mz else None
+        row[f"rms_z1_j{j}"] = rz[i] if rz else None
+        row[f"settle_0.05_j{j}"] = metrics["settling_time"]["0.05"][i]
+        row[f"settle_0.02_j{j}"] = metrics["settling_time"]["0.02"][i]
+        row[f"saturated_fraction_j{j}"] = metrics["saturated_fraction"][i]
+        row[f"max_abs_v_j{j}"] = metrics["max_abs_v"][i]
+    return row
+
+
+def _failed_row(name: str, err: BaseException) -> dict[str, Any]:
+    return {"controller": name, "status": "failed", "envelope_held": False,
+            "reason": f"{type(err).__name__}: {err}"}
+
+
+COLUMNS = ("controller", "status", "max_abs_z1_j1", "max_abs_z1_j2", "rms_z1_j1", "rms_z1_j2",
+           "settle_0.05_j1", "settle_0.05_j2", "settle_0.02_j1", "settle_0.02_j2",
+           "envelope_held", "envelope_first_exit_s", "saturated_fraction_j1",
+           "saturated_fraction_j2", "int_u2_dt", "u_total_variation_per_s", "max_abs_v_j1",
+           "max_abs_v_j2", "wall_time_s", "reason")
+
+
+def _fmt(x: Any) -> str:
+    if x is None or x == "":
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return "nan" if math.isnan(x) else f"{x:.4g}"
+    return str(x)
+
+
+def render_csv(rows: list[dict[str, Any]]) -> str:
+    """The rows as CSV with :data:`COLUMNS`."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in COLUMNS})
+    return buf.getvalue()
+
+
+def render_markdown(rows: list[dict[str, Any]], title: str) -> str:
+    """The rows as a Markdown table (times in s, torques in N m, errors in rad)."""
+    cols = [c for c in COLUMNS if c != "reason"]
+    lines = [f"# {title}", "", f"Window of max/RMS |z1|: [{T_STEADY:g}, t_final] s.", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
+    notes = [f"- {r['controller']}: {r['reason']}" for r in rows if r.get("reason")]
+    if notes:
+        lines += ["", "Stopped early or failed:", *notes]
+    return "\n".join(lines) + "\n"
+
+
+def overlay_plots(results: dict[str, RunResult], out_dir: Path) -> list[str]:
+    """z1 with the envelope, u, and ||s|| for every controller, one colour each."""
+    if not results:
+        return []
+    any_res = next(iter(results.values()))
+    n = any_res.signals["q"].shape[1]
+    c = any_res.config.controller
+    names = []
+    fig, axes = plt.subplots(n, 1, figsize=(9, 3.2 * n), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        for k, (name, res) in enumerate(results.items()):
+            ax.plot(res.t, res.signals["z1"][:, i], color=f"C{k % 10}", lw=1, label=name)
+        lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
+        ax.plot(any_res.t, hi, "k--", lw=0.8)
+        ax.plot(any_res.t, lo, "k--", lw=0.8, label="envelope (16)")
+        ax.set_yscale("symlog", linthresh=1e-2)
+        ax.set_ylabel(f"z1{i + 1} (rad)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    axes[-1, 0].set_xlabel("t (s)")
+    write_figure(out_dir / "overlay_z1.png", fig)
+    plt.close(fig)
+    names.append("overlay_z1.png")
+
+    fig, axes = plt.subplots(n, 1, figsize=(9, 3.2 * n), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        for k, (name, res) in enumerate(results.items()):
+            ax.plot(res.t, res.signals["u"][:, i], color=f"C{k % 10}", lw=0.8, label=name)
+        ax.set_ylabel(f"u{i + 1} (N m)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    axes[-1, 0].set_xlabel("t (s)")
+    write_figure(out_dir / "overlay_u.png", fig)
+    plt.close(fig)
+    names.append("overlay_u.png")
+
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for k, (name, res) in enumerate(results.items()):
+        ax.semilogy(res.t, np.linalg.norm(res.signals["s"], axis=1) + 1e-12,
+                    color=f"C{k % 10}", lw=0.8, label=name)
+    ax.set_ylabel("||s|| (own surface, or e_dot + 5 e)")
+    ax.set_xlabel("t (s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    write_figure(out_dir / "overlay_s.png", fig)
+    plt.close(fig)
+    names.append("overlay_s.png")
+    return names
+
+
+def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Comparison",
+            progress: bool = False) -> list[dict[str, Any]]:
+    """Run each named controller on ``config`` and write the comparison into ``out_dir``."""
+    out_dir = Path(out_dir)
+    configs = {name: variant(config, name) for name in names}  # bad names fail first
+    rows, results = [], {}
+    for name, cfg in configs.items():
+        if progress:
+            print(f"compare: {name}", flush=True)
+        try:
+            res, metrics = run_and_write(cfg, out_dir / name, progress=progress)
+        except Exception as e:  # record the failure; the others still run
+            traceback.print_exc()
+            rows.append(_failed_row(name, e))
+            continue
+        results[name] = res
+        rows.append(comparison_row(name, res, metrics))
+    write_text(out_dir / "comparison.csv", render_csv(rows))
+    write_text(out_dir / "comparison.md", render_markdown(rows, title))
+    overlay_plots(results, out_dir)
+    return rows

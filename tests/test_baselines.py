@@ -1,0 +1,232 @@
+"""Baseline systems against their math, the ablation switches, and a short comparison."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.controllers import InverseDynamicsController, PidController
+
+from drake_fxt.closed_loop import make_closed_loop
+from drake_fxt.compare import CONTROLLER_NAMES, compare, variant, with_mismatch
+from drake_fxt.config import ConfigError, config_from_yaml_text
+from drake_fxt.math.baselines import (
+    computed_torque,
+    error_surface,
+    pd_gravity,
+    rbf_smc_torque,
+    rbf_smc_weights_dot,
+    scaled_parameters,
+    sliding_mode_boundary_layer,
+)
+from drake_fxt.math.control import controller_signals
+from drake_fxt.math.plant_model import PAPER_P, gravity_vector
+from drake_fxt.math.trajectory import sinusoidal_reference
+from drake_fxt.plant.arm import make_arm_plant, set_arm_parameters
+from drake_fxt.run import simulate
+from drake_fxt.systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
+
+
+def _state(rng):
+    return rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), \
+        rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+
+
+def _feedthrough(system):
+    return {(system.get_input_port(i).get_name(), system.get_output_port(j).get_name()):
+            system.HasDirectFeedthrough(i, j)
+            for i in range(system.num_input_ports()) for j in range(system.num_output_ports())}
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.8])
+def test_inverse_dynamics_controller_is_computed_torque(scale, rng):
+    model = make_arm_plant()
+    mctx = model.CreateDefaultContext()
+    set_arm_parameters(model, mctx, (scale, scale))
+    kp, kd = np.array([400.0, 300.0]), np.array([40.0, 30.0])
+    idc = InverseDynamicsController(model, kp, np.zeros(2), kd, True, mctx)
+    ctx = idc.CreateDefaultContext()
+    for _ in range(5):
+        q, qdot, qd, qd_dot, qd_ddot = _state(rng)
+        idc.get_input_port_estimated_state().FixValue(ctx, np.concatenate([q, qdot]))
+        idc.get_input_port_desired_state().FixValue(ctx, np.concatenate([qd, qd_dot]))
+        idc.get_input_port_desired_acceleration().FixValue(ctx, qd_ddot)
+        np.testing.assert_allclose(
+            idc.get_output_port_generalized_force().Eval(ctx),
+            computed_torque(q, qdot, qd, qd_dot, qd_ddot, kp, kd, scaled_parameters(scale)),
+            atol=1e-9)
+
+
+def test_pd_plus_gravity_parts(rng):
+    kp, kd = np.array([400.0, 300.0]), np.array([40.0, 30.0])
+    pid = PidController(kp, np.zeros(2), kd)
+    model = make_arm_plant()
+    grav = GravityCompensation(model)
+    pctx, gctx = pid.CreateDefaultContext(), grav.CreateDefaultContext()
+    q, qdot, qd, qd_dot, _ = _state(rng)
+    x = np.concatenate([q, qdot])
+    pid.get_input_port_estimated_state().FixValue(pctx, x)
+    pid.get_input_port_desired_state().FixValue(pctx, np.concatenate([qd, qd_dot]))
+    grav.GetInputPort("plant_state").FixValue(gctx, x)
+    g = grav.GetOutputPort("gravity_torque").Eval(gctx)
+    np.testing.assert_allclose(g, gravity_vector(q), atol=1e-9)
+    np.testing.assert_allclose(pid.get_output_port_control().Eval(pctx) + g,
+                               pd_gravity(q, qdot, qd, qd_dot, kp, kd), atol=1e-9)
+
+
+def test_sliding_mode_controller_matches_math(rng):
+    args = (np.array([5.0, 4.0]), np.array([3.0, 2.0]), np.array([20.0, 10.0]), 0.05)
+    sys = SlidingModeController(*args, PAPER_P)
+    ctx = sys.CreateDefaultContext()
+    q, qdot, qd, qd_dot, qd_ddot = _state(rng)
+    sys.GetInputPort("plant_state").FixValue(ctx, np.concatenate([q, qdot]))
+    sys.GetInputPort("desired_state").FixValue(ctx, np.concatenate([qd, qd_dot, qd_ddot]))
+    np.testing.assert_allclose(sys.GetOutputPort("commanded_torque").Eval(ctx),
+                               sliding_mode_boundary_layer(q, qdot, qd, qd_dot, qd_ddot, *args))
+    np.testing.assert_allclose(sys.GetOutputPort("sliding_surface").Eval(ctx),
+                               error_surface(q, qdot, qd, qd_dot, args[0]))
+    ft = _feedthrough(sys)
+    assert all(ft.values())
+
+
+def test_boundary_layer_saturates_the_switching_term():
+    zero = np.zeros(2)
+    big = sliding_mode_boundary_layer(np.array([1.0, 1.0]), zero, zero, zero, zero, [5, 5],
+                                      [3, 3], [0, 0], 0.05, p=np.zeros(5))
+    np.testing.assert_allclose(big, [-3.0, -3.0])  # |s| >> boundary layer: -K sign(s)
+    small = sliding_mode_boundary_layer(np.array([1e-3, 0.0]), zero, zero, zero, zero, [5, 5],
+                                        [3, 3], [0, 0], 0.05, p=np.zeros(5))
+    np.testing.assert_allclose(small, [-3.0 * 5e-3 / 0.05, 0.0])
+
+
+def test_rbf_smc_controller_matches_math(paper_config, rng):
+    c = paper_config.controller
+    sys = RbfSmcController([5.0, 5.0], [20.0, 10.0], 20.0, 0.01, c.rbf_centers, c.eta)
+    ctx = sys.CreateDefaultContext()
+    assert sys.num_continuous_states() == 625 * 2
+    W = rng.normal(0, 0.1, (625, 2))
+    ctx.SetContinuousState(W.T.ravel())
+    q, qdot, qd, qd_dot, qd_ddot = _state(rng)
+    sys.GetInputPort("plant_state").FixValue(ctx, np.concatenate([q, qdot]))
+    sys.GetInputPort("desired_state").FixValue(ctx, np.concatenate([qd, qd_dot, qd_ddot]))
+    s = error_surface(q, qdot, qd, qd_dot, [5.0, 5.0])
+    basis = sys.basis(q, qdot)
+    np.testing.assert_allclose(sys.GetOutputPort("commanded_torque").Eval(ctx),
+                               rbf_smc_torque(s, basis, W, [20.0, 10.0]), rtol=1e-12)
+    Wd = sys.EvalTimeDerivatives(ctx).CopyToVector().reshape(2, 625).T
+    np.testing.assert_allclose(Wd, rbf_smc_weights_dot(s, basis, W, 20.0, 0.01), rtol=1e-12)
+    assert sys.GetOutputPort("weight_norm").Eval(ctx)[0] == pytest.approx(np.sum(W * W))
+    ft = _feedthrough(sys)
+    assert ft[("plant_state", "commanded_torque")] and not ft[("plant_state", "weight_norm")]
+
+
+# ---------------------------------------------------------------- ablations
+def _signals(P, hbar=np.array([0.3, -0.2])):
+    t = 0.7
+    ref = sinusoidal_reference(t, [0.6, 0.3], [0.5, 0], [0, 0.8], [1, 1])
+    q = ref[0] + np.array([0.05, -0.03])
+    return controller_signals(t, q, np.array([0.1, 0.2]), *ref, hbar, 0.4, 0.2, P)
+
+
+def test_prescribed_performance_switch(paper_config):
+    on = paper_config.controller.params()
+    off = variant(paper_config, "paper_no_prescribed_performance").controller.params()
+    a, b = _signals(on), _signals(off)
+    np.testing.assert_array_equal(b.S1, b.z1)
+    np.testing.assert_array_equal(b.h, [1.0, 1.0])
+    assert not np.allclose(a.S1, a.z1) and not np.allclose(a.v, b.v)
+
+
+def test_linear_surface_switch(paper_config):
+    P = variant(paper_config, "paper_linear_surface").controller.params()
+    assert (P.m2, P.n2, P.p2, P.q2) == (1, 1, 1, 1)
+    sg = _signals(P)
+    np.testing.assert_allclose(sg.s, sg.S2 + (P.Lambda1 + P.Lambda2) * sg.S1
+                               - np.array([0.3, -0.2]), rtol=1e-12)
+    assert not np.allclose(sg.v, _signals(paper_config.controller.params()).v)
+
+
+def test_auxiliary_terms_leave_v_when_hbar_is_zero(paper_config):
+    P = paper_config.controller.params()
+    assert not np.allclose(_signals(P).v, _signals(P, hbar=np.zeros(2)).v)
+
+
+@pytest.fixture(scope="module")
+def short_cfg():
+    return config_from_yaml_text("scenario:\n  t_final: 0.3\n")
+
+
+def test_ablated_diagrams_drop_their_systems(short_cfg):
+    loop = make_closed_loop(variant(short_cfg, "paper_no_auxiliary"))
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert "auxiliary_system" not in names and "hbar_zero" in names and loop.auxiliary is None
+    res = simulate(variant(short_cfg, "paper_no_auxiliary"))
+    assert np.all(res.signals["hbar"] == 0.0)
+    res_full = simulate(short_cfg)
+    assert np.abs(res_full.signals["hbar"]).max() > 0.1
+    # without the auxiliary system v is not corrected for the saturation defect
+    assert not np.allclose(res.signals["v"][10:50], res_full.signals["v"][10:50])
+    res = simulate(variant(short_cfg, "paper_no_adaptation"))
+    assert np.all(res.signals["theta_hat"] == 0.0) and np.all(res.signals["tau_hat"] == 0.0)
+    assert res_full.signals["theta_hat"][-1] > 0
+
+
+def test_unknown_controller_name(short_cfg):
+    with pytest.raises(ConfigError, match="valid names are"):
+        variant(short_cfg, "pid")
+
+
+def test_bad_controller_kind_in_config():
+    with pytest.raises(ConfigError, match="controller.kind"):
+        config_from_yaml_text("controller:\n  kind: lqr\n")
+    with pytest.raises(ConfigError, match="controller.pd_gravity.kp"):
+        config_from_yaml_text("controller:\n  pd_gravity: {kp: [1, -1]}\n")
+    with pytest.raises(ConfigError, match="payload_mass"):
+        config_from_yaml_text("scenario:\n  plant_mismatch: {payload_mass: -1}\n")
+
+
+def test_mismatch_changes_the_simulated_plant_only(short_cfg):
+    loop = make_closed_loop(with_mismatch(variant(short_cfg, "computed_torque")))
+    ctx = loop.diagram.CreateDefaultContext()
+    loop.set_initial_conditions(ctx)
+    pctx = loop.plant.GetMyContextFromRoot(ctx)
+    loop.plant.SetPositions(loop.plant.GetMyMutableContextFromRoot(ctx), [0.0, 0.0])
+    g_true = -loop.plant.CalcGravityGeneralizedForces(pctx)
+    g_model = gravity_vector([0.0, 0.0])
+    assert g_true[1] == pytest.approx(1.2 * g_model[1] + 0.5 * 9.8 * 1.0)
+    # the controller's model is still the nominal arm
+    model = loop.parts["model"]
+    mctx = model.CreateDefaultContext()
+    np.testing.assert_allclose(-model.CalcGravityGeneralizedForces(mctx), g_model)
+
+
+def test_short_comparison_has_a_row_per_controller(tmp_path, short_cfg):
+    names = [n for n in CONTROLLER_NAMES if n != "paper_no_auxiliary"]  # the slow, stiff one
+    rows = compare(short_cfg, names, tmp_path)
+    assert [r["controller"] for r in rows] == names
+    assert all(r["status"] == "complete" for r in rows)
+    text = (tmp_path / "comparison.csv").read_text().splitlines()
+    assert len(text) == 1 + len(names) and text[0].startswith("controller,status")
+    for f in ("comparison.md", "overlay_z1.png", "overlay_u.png", "overlay_s.png"):
+        assert (tmp_path / f).stat().st_size > 0
+    for n in names:
+        assert (tmp_path / n / "manifest.json").exists()
+        d = np.load(tmp_path / n / "trajectory.npz")
+        np.testing.assert_allclose(d["z1"], d["q"] - d["q_des"], atol=1e-12)
+        assert np.all(np.abs(d["u"]) <= 50.0)
+
+
+def test_a_failing_controller_is_recorded_and_the_rest_run(tmp_path, short_cfg, monkeypatch):
+    import drake_fxt.compare as cmp
+
+    real = cmp.run_and_write
+
+    def flaky(cfg, out, progress=False):
+        if cfg.controller.kind == "pd_gravity":
+            raise RuntimeError("synthetic failure")
+        return real(cfg, out, progress=progress)
+
+    monkeypatch.setattr(cmp, "run_and_write", flaky)
+    rows = compare(short_cfg, ["pd_gravity", "computed_torque"], tmp_path)
+    assert rows[0]["status"] == "failed" and "synthetic failure" in rows[0]["reason"]
+    assert rows[1]["status"] == "complete"
+    assert "synthetic failure" in (tmp_path / "comparison.md").read_text()
