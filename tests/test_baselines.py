@@ -1,7 +1,5 @@
 """Baseline systems against their math, the ablation switches, and a short comparison."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 from pydrake.systems.controllers import InverseDynamicsController, PidController
@@ -120,11 +118,14 @@ def test_rbf_smc_controller_matches_math(paper_config, rng):
 
 
 # ---------------------------------------------------------------- ablations
-def _signals(P, hbar=np.array([0.3, -0.2])):
+HBAR = (0.3, -0.2)
+
+
+def _signals(P, hbar=HBAR):
     t = 0.7
     ref = sinusoidal_reference(t, [0.6, 0.3], [0.5, 0], [0, 0.8], [1, 1])
     q = ref[0] + np.array([0.05, -0.03])
-    return controller_signals(t, q, np.array([0.1, 0.2]), *ref, hbar, 0.4, 0.2, P)
+    return controller_signals(t, q, np.array([0.1, 0.2]), *ref, np.asarray(hbar), 0.4, 0.2, P)
 
 
 def test_prescribed_performance_switch(paper_config):
