@@ -97,8 +97,8 @@ class ComputedTorqueConfig:
     with the model's link masses scaled by ``model_mass_scale``.
     """
 
-    kp: list[float] = dc.field(default_factory=lambda: [100.0, 100.0])
-    kd: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
+    kp: list[float] = dc.field(default_factory=lambda: [400.0, 400.0])
+    kd: list[float] = dc.field(default_factory=lambda: [40.0, 40.0])
     model_mass_scale: float = 1.0
 
 
@@ -106,8 +106,8 @@ class ComputedTorqueConfig:
 class PdGravityConfig:
     """PD plus gravity compensation: Drake's PidController and the model's G(q)."""
 
-    kp: list[float] = dc.field(default_factory=lambda: [200.0, 200.0])
-    kd: list[float] = dc.field(default_factory=lambda: [30.0, 30.0])
+    kp: list[float] = dc.field(default_factory=lambda: [1600.0, 1600.0])
+    kd: list[float] = dc.field(default_factory=lambda: [80.0, 80.0])
 
 
 @dc.dataclass
@@ -119,10 +119,10 @@ class SlidingModeConfig:
     nominal model.
     """
 
-    Lambda: list[float] = dc.field(default_factory=lambda: [5.0, 5.0])
-    K: list[float] = dc.field(default_factory=lambda: [5.0, 5.0])
+    Lambda: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
+    K: list[float] = dc.field(default_factory=lambda: [10.0, 10.0])
     KD: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
-    boundary_layer: float = 0.05
+    boundary_layer: float = 0.01
 
 
 @dc.dataclass
@@ -134,9 +134,9 @@ class RbfSmcConfig:
     paper's RBF grid and widths.
     """
 
-    Lambda: list[float] = dc.field(default_factory=lambda: [5.0, 5.0])
-    Kv: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
-    Gamma: float = 20.0
+    Lambda: list[float] = dc.field(default_factory=lambda: [2.0, 2.0])
+    Kv: list[float] = dc.field(default_factory=lambda: [30.0, 30.0])
+    Gamma: float = 10.0
     kappa: float = 0.01
 
 

@@ -14,6 +14,9 @@ scenario:
     cos_amplitude: [0.5, 0.0]
     sin_amplitude: [0.0, 0.8]
     frequency: [1.0, 1.0]       # w (rad/s)
+  plant_mismatch:               # the simulated arm against the model controllers assume
+    link_mass_scale: [1.0, 1.0] # link i's mass (and inertia) scale
+    payload_mass: 0.0           # point mass at the tip of link 2 (kg)
 
 controller:
   M0: [2.0, 4.0]                # designed diagonal inertia of (3)
@@ -51,6 +54,35 @@ controller:
   rbf_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]  # 1-D centres; the grid is their 2n-fold product
   U: 0.0                        # bound of |u - v| in (2), (24), (41); the paper gives none
   sign_width: 0.0               # 0: exact sign(); > 0: tanh(x / sign_width)
+  kind: paper                   # paper | computed_torque | computed_torque_mismatched |
+                                # pd_gravity | smc_boundary_layer | rbf_smc
+  ablation:                     # switches of the paper controller (all true: the paper)
+    auxiliary: true             # false: no auxiliary system (24), hbar = 0
+    prescribed_performance: true  # false: S1 = z1, no transform (20)
+    adaptation: true            # false: theta_hat = tau_hat = 0
+    fixed_time_surface: true    # false: exponents of (29)-(30) all 1 (linear surface)
+  # Baselines (docs/baselines.md: sources, gains and the search behind them).
+  computed_torque:              # Drake InverseDynamicsController
+    kp: [400.0, 400.0]
+    kd: [40.0, 40.0]
+    model_mass_scale: 1.0       # the model's link masses against the nominal arm
+  computed_torque_mismatched:
+    kp: [400.0, 400.0]
+    kd: [40.0, 40.0]
+    model_mass_scale: 0.8
+  pd_gravity:                   # Drake PidController + the model's G(q)
+    kp: [1600.0, 1600.0]
+    kd: [80.0, 80.0]
+  smc_boundary_layer:           # Slotine-Li: s = e_dot + Lambda e, K sat(s / boundary_layer)
+    Lambda: [20.0, 20.0]
+    K: [10.0, 10.0]
+    KD: [20.0, 20.0]
+    boundary_layer: 0.01
+  rbf_smc:                      # full-weight RBF: tau = W^T phi(Z) - Kv s
+    Lambda: [2.0, 2.0]
+    Kv: [30.0, 30.0]
+    Gamma: 10.0
+    kappa: 0.01                 # e-modification leakage
 
 simulator:                      # Drake's SimulatorConfig (docs/paper-notes.md, Integration)
   integration_scheme: runge_kutta3
