@@ -137,16 +137,20 @@ def cmd_verify(args: argparse.Namespace) -> int:
         return _error(f"--samples: must be at least 100, got {args.samples}")
     if args.sweep_points < 1:
         return _error(f"--sweep-points: must be at least 1, got {args.sweep_points}")
+    from .verification.report import check_verifiable
+
     if args.run is not None:
         try:
             res = read_run(args.run)
-        except (FileNotFoundError, ConfigError) as e:
+            check_verifiable(res.config)
+        except (FileNotFoundError, ConfigError, ValueError) as e:
             return _error(f"--run: {e}")
         run_dir = args.run
     else:
         try:
             cfg = load_config(args.config)
-        except ConfigError as e:
+            check_verifiable(cfg)
+        except (ConfigError, ValueError) as e:
             return _error(str(e))
         run_dir = Path("runs") / config_name(args.config)
         try:

@@ -254,3 +254,15 @@ def test_full_sweeps_level_off_below_the_tight_bounds(P):
     assert aux[-1] - aux[-5] < 0.1 * aux[-1]  # the last two decades add under 10 %
     assert surf.max() < surface_rates(P).tight
     assert surf[-1] - surf[-5] < 0.05 * surf[-1]
+
+
+def test_verify_refuses_baselines_ablations_and_mismatch(tmp_path, capsys):
+    from drake_fxt.cli import main
+
+    for text, what in [("controller:\n  kind: pd_gravity\n", "controller.kind"),
+                       ("controller:\n  ablation: {adaptation: false}\n", "adaptation"),
+                       ("scenario:\n  plant_mismatch: {payload_mass: 1.0}\n", "plant_mismatch")]:
+        cfg = tmp_path / "c.yaml"
+        cfg.write_text(text)
+        assert main(["verify", "--config", str(cfg)]) == 2
+        assert what in capsys.readouterr().err

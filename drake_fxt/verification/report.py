@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -132,9 +133,30 @@ def _plot_t3(deltas: np.ndarray, T3: np.ndarray, horizon: float, path: Path) -> 
         plt.close(fig)
 
 
+def check_verifiable(cfg: Any) -> None:
+    """Raise ValueError unless the run is the paper controller, whole, on the nominal arm.
+
+    The checks rebuild derivatives from the paper's equations and the paper's
+    closed-form plant (:mod:`drake_fxt.reference`), so they do not apply to
+    baselines, ablations or a mismatched plant.
+    """
+    c, pm = cfg.controller, cfg.scenario.plant_mismatch
+    if c.kind != "paper":
+        raise ValueError(f"controller.kind is {c.kind!r}: verify checks the paper controller's "
+                         "theorems and needs kind 'paper'")
+    off = [f.name for f in fields(c.ablation) if not getattr(c.ablation, f.name)]
+    if off:
+        raise ValueError(f"controller.ablation has {', '.join(off)} switched off: verify needs "
+                         "the whole paper controller")
+    if list(pm.link_mass_scale) != [1.0, 1.0] or pm.payload_mass != 0.0:
+        raise ValueError("scenario.plant_mismatch is set: verify needs the nominal arm, whose "
+                         "closed form its derivatives use")
+
+
 def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_000,
            sweep_points: int = 2, fit_stride: int = 10, seed: int = 0) -> dict[str, Any]:
     """Run every check on ``res``; write the report into ``out_dir`` if given."""
+    check_verifiable(res.config)
     cfg = res.config
     P = cfg.controller.params()
     rng = np.random.default_rng(seed)
