@@ -67,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="comma-separated names (default: all of them): "
                         + ", ".join(_controller_names()))
     c.add_argument("--mismatch", action="store_true",
-                   help="simulate the mismatched plant: link masses x1.2 and a 0.5 kg "
+                   help="simulate the mismatched plant: link masses x1.1 and a 0.1 kg "
                         "payload at the tip; the controllers keep the nominal model")
     c.add_argument("--out", metavar="DIR", type=Path, default=None,
                    help="output folder (default: runs/compare/<config name>[_mismatch]/)")

@@ -41,7 +41,7 @@ ABLATIONS = {
 CONTROLLER_NAMES = ("paper", *ABLATIONS, *[k for k in KINDS if k != "paper"])
 
 #: The plant mismatch of ``--mismatch``: heavier links and a payload at the tip.
-MISMATCH = {"link_mass_scale": [1.2, 1.2], "payload_mass": 0.5}
+MISMATCH = {"link_mass_scale": [1.1, 1.1], "payload_mass": 0.1}
 
 
 def variant(config: Config, name: str) -> Config:
