@@ -201,7 +201,7 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
 
 
 def test_short_comparison_has_a_row_per_controller(tmp_path, short_cfg):
-    names = [n for n in CONTROLLER_NAMES if n != "paper_no_auxiliary"]  # the slow, stiff one
+    names = list(CONTROLLER_NAMES)
     rows = compare(short_cfg, names, tmp_path)
     assert [r["controller"] for r in rows] == names
     assert all(r["status"] == "complete" for r in rows)
