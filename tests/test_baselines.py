@@ -193,7 +193,12 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
     loop.plant.SetPositions(loop.plant.GetMyMutableContextFromRoot(ctx), [0.0, 0.0])
     g_true = -loop.plant.CalcGravityGeneralizedForces(pctx)
     g_model = gravity_vector([0.0, 0.0])
-    assert g_true[1] == pytest.approx(1.2 * g_model[1] + 0.5 * 9.8 * 1.0)
+    from drake_fxt.compare import MISMATCH
+
+    scale, payload = MISMATCH["link_mass_scale"][1], MISMATCH["payload_mass"]
+    # link 2 horizontal: its gravity torque scales, the payload adds m g (1 m lever)
+    assert g_true[1] == pytest.approx(scale * g_model[1] + payload * 9.8 * 1.0)
+    assert scale != 1.0 and payload > 0
     # the controller's model is still the nominal arm
     model = loop.parts["model"]
     mctx = model.CreateDefaultContext()
