@@ -135,42 +135,36 @@ def render_markdown(rows: list[dict[str, Any]], title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _per_joint_overlay(results: dict[str, RunResult], key: str, ylabel: str,
+                       path: Path, envelope: bool = False) -> None:
+    any_res = next(iter(results.values()))
+    n = any_res.signals["q"].shape[1]
+    c = any_res.config.controller
+    fig, axes = plt.subplots(n, 1, figsize=(9, 3.2 * n), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        for k, (name, res) in enumerate(results.items()):
+            ax.plot(res.t, res.signals[key][:, i], color=f"C{k % 10}", lw=0.9, label=name)
+        if envelope:
+            lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
+            ax.plot(any_res.t, hi, "k--", lw=0.8)
+            ax.plot(any_res.t, lo, "k--", lw=0.8, label="envelope (16)")
+            ax.set_yscale("symlog", linthresh=1e-2)
+        ax.set_ylabel(ylabel.format(i + 1))
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    axes[-1, 0].set_xlabel("t (s)")
+    try:
+        write_figure(path, fig)
+    finally:
+        plt.close(fig)
+
+
 def overlay_plots(results: dict[str, RunResult], out_dir: Path) -> list[str]:
     """z1 with the envelope, u, and ||s|| for every controller, one colour each."""
     if not results:
         return []
-    any_res = next(iter(results.values()))
-    n = any_res.signals["q"].shape[1]
-    c = any_res.config.controller
-    names = []
-    fig, axes = plt.subplots(n, 1, figsize=(9, 3.2 * n), sharex=True, squeeze=False)
-    for i, ax in enumerate(axes[:, 0]):
-        for k, (name, res) in enumerate(results.items()):
-            ax.plot(res.t, res.signals["z1"][:, i], color=f"C{k % 10}", lw=1, label=name)
-        lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
-        ax.plot(any_res.t, hi, "k--", lw=0.8)
-        ax.plot(any_res.t, lo, "k--", lw=0.8, label="envelope (16)")
-        ax.set_yscale("symlog", linthresh=1e-2)
-        ax.set_ylabel(f"z1{i + 1} (rad)")
-        ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=2)
-    axes[-1, 0].set_xlabel("t (s)")
-    write_figure(out_dir / "overlay_z1.png", fig)
-    plt.close(fig)
-    names.append("overlay_z1.png")
-
-    fig, axes = plt.subplots(n, 1, figsize=(9, 3.2 * n), sharex=True, squeeze=False)
-    for i, ax in enumerate(axes[:, 0]):
-        for k, (name, res) in enumerate(results.items()):
-            ax.plot(res.t, res.signals["u"][:, i], color=f"C{k % 10}", lw=0.8, label=name)
-        ax.set_ylabel(f"u{i + 1} (N m)")
-        ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=2)
-    axes[-1, 0].set_xlabel("t (s)")
-    write_figure(out_dir / "overlay_u.png", fig)
-    plt.close(fig)
-    names.append("overlay_u.png")
-
+    _per_joint_overlay(results, "z1", "z1{} (rad)", out_dir / "overlay_z1.png", envelope=True)
+    _per_joint_overlay(results, "u", "u{} (N m)", out_dir / "overlay_u.png")
     fig, ax = plt.subplots(figsize=(9, 3.5))
     for k, (name, res) in enumerate(results.items()):
         ax.semilogy(res.t, np.linalg.norm(res.signals["s"], axis=1) + 1e-12,
@@ -179,10 +173,11 @@ def overlay_plots(results: dict[str, RunResult], out_dir: Path) -> list[str]:
     ax.set_xlabel("t (s)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    write_figure(out_dir / "overlay_s.png", fig)
-    plt.close(fig)
-    names.append("overlay_s.png")
-    return names
+    try:
+        write_figure(out_dir / "overlay_s.png", fig)
+    finally:
+        plt.close(fig)
+    return ["overlay_z1.png", "overlay_u.png", "overlay_s.png"]
 
 
 def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Comparison",
