@@ -115,7 +115,7 @@ def test_config_subcommand_prints_loadable_defaults(capsys):
 
 @pytest.mark.skipif(shutil.which("drake-fxt") is None, reason="console script not installed")
 def test_console_script_help():
-    for args in ([], ["simulate"], ["config"], ["diagram"]):
+    for args in ([], ["simulate"], ["verify"], ["compare"], ["config"], ["diagram"]):
         r = subprocess.run(["drake-fxt", *args, "--help"], capture_output=True, text=True)
         assert r.returncode == 0
         assert "usage: drake-fxt" in r.stdout
@@ -156,3 +156,11 @@ def test_interrupted_run_keeps_its_files(tmp_path, signame):
     d = np.load(out / "trajectory.npz")
     assert 0 < d["t"][-1] < 20.0
     assert "trajectory.npz" in man["files"] and "metrics.json" in man["files"]
+
+
+def test_compare_rejects_unknown_controllers(tmp_path, capsys):
+    rc = main(["compare", "--controllers", "paper,lqr", "--out", str(tmp_path / "c")])
+    assert rc == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "lqr" in err and "valid names are" in err
+    assert not (tmp_path / "c").exists()
