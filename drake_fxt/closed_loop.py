@@ -36,6 +36,7 @@ from pydrake.systems.primitives import (
 )
 
 from .config import Config
+from .math.control import ControlParams
 from .math.plant_model import PAPER_P
 from .plant.arm import add_arm, make_arm_plant, set_arm_parameters
 from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
@@ -66,6 +67,7 @@ class ClosedLoop:
     adaptive: AdaptiveLaws | None = None
     loggers: dict[str, VectorLogSink] = field(default_factory=dict)
     parts: dict[str, Any] = field(default_factory=dict)
+    params: ControlParams | None = None
 
     def set_initial_conditions(self, root_context: Context) -> None:
         """Write q(0), qdot(0) and the plant mismatch into ``root_context``.
@@ -127,7 +129,8 @@ def _paper(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
     if ab.adaptation:
         ad = builder.AddNamedSystem("adaptive_laws", AdaptiveLaws(P))
         builder.Connect(ctrl.GetOutputPort("sliding_surface"), ad.GetInputPort("sliding_surface"))
-        builder.Connect(plant.GetOutputPort("state"), ad.GetInputPort("plant_state"))
+        builder.Connect(ctrl.GetOutputPort("regressor_sq_norm"),
+                        ad.GetInputPort("regressor_sq_norm"))
         for name in ("theta_hat", "tau_hat"):
             builder.Connect(ad.GetOutputPort(name), ctrl.GetInputPort(name))
             signals[name] = ad.GetOutputPort(name)
@@ -273,4 +276,5 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
                       desired=desired, saturation=saturation,
                       auxiliary=block.systems.get("auxiliary_system"),
                       adaptive=block.systems.get("adaptive_laws"), loggers=loggers,
-                      parts={"disturbance": disturbance, "torque_adder": adder, **block.systems})
+                      parts={"disturbance": disturbance, "torque_adder": adder, **block.systems},
+                      params=config.controller.params())

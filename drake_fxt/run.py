@@ -73,7 +73,7 @@ def envelope_margin(loop: ClosedLoop, root_context: Context
     envelope's width; it is negative outside.  Uses (17) and (16), the same
     functions as the controller.
     """
-    P = loop.config.controller.params()
+    P = loop.params
     qd_cfg = loop.config.scenario.q_desired
     t = root_context.get_time()
     q = loop.plant.GetPositions(loop.plant.GetMyContextFromRoot(root_context))[:P.n]

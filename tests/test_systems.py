@@ -47,10 +47,10 @@ def test_adaptive_laws_derivatives_and_outputs(P, rng):
     np.testing.assert_array_equal(ctx.get_continuous_state_vector().CopyToVector(), [0, 0])
     ctx.SetContinuousState([0.7, 0.3])
     s, x = rng.normal(size=2), rng.normal(size=4)
-    sys.GetInputPort("sliding_surface").FixValue(ctx, s)
-    sys.GetInputPort("plant_state").FixValue(ctx, x)
-    got = sys.EvalTimeDerivatives(ctx).CopyToVector()
     rbf = rbf_sq_norm(x, P.rbf_centers, P.eta)
+    sys.GetInputPort("sliding_surface").FixValue(ctx, s)
+    sys.GetInputPort("regressor_sq_norm").FixValue(ctx, rbf)
+    got = sys.EvalTimeDerivatives(ctx).CopyToVector()
     np.testing.assert_allclose(got, [
         theta_hat_dot(0.7, s, rbf, P.kN, P.r1, P.r2, P.m3, P.n3, P.p3, P.q3),
         tau_hat_dot(0.3, s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3)], rtol=1e-14)
@@ -90,6 +90,7 @@ def _controller_ctx(P, rng, t=0.8):
 def test_controller_outputs_match_math(P, rng):
     sys, ctx, sg, _ = _controller_ctx(P, rng)
     for port, attr in (("commanded_torque", "v"), ("sliding_surface", "s"),
+                       ("regressor_sq_norm", "rbf_sq"),
                        ("tracking_error", "z1"), ("transformed_error", "S1"),
                        ("performance_bound", "sigma")):
         np.testing.assert_allclose(sys.GetOutputPort(port).Eval(ctx), getattr(sg, attr),

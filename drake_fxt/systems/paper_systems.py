@@ -14,7 +14,6 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValuePro
 from ..math.adaptation import tau_hat_dot, theta_hat_dot
 from ..math.auxiliary import hbar_dot
 from ..math.control import ControllerSignals, ControlParams, controller_signals
-from ..math.rbf import rbf_sq_norm
 from ..math.trajectory import sinusoidal_reference
 
 
@@ -84,8 +83,9 @@ class AuxiliarySystem(LeafSystem):
 class AdaptiveLaws(LeafSystem):
     """The adaptive laws (42)-(43), with continuous state ``[theta_hat, tau_hat]``.
 
-    Inputs ``sliding_surface`` (s) and ``plant_state`` ([q; qdot], the RBF
-    input Z).  Outputs ``theta_hat`` and ``tau_hat`` depend on state only.
+    Inputs ``sliding_surface`` (s) and ``regressor_sq_norm`` (phi_i(Z)^T phi_i(Z)
+    per joint, from the controller, which computes it for (41) anyway).
+    Outputs ``theta_hat`` and ``tau_hat`` depend on state only.
     """
 
     def __init__(self, P: ControlParams, theta0: float = 0.0, tau0: float = 0.0) -> None:
@@ -94,7 +94,7 @@ class AdaptiveLaws(LeafSystem):
         n = P.n
         self.DeclareContinuousState(BasicVector([theta0, tau0]))
         self.s_port = self.DeclareVectorInputPort("sliding_surface", n)
-        self.x_port = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self.r_port = self.DeclareVectorInputPort("regressor_sq_norm", n)
         self.DeclareVectorOutputPort(
             "theta_hat", 1, lambda c, o: o.SetAtIndex(0, c.get_continuous_state_vector()[0]),
             prerequisites_of_calc={self.xc_ticket()})
@@ -107,7 +107,7 @@ class AdaptiveLaws(LeafSystem):
         P = self.P
         theta, tau = context.get_continuous_state_vector().CopyToVector()
         s = self.s_port.Eval(context)
-        rbf_sq = rbf_sq_norm(self.x_port.Eval(context), P.rbf_centers, P.eta)
+        rbf_sq = self.r_port.Eval(context)
         derivatives.get_mutable_vector().SetFromVector([
             theta_hat_dot(theta, s, rbf_sq, P.kN, P.r1, P.r2, P.m3, P.n3, P.p3, P.q3),
             tau_hat_dot(tau, s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3),
@@ -120,6 +120,7 @@ class FixedTimeController(LeafSystem):
     Inputs: ``plant_state`` [q; qdot], ``desired_state`` [q_d; q_d_dot;
     q_d_ddot], ``hbar``, ``theta_hat``, ``tau_hat``.  Outputs:
     ``commanded_torque`` (v, 41), ``sliding_surface`` (s, 29),
+    ``regressor_sq_norm`` (phi_i^T phi_i of (14), per joint),
     ``tracking_error`` (z1), ``transformed_error`` (S1, 20) and
     ``performance_bound`` (sigma, 56).  All outputs depend on time and every
     input; the chain is evaluated once per context in a cache entry.
@@ -141,6 +142,7 @@ class FixedTimeController(LeafSystem):
             ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_signals),
             prerequisites_of_calc=deps)
         for port_name, attr in (("commanded_torque", "v"), ("sliding_surface", "s"),
+                                ("regressor_sq_norm", "rbf_sq"),
                                 ("tracking_error", "z1"), ("transformed_error", "S1"),
                                 ("performance_bound", "sigma")):
             self.DeclareVectorOutputPort(port_name, n, self._make_output(attr),
