@@ -58,3 +58,45 @@ def write_rows(path: str, rows: list[dict]) -> None:
 
 def paper() -> Config:
     return load_config()
+
+
+def run_scipy(cfg: Config, t_final: float, rtol: float) -> dict:
+    """SciPy's RK45 on the NumPy closed loop, logged on the same grid as Drake's runs."""
+    from scipy.integrate import solve_ivp
+
+    from drake_fxt.math.trajectory import sinusoidal_reference
+    from drake_fxt.metrics import T_STEADY, settling_time
+    from drake_fxt.reference import closed_loop_rhs, initial_state
+
+    f = closed_loop_rhs(cfg)
+    calls = [0]
+
+    def rhs(t, x):
+        calls[0] += 1
+        return f(t, x)
+
+    t_eval = np.arange(0.0, t_final + 1e-12, cfg.output.log_period)
+    start = time.perf_counter()
+    with np.errstate(all="ignore"):
+        sol = solve_ivp(rhs, (0.0, t_final), initial_state(cfg), method="RK45", rtol=rtol,
+                        atol=rtol * 1e-3, t_eval=t_eval)
+    wall = time.perf_counter() - start
+    n = cfg.n
+    qd = cfg.scenario.q_desired
+    q_des = np.array([sinusoidal_reference(t, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
+                                           qd.frequency)[0] for t in sol.t])
+    z1 = sol.y[:n].T - q_des
+    win = sol.t >= T_STEADY
+    return {"status": "complete" if sol.status == 0 else "failed", "wall": wall,
+            "t_end": float(sol.t[-1]), "evals": calls[0], "steps": int(sol.t.size),
+            "max_abs_z1": np.abs(z1[win]).max(axis=0).tolist() if win.any() else None,
+            "settle_002": [settling_time(sol.t, z1[:, i], 0.02) for i in range(n)],
+            "settle_005": [settling_time(sol.t, z1[:, i], 0.05) for i in range(n)]}
+
+
+def median_scipy(cfg: Config, t_final: float, repeats: int, rtol: float) -> dict:
+    runs = [run_scipy(cfg, t_final, rtol) for _ in range(repeats)]
+    walls = [r["wall"] for r in runs]
+    out = dict(runs[0])
+    out.update(wall_min=min(walls), wall_median=statistics.median(walls), wall_max=max(walls))
+    return out

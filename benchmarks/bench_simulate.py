@@ -3,15 +3,20 @@
 Each scheme runs the paper config ``--repeats`` times (default 3); the table
 gives min / median / max wall time, derivative evaluations, and max|z1| over
 [5, t_final] against the reference (the first row, the shipped default).
+``--scipy`` adds a plain SciPy ``solve_ivp`` (RK45) integration of the same
+equations (:func:`drake_fxt.reference.closed_loop_rhs`, which calls the same
+math functions), sampled on the same log grid, and the ratio of every row's
+median wall time to it.
 
-    python benchmarks/bench_simulate.py [--t-final 20] [--repeats 3] [--json out.json]
+    python benchmarks/bench_simulate.py [--t-final 20] [--repeats 3] [--scipy]
+        [--only-default] [--json out.json]
 """
 
 from __future__ import annotations
 
 import argparse
 
-from _common import median_runs, paper, rel_change, scheme_config, write_rows
+from _common import median_runs, median_scipy, paper, rel_change, scheme_config, write_rows
 
 SCHEMES = [
     # (label, scheme, max step, error control, accuracy)
@@ -29,13 +34,16 @@ def main() -> None:
     ap.add_argument("--t-final", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    ap.add_argument("--scipy", action="store_true", help="add the SciPy solve_ivp baseline")
+    ap.add_argument("--scipy-rtol", type=float, default=1e-4)
+    ap.add_argument("--only-default", action="store_true", help="time the default scheme only")
     args = ap.parse_args()
     base = paper()
     rows = []
     ref = None
     print(f"{'scheme':42s} {'status':>10s} {'wall min/med/max (s)':>22s} {'s per sim-s':>11s} "
           f"{'evals':>8s} {'max|z1| vs default':>18s}")
-    for label, scheme, h, ec, acc in SCHEMES:
+    for label, scheme, h, ec, acc in (SCHEMES[:1] if args.only_default else SCHEMES):
         r = median_runs(scheme_config(base, scheme, h, ec, acc, args.t_final), args.repeats)
         if ref is None:
             ref = r["max_abs_z1"]
@@ -46,6 +54,20 @@ def main() -> None:
         walls = f"{r['wall_min']:.1f}/{r['wall_median']:.1f}/{r['wall_max']:.1f}"
         print(f"{label:42s} {r['status']:>10s} {walls:>22s} {per:11.2f} {r['evals']:8d} "
               f"{'n/a' if dev is None else f'{100 * dev:.3f}%':>18s}", flush=True)
+    if args.scipy:
+        r = median_scipy(base, args.t_final, args.repeats, args.scipy_rtol)
+        dev = rel_change(r["max_abs_z1"], ref)
+        rows.append(dict(label=f"scipy solve_ivp RK45 rtol {args.scipy_rtol:g}", scheme="scipy",
+                         wall_per_sim_second=r["wall_median"] / args.t_final,
+                         max_abs_z1_rel_dev=dev, **r))
+        print(f"{rows[-1]['label']:42s} {r['status']:>10s} "
+              f"{r['wall_min']:.1f}/{r['wall_median']:.1f}/{r['wall_max']:.1f}".ljust(76)
+              + f"{r['wall_median'] / args.t_final:11.2f} {r['evals']:8d} "
+              f"{'n/a' if dev is None else f'{100 * dev:.3f}%':>18s}", flush=True)
+        for row in rows:
+            row["ratio_to_scipy"] = r["wall_median"] / row["wall_median"]
+        print("speed-up against SciPy (median / median): " + ", ".join(
+            f"{row['label']}: {row['ratio_to_scipy']:.2f}x" for row in rows))
     if args.json:
         write_rows(args.json, rows)
 
