@@ -164,3 +164,19 @@ def test_compare_rejects_unknown_controllers(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "lqr" in err and "valid names are" in err
     assert not (tmp_path / "c").exists()
+
+
+def test_committed_diagram_is_current(paper_config):
+    import re
+
+    from drake_fxt.closed_loop import make_closed_loop
+    from drake_fxt.diagram import diagram_dot
+
+    committed = Path(__file__).resolve().parents[1] / "diagrams" / "paper_closed_loop.dot"
+
+    def norm(text):  # system ids differ between builds; the structure must not
+        return sorted(re.sub(r"\d+", "#", line) for line in text.splitlines())
+
+    fresh = diagram_dot(make_closed_loop(paper_config, log=False).diagram)
+    assert norm(committed.read_text()) == norm(fresh), \
+        "diagrams/ is stale: run 'drake-fxt diagram --out diagrams'"
