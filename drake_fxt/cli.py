@@ -21,7 +21,8 @@ def _parser() -> argparse.ArgumentParser:
         prog="drake-fxt",
         description="The adaptive neural fixed-time sliding mode controller (with input "
                     "saturation and prescribed constraints) as Drake systems.",
-        epilog="Exit codes: 0 ok, 2 bad usage/config, 3 run incomplete, 4 run failed.")
+        epilog="Exit codes: 0 ok, 2 bad usage/config, 3 run incomplete (or interrupted), "
+               "4 run failed (compare: a controller raised).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     s = sub.add_parser("simulate", help="run a scenario and write a run folder",
@@ -115,6 +116,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
         return EXIT_INCOMPLETE
+    except OSError as e:
+        return _error(f"--out: cannot write {out}: {e}")
     if not args.quiet:
         print("\n".join(summary_lines(metrics)))
     print(f"run folder: {out}/ ({res.status})")
@@ -158,11 +161,16 @@ def cmd_verify(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             print(f"drake-fxt: interrupted; see {run_dir}/manifest.json", file=sys.stderr)
             return EXIT_INCOMPLETE
+        except OSError as e:
+            return _error(f"cannot write {run_dir}: {e}")
     if res.status != "complete":
         print(f"drake-fxt: warning: the run is {res.status} ({res.reason}); checking the "
               f"{len(res.t)} samples it has", file=sys.stderr)
     out = args.out if args.out is not None else Path(run_dir) / "verification"
-    verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points)
+    try:
+        verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points)
+    except OSError as e:
+        return _error(f"--out: cannot write {out}: {e}")
     print(f"verification: {out}/verification.md")
     return EXIT_OK
 
@@ -187,12 +195,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
         cfg = with_mismatch(cfg)
     out = args.out if args.out is not None else Path("runs") / "compare" / tag
     title = f"Comparison: {tag} ({'mismatched' if args.mismatch else 'nominal'} plant)"
-    rows = compare(cfg, names, out, title=title, progress=not args.quiet)
+    try:
+        rows = compare(cfg, names, out, title=title, progress=not args.quiet)
+    except KeyboardInterrupt as e:
+        print(f"drake-fxt: {e}", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    except OSError as e:
+        return _error(f"--out: cannot write {out}: {e}")
     print(f"comparison: {out}/comparison.md")
     bad = [r["controller"] for r in rows if r["status"] != "complete"]
     if bad:
         print(f"drake-fxt: not complete: {', '.join(bad)}", file=sys.stderr)
-    return EXIT_OK
+    # A controller that stops early is a result; one that raised is a failure of the run.
+    return EXIT_FAILED if any(r["status"] == "failed" for r in rows) else EXIT_OK
 
 
 def cmd_config(args: argparse.Namespace) -> int:

@@ -3,7 +3,8 @@
 Data flow of the paper controller (every port connected by name)::
 
     desired_trajectory --desired_state--> controller
-    plant --state--> controller, adaptive_laws
+    plant --state--> controller
+    controller --regressor_sq_norm (phi^T phi)--> adaptive_laws
     auxiliary_system --hbar--> controller
     adaptive_laws --theta_hat, tau_hat--> controller
     controller --commanded_torque (v)--> saturation --applied_torque (u)--> torque_adder

@@ -13,7 +13,7 @@ import csv
 import dataclasses
 import io
 import math
-import traceback
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,12 @@ MISMATCH = {"link_mass_scale": [1.1, 1.1], "payload_mass": 0.1}
 
 
 def variant(config: Config, name: str) -> Config:
-    """``config`` with controller ``name`` (a kind or an ablation of the paper's)."""
+    """``config`` with controller ``name`` (a kind or an ablation of the paper's).
+
+    The name decides the controller entirely: ``paper`` is the whole paper
+    controller and each ablation switches off exactly one part, whatever
+    ``controller.ablation`` says in ``config``; gains and the other blocks are kept.
+    """
     if name not in CONTROLLER_NAMES:
         raise ConfigError(f"--controllers: unknown controller {name!r}; valid names are "
                           f"{', '.join(CONTROLLER_NAMES)}")
@@ -191,13 +196,22 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
             print(f"compare: {name}", flush=True)
         try:
             res, metrics = run_and_write(cfg, out_dir / name, progress=progress)
+        except KeyboardInterrupt:  # keep what has finished, then stop
+            rows.append({"controller": name, "status": "incomplete", "envelope_held": False,
+                         "reason": "interrupted by the user"})
+            interrupted = True
+            break
         except Exception as e:  # record the failure; the others still run
-            traceback.print_exc()
+            print(f"compare: {name} failed: {type(e).__name__}: {e}", file=sys.stderr)
             rows.append(_failed_row(name, e))
             continue
         results[name] = res
         rows.append(comparison_row(name, res, metrics))
+    else:
+        interrupted = False
     write_text(out_dir / "comparison.csv", render_csv(rows))
     write_text(out_dir / "comparison.md", render_markdown(rows, title))
     overlay_plots(results, out_dir)
+    if interrupted:
+        raise KeyboardInterrupt(f"compare interrupted; partial results in {out_dir}")
     return rows

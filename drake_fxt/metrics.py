@@ -27,13 +27,19 @@ def settling_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | N
 
 
 def compute_metrics(res: RunResult) -> dict[str, Any]:
-    """Metrics of ``metrics.json`` (see the README for each key)."""
+    """Metrics of ``metrics.json`` (see the README for each key).
+
+    For a run that stopped early, the window ends at its last sample and the
+    settling times are None.
+    """
     cfg = res.config
     P = cfg.controller.params()
     t, sg = res.t, res.signals
     z1 = sg["z1"]
     n = z1.shape[1]
     t_final = float(cfg.scenario.t_final)
+    complete = res.status == "complete"
+    t_last = float(t[-1]) if len(t) else 0.0
     win = t >= T_STEADY
     u_max = cfg.u_max()
     inside = inside_envelope(z1, sg["sigma_joints"], P.k1, P.k2)
@@ -42,11 +48,12 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
     out: dict[str, Any] = {
         "status": res.status,
         "t_end": res.t_end,
-        "window": [T_STEADY, t_final],
+        "window": [T_STEADY, t_final if complete else t_last],
         "max_abs_z1_window": np.abs(z1[win]).max(axis=0).tolist() if win.any() else None,
         "rms_z1_window": np.sqrt(np.mean(z1[win] ** 2, axis=0)).tolist() if win.any() else None,
+        # A run that stopped early has not shown that it stays settled: None.
         "settling_time": {
-            str(th): [settling_time(t, z1[:, i], th) for i in range(n)]
+            str(th): [settling_time(t, z1[:, i], th) if complete else None for i in range(n)]
             for th in SETTLE_THRESHOLDS
         },
         "envelope_held": bool(ok_rows.all()) and res.status == "complete",

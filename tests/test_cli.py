@@ -102,6 +102,8 @@ def test_run_leaving_the_envelope_is_incomplete(tmp_path, capsys):
     assert (out / "trajectory.npz").exists() and (out / "metrics.json").exists()
     m = json.loads((out / "metrics.json").read_text())
     assert m["envelope_held"] is False
+    assert m["settling_time"]["0.05"] == [None, None]  # stopped early: not shown to settle
+    assert m["window"][1] < 3.0
     assert "incomplete" in capsys.readouterr().err
 
 
@@ -180,3 +182,25 @@ def test_committed_diagram_is_current(paper_config):
     fresh = diagram_dot(make_closed_loop(paper_config, log=False).diagram)
     assert norm(committed.read_text()) == norm(fresh), \
         "diagrams/ is stale: run 'drake-fxt diagram --out diagrams'"
+
+
+def test_unwritable_out_is_a_clean_error(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    cfg = tmp_path / "short.yaml"
+    cfg.write_text("scenario:\n  t_final: 0.1\n")
+    rc = main(["simulate", "--config", str(cfg), "--out", str(blocker / "run"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "cannot write" in err and "Traceback" not in err
+
+
+def test_compare_exit_code_when_a_controller_raises(tmp_path, monkeypatch):
+    import drake_fxt.compare as cmp
+
+    def boom(cfg, out, progress=False):
+        raise RuntimeError("synthetic")
+
+    monkeypatch.setattr(cmp, "run_and_write", boom)
+    rc = main(["compare", "--controllers", "pd_gravity", "--out", str(tmp_path), "--quiet"])
+    assert rc == 4
+    assert "synthetic" in (tmp_path / "comparison.md").read_text()
