@@ -16,6 +16,16 @@ from pathlib import Path
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
 
 
+def _add_config(p: argparse.ArgumentParser, text: str) -> None:
+    p.add_argument("--config", metavar="FILE", type=Path, default=None,
+                   help=f"{text} (default: the shipped paper config)")
+
+
+def _add_out_quiet(p: argparse.ArgumentParser, out_text: str, quiet_text: str) -> None:
+    p.add_argument("--out", metavar="DIR", type=Path, default=None, help=out_text)
+    p.add_argument("--quiet", action="store_true", help=quiet_text)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="drake-fxt",
@@ -29,12 +39,9 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run the scenario with Drake's Simulator and write "
                                    "trajectory.npz, metrics.json, config.yaml, manifest.json, "
                                    "fig01..fig12 PNGs and diagram.svg to the output folder.")
-    s.add_argument("--config", metavar="FILE", type=Path, default=None,
-                   help="YAML config; absent keys take the paper's defaults "
-                        "(default: the shipped paper config)")
-    s.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="output folder (default: runs/<config name>/)")
-    s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    _add_config(s, "YAML config; absent keys take the paper's defaults")
+    _add_out_quiet(s, "output folder (default: runs/<config name>/)",
+                   "no progress bar and no summary")
 
     v = sub.add_parser("verify", help="check the paper's Lyapunov inequalities and bounds",
                        description="Check the settling-time bounds T1-T3 (printed, corrected, "
@@ -62,17 +69,15 @@ def _parser() -> argparse.ArgumentParser:
                                    "baselines in the same diagram (plant, saturation, "
                                    "disturbance, trajectory); write comparison.csv, "
                                    "comparison.md, overlay plots and one run folder each.")
-    c.add_argument("--config", metavar="FILE", type=Path, default=None,
-                   help="YAML config (default: the shipped paper config)")
+    _add_config(c, "YAML config")
     c.add_argument("--controllers", metavar="LIST", default=None,
                    help="comma-separated names (default: all of them): "
                         + ", ".join(_controller_names()))
     c.add_argument("--mismatch", action="store_true",
                    help="simulate the mismatched plant: link masses x1.1 and a 0.1 kg "
                         "payload at the tip; the controllers keep the nominal model")
-    c.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="output folder (default: runs/compare/<config name>[_mismatch]/)")
-    c.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_out_quiet(c, "output folder (default: runs/compare/<config name>[_mismatch]/)",
+                   "no progress output")
 
     sub.add_parser("config", help="print the default (paper) config as YAML",
                    description="Print the shipped paper config, to copy and edit.")
@@ -80,8 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("diagram", help="export the closed-loop diagram (.dot and .svg)",
                        description="Write <name>.dot and <name>.svg of the closed-loop "
                                    "diagram built from the config.")
-    d.add_argument("--config", metavar="FILE", type=Path, default=None,
-                   help="YAML config (default: the shipped paper config)")
+    _add_config(d, "YAML config")
     d.add_argument("--out", metavar="DIR", type=Path, default=Path("diagrams"),
                    help="output folder (default: diagrams/)")
     d.add_argument("--name", default="paper_closed_loop",

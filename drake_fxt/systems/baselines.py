@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
 
 from ..math.baselines import (
     error_surface,
@@ -97,6 +98,12 @@ class RbfSmcController(_ErrorFeedback):
         self.p = self._grid.shape[0]
         self.DeclareContinuousState(self.p * n)
         deps = {self.x_port.ticket(), self.d_port.ticket()}
+        # s and phi_i(Z) serve both the torque and W_dot: computed once per context
+        self._s_basis = self.DeclareCacheEntry(
+            "surface_and_basis",
+            ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                          calc=lambda c, v: v.set_value(self._calc_s_and_basis(c))),
+            prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("commanded_torque", n, self._calc_tau,
                                      prerequisites_of_calc=deps | {self.xc_ticket()})
         self.DeclareVectorOutputPort("sliding_surface", n, self._calc_s,
@@ -116,17 +123,19 @@ class RbfSmcController(_ErrorFeedback):
         Z = np.concatenate([q, qdot])
         return [rbf_basis(Z, self._grid, float(e)) for e in self._eta]
 
-    def _s_and_basis(self, context: Context) -> tuple[np.ndarray, list[np.ndarray]]:
+    def _calc_s_and_basis(self, context: Context) -> tuple[np.ndarray, list[np.ndarray]]:
         q, qdot, qd, qd_dot, _ = self._inputs(context)
         return error_surface(q, qdot, qd, qd_dot, self._Lambda), self.basis(q, qdot)
+
+    def _s_and_basis(self, context: Context) -> tuple[np.ndarray, list[np.ndarray]]:
+        return self._s_basis.Eval(context)
 
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         s, basis = self._s_and_basis(context)
         output.SetFromVector(rbf_smc_torque(s, basis, self.weights(context), self._Kv))
 
     def _calc_s(self, context: Context, output: BasicVector) -> None:
-        q, qdot, qd, qd_dot, _ = self._inputs(context)
-        output.SetFromVector(error_surface(q, qdot, qd, qd_dot, self._Lambda))
+        output.SetFromVector(self._s_and_basis(context)[0])
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
         """W_dot of :func:`drake_fxt.math.baselines.rbf_smc_weights_dot`."""
