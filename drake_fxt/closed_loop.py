@@ -26,7 +26,14 @@ from typing import Any
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.controllers import InverseDynamicsController, PidController
-from pydrake.systems.framework import Context, Diagram, DiagramBuilder, LeafSystem, OutputPort
+from pydrake.systems.framework import (
+    Context,
+    Diagram,
+    DiagramBuilder,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+)
 from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
@@ -40,7 +47,9 @@ from .config import Config
 from .math.control import ControlParams
 from .math.plant_model import PAPER_P
 from .plant.arm import add_arm, make_arm_plant, set_arm_parameters
+from .compiled import Trajectory
 from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
+from .systems.compiled import CompiledFixedTimeController
 from .systems.paper_systems import (
     AdaptiveLaws,
     AuxiliarySystem,
@@ -98,6 +107,8 @@ class _Block:
     v: OutputPort
     signals: dict[str, OutputPort]
     systems: dict[str, Any]
+    #: The input that reads the saturated torque u, if the block has one.
+    u_input: InputPort | None = None
 
 
 def _model_plant(mass_scale: float) -> tuple[MultibodyPlant, Context]:
@@ -109,6 +120,36 @@ def _model_plant(mass_scale: float) -> tuple[MultibodyPlant, Context]:
 
 def _paper(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
            desired: LeafSystem) -> _Block:
+    if config.controller.implementation == "compiled":
+        return _paper_compiled(builder, config, plant)
+    return _paper_reference(builder, config, plant, desired)
+
+
+def _paper_compiled(builder: DiagramBuilder, config: Config, plant: MultibodyPlant) -> _Block:
+    """The fused compiled controller; its state is split into hbar, theta_hat, tau_hat."""
+    P = config.controller.params()
+    n = P.n
+    ab = config.controller.ablation
+    qd = config.scenario.q_desired
+    ctrl = builder.AddNamedSystem("controller", CompiledFixedTimeController(
+        P, Trajectory(qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency),
+        auxiliary=ab.auxiliary, adaptation=ab.adaptation))
+    builder.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("plant_state"))
+    split = builder.AddNamedSystem("controller_state_split", Demultiplexer([n, 1, 1]))
+    builder.Connect(ctrl.GetOutputPort("controller_state"), split.get_input_port())
+    signals = {"sliding_surface": ctrl.GetOutputPort("sliding_surface")}
+    if ab.auxiliary:
+        signals["hbar"] = split.get_output_port(0)
+    if ab.adaptation:
+        signals["theta_hat"] = split.get_output_port(1)
+        signals["tau_hat"] = split.get_output_port(2)
+    return _Block(ctrl, ctrl.GetOutputPort("commanded_torque"), signals,
+                  {"controller_state_split": split}, ctrl.GetInputPort("applied_torque"))
+
+
+def _paper_reference(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
+                     desired: LeafSystem) -> _Block:
+    """One NumPy system per equation group: controller, auxiliary system, adaptive laws."""
     P = config.controller.params()
     n = P.n
     ab = config.controller.ablation
@@ -140,7 +181,8 @@ def _paper(builder: DiagramBuilder, config: Config, plant: MultibodyPlant,
         for name in ("theta_hat", "tau_hat"):
             zero = builder.AddNamedSystem(f"{name}_zero", ConstantVectorSource([0.0]))
             builder.Connect(zero.get_output_port(), ctrl.GetInputPort(name))
-    return _Block(ctrl, ctrl.GetOutputPort("commanded_torque"), signals, systems)
+    u_input = systems["auxiliary_system"].GetInputPort("applied_torque") if ab.auxiliary else None
+    return _Block(ctrl, ctrl.GetOutputPort("commanded_torque"), signals, systems, u_input)
 
 
 def _split_desired(builder: DiagramBuilder, desired: LeafSystem, n: int) -> Demultiplexer:
@@ -252,9 +294,8 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
                                          Sine(sc.disturbance_amplitude, 1.0, 0.0, n))
     adder = builder.AddNamedSystem("torque_adder", Adder(2, n))
     builder.Connect(block.v, saturation.GetInputPort("u0"))
-    if "auxiliary_system" in block.systems:
-        builder.Connect(saturation.GetOutputPort("y0"),
-                        block.systems["auxiliary_system"].GetInputPort("applied_torque"))
+    if block.u_input is not None:
+        builder.Connect(saturation.GetOutputPort("y0"), block.u_input)
     builder.Connect(saturation.GetOutputPort("y0"), adder.GetInputPort("u0"))
     builder.Connect(disturbance.GetOutputPort("y0"), adder.GetInputPort("u1"))
     builder.Connect(adder.get_output_port(), plant.get_actuation_input_port())

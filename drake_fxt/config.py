@@ -140,6 +140,8 @@ class RbfSmcConfig:
     kappa: float = 0.01
 
 
+#: Implementations of the paper controller, selected by ``controller.implementation``.
+IMPLEMENTATIONS = ("compiled", "reference")
 #: Controller kinds, selected by ``controller.kind``.
 KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
          "smc_boundary_layer", "rbf_smc")
@@ -155,6 +157,9 @@ class ControllerConfig:
     and ``rbf_centers`` the 1-D centres whose ``2n``-fold product is the RBF
     grid (14); ``U`` is the bound of ``|u - v|`` in (2), (24), (41);
     ``sign_width > 0`` replaces sign(x) by tanh(x / sign_width).
+    ``implementation`` (kind ``paper`` only): ``compiled`` runs the fused C
+    chain of :mod:`drake_fxt.compiled` in one system, ``reference`` one NumPy
+    system per equation group (docs/performance.md); the two give the same run.
     """
 
     M0: list[float] = dc.field(default_factory=lambda: [2.0, 4.0])
@@ -193,6 +198,7 @@ class ControllerConfig:
     U: float = 0.0
     sign_width: float = 0.0
     kind: str = "paper"
+    implementation: str = "compiled"
     ablation: AblationConfig = dc.field(default_factory=AblationConfig)
     computed_torque: ComputedTorqueConfig = dc.field(default_factory=ComputedTorqueConfig)
     computed_torque_mismatched: ComputedTorqueConfig = dc.field(
@@ -427,6 +433,8 @@ def validate(cfg: Config) -> None:
                  f"must be a finite number >= 0, got {val}")
     _require(c.kind in KINDS, "controller.kind",
              f"must be one of {', '.join(KINDS)}; got {c.kind!r}")
+    _require(c.implementation in IMPLEMENTATIONS, "controller.implementation",
+             f"must be one of {', '.join(IMPLEMENTATIONS)}; got {c.implementation!r}")
     pm = sc.plant_mismatch
     _vector(pm, "scenario.plant_mismatch", "link_mass_scale", 2)
     _require(pm.payload_mass >= 0 and math.isfinite(pm.payload_mass),

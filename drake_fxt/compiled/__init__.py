@@ -1,0 +1,127 @@
+"""The compiled hot path: the paper controller's chain (17)-(43) fused in C.
+
+``_fxt.c`` is a second form of the equations of :mod:`drake_fxt.math`,
+written for speed: one pass, shared subexpressions computed once, no
+allocation.  ``tests/test_compiled.py`` checks that it agrees with the NumPy
+reference to 1e-12 on random inputs, function by function and for the whole
+chain.  The Drake system built on it is
+:class:`drake_fxt.systems.compiled.CompiledFixedTimeController`.
+
+Signals of one evaluation (:func:`evaluate`, ``out`` of :data:`OUT_SIZE`):
+``v, s, z1, S1, sigma, rbf_sq, q_d, q_d_dot, q_d_ddot, hbar_dot`` (n each),
+then ``theta_hat_dot, tau_hat_dot``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..math.control import ControlParams
+
+try:
+    from . import _fxt
+except ImportError as e:  # pragma: no cover - only without a build
+    _fxt = None
+    _IMPORT_ERROR: ImportError | None = e
+else:
+    _IMPORT_ERROR = None
+
+Array = NDArray[np.float64]
+
+#: Per-joint parameter vectors, in the order of ``enum V_*`` in ``_fxt.c``.
+VECTORS = ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2",
+           "sigma0", "sigma_inf", "varpi", "eta",
+           "qd_offset", "qd_cos_amplitude", "qd_sin_amplitude", "qd_frequency")
+#: Scalars, in the order of ``enum S_*`` in ``_fxt.c``.
+SCALARS = ("m1", "n1", "p1", "q1", "m2", "n2", "p2", "q2", "m3", "n3", "p3", "q3",
+           "mu", "kN", "kd", "r1", "r2", "r3", "r4", "U", "sign_width",
+           "prescribed_performance", "auxiliary", "adaptation")
+#: Output blocks of n values, in the order of ``enum O_*``; two scalars follow.
+OUTPUTS = ("v", "s", "z1", "S1", "sigma", "rbf_sq", "q_d", "q_d_dot", "q_d_ddot", "hbar_dot")
+
+
+def require_extension():
+    """The compiled module, or an ImportError that says how to get it."""
+    if _fxt is None:
+        raise ImportError(
+            "drake_fxt.compiled._fxt is not built (it needs a C compiler and the Python "
+            "headers; reinstall with `python -m pip install -e .`), or set "
+            "controller.implementation: reference") from _IMPORT_ERROR
+    if (_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT) != (len(VECTORS), len(SCALARS), len(OUTPUTS)):
+        raise ImportError("drake_fxt.compiled._fxt does not match this package's layout; "
+                          "rebuild it with `python -m pip install -e .`")
+    return _fxt
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The sinusoidal reference of :func:`drake_fxt.math.trajectory.sinusoidal_reference`."""
+
+    offset: ArrayLike
+    cos_amplitude: ArrayLike
+    sin_amplitude: ArrayLike
+    frequency: ArrayLike
+
+
+def pack_params(P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = True,
+                adaptation: bool = True) -> Array:
+    """The flat parameter vector that ``_fxt.evaluate`` reads.
+
+    ``auxiliary = False`` freezes hbar at zero (the reference path's constant
+    zero source); ``adaptation = False`` freezes theta_hat and tau_hat at zero.
+    """
+    ext = require_extension()
+    n = P.n
+    if n > ext.MAX_JOINTS:
+        raise ValueError(f"controller.M0: the compiled path supports at most "
+                         f"{ext.MAX_JOINTS} joints, got {n}")
+    centres = np.asarray(P.rbf_centers, float).ravel()
+    traj = {"qd_offset": trajectory.offset, "qd_cos_amplitude": trajectory.cos_amplitude,
+            "qd_sin_amplitude": trajectory.sin_amplitude, "qd_frequency": trajectory.frequency}
+    blocks = []
+    for name in VECTORS:
+        val = traj[name] if name in traj else getattr(P, name)
+        arr = np.broadcast_to(np.asarray(val, float), (n,))
+        blocks.append(arr)
+    extra = {"auxiliary": auxiliary, "adaptation": adaptation}
+    scal = [float(extra[k]) if k in extra else float(getattr(P, k)) for k in SCALARS]
+    return np.concatenate([[float(n), float(centres.size)], *blocks, scal, centres])
+
+
+@dataclass(frozen=True)
+class CompiledSignals:
+    """The named results of one :func:`evaluate` call (copies)."""
+
+    values: dict[str, Array]
+    theta_hat_dot: float
+    tau_hat_dot: float
+    outside_joint: int
+
+    def __getitem__(self, key: str) -> Array:
+        return self.values[key]
+
+
+def out_size(n: int) -> int:
+    """Length of the ``out`` buffer for ``n`` joints."""
+    return len(OUTPUTS) * n + 2
+
+
+def evaluate(params: Array, t: float, x: ArrayLike, xc: ArrayLike,
+             u: ArrayLike | None = None) -> CompiledSignals:
+    """One call of the compiled chain, unpacked by name (for tests and analysis).
+
+    ``x = [q; qdot]``, ``xc = [hbar; theta_hat; tau_hat]``; with ``u`` the
+    derivatives ``hbar_dot`` (24), ``theta_hat_dot`` (42), ``tau_hat_dot`` (43)
+    are filled in as well.
+    """
+    ext = require_extension()
+    n = int(params[0])
+    out = np.full(out_size(n), np.nan)
+    bad = ext.evaluate(params, float(t), np.ascontiguousarray(x, float),
+                       np.ascontiguousarray(xc, float),
+                       None if u is None else np.ascontiguousarray(u, float), out)
+    vals = {name: out[k * n:(k + 1) * n].copy() for k, name in enumerate(OUTPUTS)}
+    return CompiledSignals(vals, float(out[-2]), float(out[-1]), int(bad))
