@@ -46,10 +46,11 @@ from pydrake.systems.primitives import (
 from .config import Config
 from .math.control import ControlParams
 from .math.plant_model import PAPER_P
-from .plant.arm import add_arm, make_arm_plant, set_arm_parameters
+from .compiled import pack_plant
+from .plant.arm import add_arm, lumped_parameters, make_arm_plant, set_arm_parameters
 from .compiled import Trajectory
 from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
-from .systems.compiled import CompiledFixedTimeController
+from .systems.compiled import FUSED_SIGNALS, CompiledClosedLoop, CompiledFixedTimeController
 from .systems.paper_systems import (
     AdaptiveLaws,
     AuxiliarySystem,
@@ -69,28 +70,55 @@ class ClosedLoop:
 
     diagram: Diagram
     config: Config
-    plant: MultibodyPlant
+    plant: MultibodyPlant | None
     controller: LeafSystem
-    desired: DesiredTrajectorySource
-    saturation: Saturation
+    desired: DesiredTrajectorySource | None
+    saturation: Saturation | None
     auxiliary: AuxiliarySystem | None = None
     adaptive: AdaptiveLaws | None = None
-    loggers: dict[str, VectorLogSink] = field(default_factory=dict)
+    #: Per signal name, its ``VectorLogSink`` or a :class:`LogSlice` of one.
+    loggers: dict[str, Any] = field(default_factory=dict)
     parts: dict[str, Any] = field(default_factory=dict)
     params: ControlParams | None = None
+    #: The whole loop as one system (``controller.implementation: fused``); then
+    #: ``plant``, ``desired`` and ``saturation`` are None and ``controller`` is it.
+    fused: CompiledClosedLoop | None = None
 
     def set_initial_conditions(self, root_context: Context) -> None:
         """Write q(0), qdot(0) and the plant mismatch into ``root_context``.
 
         hbar(0), theta_hat(0), tau_hat(0) and any baseline state are the
-        systems' defaults (zero).
+        systems' defaults (zero).  The fused loop has its mismatch built in.
         """
         sc = self.config.scenario
+        if self.fused is not None:
+            n = self.config.n
+            ctx = self.fused.GetMyMutableContextFromRoot(root_context)
+            ctx.SetContinuousState(np.concatenate([np.asarray(sc.q0, float),
+                                                   np.asarray(sc.qdot0, float), np.zeros(n + 2)]))
+            return
         plant_ctx = self.plant.GetMyMutableContextFromRoot(root_context)
         set_arm_parameters(self.plant, plant_ctx, sc.plant_mismatch.link_mass_scale,
                            sc.plant_mismatch.payload_mass)
         self.plant.SetPositions(plant_ctx, np.asarray(sc.q0, float))
         self.plant.SetVelocities(plant_ctx, np.asarray(sc.qdot0, float))
+
+    def positions(self, root_context: Context) -> np.ndarray:
+        """The joint angles q at ``root_context``."""
+        if self.fused is not None:
+            ctx = self.fused.GetMyContextFromRoot(root_context)
+            return ctx.get_continuous_state_vector().CopyToVector()[:self.config.n]
+        return self.plant.GetPositions(self.plant.GetMyContextFromRoot(root_context))
+
+    @property
+    def checks_in_evaluation(self) -> bool:
+        """Whether the controller itself stops a run on a bad state (the compiled paths).
+
+        The compiled calls check every evaluation for a non-finite or diverged
+        state and for leaving (16), so these loops need no per-step monitor.
+        """
+        c = self.config.controller
+        return c.kind == "paper" and c.implementation in ("fused", "compiled")
 
     @property
     def uses_envelope(self) -> bool:
@@ -261,6 +289,97 @@ CONTROLLERS = {
 }
 
 
+class _SlicedLog:
+    """Rows ``start:stop`` of a ``VectorLog``: the same ``sample_times`` and ``data`` API."""
+
+    def __init__(self, log, rows: slice) -> None:
+        self._log, self._rows = log, rows
+
+    def sample_times(self) -> np.ndarray:
+        return self._log.sample_times()
+
+    def data(self) -> np.ndarray:
+        return self._log.data()[self._rows]
+
+    def num_samples(self) -> int:
+        return self._log.num_samples()
+
+
+@dataclass(frozen=True)
+class LogSlice:
+    """One named signal logged as the components ``start:stop`` of ``sink``'s input.
+
+    Stands in for a ``VectorLogSink`` in :attr:`ClosedLoop.loggers`:
+    ``FindLog(context)`` returns the sliced log.
+    """
+
+    sink: VectorLogSink
+    start: int
+    stop: int
+
+    def FindLog(self, context: Context) -> _SlicedLog:  # noqa: N802 - Drake's name
+        return _SlicedLog(self.sink.FindLog(context), slice(self.start, self.stop))
+
+
+def _add_loggers(builder: DiagramBuilder, config: Config, ports: dict[str, OutputPort]
+                 ) -> dict[str, VectorLogSink]:
+    loggers = {}
+    for sig_name, port in ports.items():
+        sink = builder.AddNamedSystem(
+            f"log_{sig_name}", VectorLogSink(port.size(), config.output.log_period))
+        builder.Connect(port, sink.get_input_port())
+        loggers[sig_name] = sink
+    return loggers
+
+
+def _make_fused(config: Config, log: bool) -> ClosedLoop:
+    """The paper's loop as one :class:`CompiledClosedLoop`, with named splits and loggers.
+
+    The arm's closed-form parameters are read off the shipped MultibodyPlant
+    with ``scenario.plant_mismatch`` applied (:func:`lumped_parameters`).
+    """
+    n = config.n
+    sc = config.scenario
+    P = config.controller.params()
+    ab = config.controller.ablation
+    arm = make_arm_plant()
+    arm_ctx = arm.CreateDefaultContext()
+    set_arm_parameters(arm, arm_ctx, sc.plant_mismatch.link_mass_scale,
+                       sc.plant_mismatch.payload_mass)
+    p, g = lumped_parameters(arm, arm_ctx)
+    qd = sc.q_desired
+    builder = DiagramBuilder()
+    loop = builder.AddNamedSystem("closed_loop", CompiledClosedLoop(
+        P, Trajectory(qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency),
+        pack_plant(p, g, sc.disturbance_amplitude, config.u_max()),
+        auxiliary=ab.auxiliary, adaptation=ab.adaptation))
+    loggers: dict[str, Any] = {}
+    if log:
+        # Two loggers, on the state and on the signals port; the named entries are
+        # column slices of them (fewer publish events per sample, docs/performance.md).
+        sinks = _add_loggers(builder, config, {
+            "closed_loop_state": loop.GetOutputPort("closed_loop_state"),
+            "signals": loop.GetOutputPort("signals")})
+        st, sg = sinks["closed_loop_state"], sinks["signals"]
+        col = {k: FUSED_SIGNALS.index(k) * n for k in FUSED_SIGNALS}
+        loggers = {"plant_state": LogSlice(st, 0, 2 * n),
+                   "desired_state": LogSlice(sg, col["q_d"], col["q_d"] + 3 * n),
+                   "commanded_torque": LogSlice(sg, col["v"], col["v"] + n),
+                   "applied_torque": LogSlice(sg, col["u"], col["u"] + n),
+                   "sliding_surface": LogSlice(sg, col["s"], col["s"] + n)}
+        if ab.auxiliary:
+            loggers["hbar"] = LogSlice(st, 2 * n, 3 * n)
+        if ab.adaptation:
+            loggers["theta_hat"] = LogSlice(st, 3 * n, 3 * n + 1)
+            loggers["tau_hat"] = LogSlice(st, 3 * n + 1, 3 * n + 2)
+    diagram = builder.Build()
+    diagram.set_name("paper_closed_loop")
+    return ClosedLoop(diagram=diagram, config=config, plant=None, controller=loop, desired=None,
+                      saturation=None, loggers=loggers,
+                      parts={}, params=P,
+                      fused=loop)
+
+
 def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
     """Build the closed loop of ``config`` with the controller ``controller.kind``.
 
@@ -276,6 +395,8 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
     ClosedLoop
         The diagram (named ``<kind>_closed_loop``) and handles to its parts.
     """
+    if config.controller.kind == "paper" and config.controller.implementation == "fused":
+        return _make_fused(config, log)
     n = config.n
     u_max = config.u_max()
     sc = config.scenario
@@ -302,15 +423,11 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
 
     loggers: dict[str, VectorLogSink] = {}
     if log:
-        ports = {"plant_state": plant.GetOutputPort("state"),
-                 "desired_state": desired.GetOutputPort("desired_state"),
-                 "commanded_torque": block.v,
-                 "applied_torque": saturation.GetOutputPort("y0"), **block.signals}
-        for sig_name, port in ports.items():
-            sink = builder.AddNamedSystem(
-                f"log_{sig_name}", VectorLogSink(port.size(), config.output.log_period))
-            builder.Connect(port, sink.get_input_port())
-            loggers[sig_name] = sink
+        loggers = _add_loggers(builder, config, {
+            "plant_state": plant.GetOutputPort("state"),
+            "desired_state": desired.GetOutputPort("desired_state"),
+            "commanded_torque": block.v,
+            "applied_torque": saturation.GetOutputPort("y0"), **block.signals})
 
     diagram = builder.Build()
     diagram.set_name(f"{config.controller.kind}_closed_loop")

@@ -141,7 +141,7 @@ class RbfSmcConfig:
 
 
 #: Implementations of the paper controller, selected by ``controller.implementation``.
-IMPLEMENTATIONS = ("compiled", "reference")
+IMPLEMENTATIONS = ("fused", "compiled", "reference")
 #: Controller kinds, selected by ``controller.kind``.
 KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
          "smc_boundary_layer", "rbf_smc")
@@ -157,9 +157,11 @@ class ControllerConfig:
     and ``rbf_centers`` the 1-D centres whose ``2n``-fold product is the RBF
     grid (14); ``U`` is the bound of ``|u - v|`` in (2), (24), (41);
     ``sign_width > 0`` replaces sign(x) by tanh(x / sign_width).
-    ``implementation`` (kind ``paper`` only): ``compiled`` runs the fused C
-    chain of :mod:`drake_fxt.compiled` in one system, ``reference`` one NumPy
-    system per equation group (docs/performance.md); the two give the same run.
+    ``implementation`` (kind ``paper`` only, docs/performance.md): ``fused``
+    runs the whole loop, the arm in closed form included, as one compiled
+    system; ``compiled`` runs the controller, auxiliary system and adaptive
+    laws as one compiled system wired to the MultibodyPlant; ``reference``
+    runs one NumPy system per equation group.  All three give the same run.
     """
 
     M0: list[float] = dc.field(default_factory=lambda: [2.0, 4.0])
@@ -198,7 +200,7 @@ class ControllerConfig:
     U: float = 0.0
     sign_width: float = 0.0
     kind: str = "paper"
-    implementation: str = "compiled"
+    implementation: str = "fused"
     ablation: AblationConfig = dc.field(default_factory=AblationConfig)
     computed_torque: ComputedTorqueConfig = dc.field(default_factory=ComputedTorqueConfig)
     computed_torque_mismatched: ComputedTorqueConfig = dc.field(

@@ -8,6 +8,7 @@ the samples logged so far are kept.
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +18,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, EventStatus
 
 from .closed_loop import ClosedLoop, make_closed_loop
+from .compiled import DIVERGED
 from .config import Config
 from .math.baselines import error_surface
 from .math.envelope import (
@@ -26,6 +28,7 @@ from .math.envelope import (
     transformed_error,
 )
 from .math.trajectory import sinusoidal_reference
+from .systems.compiled import StateDivergedError
 from .systems.paper_systems import EnvelopeViolationError
 
 #: Keys of ``RunResult.signals`` with one column per joint.
@@ -61,8 +64,6 @@ class RunResult:
 #: Relative distance to an envelope bound (of the envelope's width) below which
 #: an integrator failure is attributed to the envelope: there (20) is singular.
 BOUNDARY_FRACTION = 1e-3
-#: A state component above this magnitude counts as divergence.
-DIVERGED = 1e6
 
 
 def envelope_margin(loop: ClosedLoop, root_context: Context
@@ -76,7 +77,7 @@ def envelope_margin(loop: ClosedLoop, root_context: Context
     P = loop.params
     qd_cfg = loop.config.scenario.q_desired
     t = root_context.get_time()
-    q = loop.plant.GetPositions(loop.plant.GetMyContextFromRoot(root_context))[:P.n]
+    q = loop.positions(root_context)[:P.n]
     qd = sinusoidal_reference(t, qd_cfg.offset, qd_cfg.cos_amplitude, qd_cfg.sin_amplitude,
                               qd_cfg.frequency)[0]
     sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
@@ -244,7 +245,8 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
     ctx = sim.get_mutable_context()
     loop.set_initial_conditions(ctx)
     monitor = envelope_monitor(loop)
-    sim.set_monitor(monitor)
+    if not loop.checks_in_evaluation:
+        sim.set_monitor(monitor)
     t_final = float(config.scenario.t_final)
     bar = None
     if progress:
@@ -252,17 +254,23 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
         bar = tqdm(total=t_final, unit="sim-s", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f}"
                    " sim-s [{elapsed}<{remaining}]")
     start = time.perf_counter()
+    gc_was_enabled = gc.isenabled()
     try:
+        # The loop allocates only short-lived arrays; collecting cycles during the
+        # run costs time and frees nothing (docs/performance.md).
+        gc.disable()
         # Non-finite values are detected and reported below, not warned about.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             status, reason = _advance(sim, monitor, t_final, chunks, bar)
-    except EnvelopeViolationError as e:
+    except (EnvelopeViolationError, StateDivergedError) as e:
         status, reason = "incomplete", f"{e} during an integration step"
     except KeyboardInterrupt:
         status, reason = "incomplete", f"interrupted by the user at t = {ctx.get_time():.6g} s"
     except RuntimeError as e:
         status, reason = _diagnose_failure(loop, ctx, e)
     finally:
+        if gc_was_enabled:
+            gc.enable()
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start

@@ -7,9 +7,10 @@ reference to 1e-12 on random inputs, function by function and for the whole
 chain.  The Drake system built on it is
 :class:`drake_fxt.systems.compiled.CompiledFixedTimeController`.
 
-Signals of one evaluation (:func:`evaluate`, ``out`` of :data:`OUT_SIZE`):
-``v, s, z1, S1, sigma, rbf_sq, q_d, q_d_dot, q_d_ddot, hbar_dot`` (n each),
-then ``theta_hat_dot, tau_hat_dot``.
+Signals of one evaluation (:func:`evaluate`, ``out`` of :func:`out_size`):
+``v, s, z1, S1, sigma, rbf_sq, q_d, q_d_dot, q_d_ddot, u, hbar_dot`` (n each),
+then ``theta_hat_dot, tau_hat_dot``.  :func:`closed_loop` adds the paper's
+2-link arm in closed form (1) and evaluates the whole loop in one call.
 """
 
 from __future__ import annotations
@@ -40,7 +41,10 @@ SCALARS = ("m1", "n1", "p1", "q1", "m2", "n2", "p2", "q2", "m3", "n3", "p3", "q3
            "mu", "kN", "kd", "r1", "r2", "r3", "r4", "U", "sign_width",
            "prescribed_performance", "auxiliary", "adaptation")
 #: Output blocks of n values, in the order of ``enum O_*``; two scalars follow.
-OUTPUTS = ("v", "s", "z1", "S1", "sigma", "rbf_sq", "q_d", "q_d_dot", "q_d_ddot", "hbar_dot")
+OUTPUTS = ("v", "s", "z1", "S1", "sigma", "rbf_sq", "q_d", "q_d_dot", "q_d_ddot", "u",
+           "hbar_dot")
+#: A state component above this magnitude counts as divergence (as in :mod:`drake_fxt.run`).
+DIVERGED = 1e6
 
 
 def require_extension():
@@ -50,7 +54,8 @@ def require_extension():
             "drake_fxt.compiled._fxt is not built (it needs a C compiler and the Python "
             "headers; reinstall with `python -m pip install -e .`), or set "
             "controller.implementation: reference") from _IMPORT_ERROR
-    if (_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT) != (len(VECTORS), len(SCALARS), len(OUTPUTS)):
+    if ((_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT, _fxt.LIMIT)
+            != (len(VECTORS), len(SCALARS), len(OUTPUTS), DIVERGED)):
         raise ImportError("drake_fxt.compiled._fxt does not match this package's layout; "
                           "rebuild it with `python -m pip install -e .`")
     return _fxt
@@ -93,15 +98,24 @@ def pack_params(P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = T
 
 @dataclass(frozen=True)
 class CompiledSignals:
-    """The named results of one :func:`evaluate` call (copies)."""
+    """The named results of one compiled call (copies).
+
+    ``code`` is :data:`OK` (-1), :data:`NONFINITE` (-2), :data:`DIVERGED` (-3) or
+    the 0-based joint whose S1 (20) is not finite (outside the envelope (16)).
+    """
 
     values: dict[str, Array]
     theta_hat_dot: float
     tau_hat_dot: float
-    outside_joint: int
+    code: int
+    xdot: Array | None = None
 
     def __getitem__(self, key: str) -> Array:
         return self.values[key]
+
+
+#: Return codes of the compiled calls.
+OK, NONFINITE, DIVERGED_CODE = -1, -2, -3
 
 
 def out_size(n: int) -> int:
@@ -109,19 +123,57 @@ def out_size(n: int) -> int:
     return len(OUTPUTS) * n + 2
 
 
+def _unpack(out: Array, n: int, code: int, xdot: Array | None = None) -> CompiledSignals:
+    vals = {name: out[k * n:(k + 1) * n].copy() for k, name in enumerate(OUTPUTS)}
+    return CompiledSignals(vals, float(out[-2]), float(out[-1]), int(code), xdot)
+
+
 def evaluate(params: Array, t: float, x: ArrayLike, xc: ArrayLike,
-             u: ArrayLike | None = None) -> CompiledSignals:
+             u: ArrayLike | None = None, umax: ArrayLike | None = None,
+             limit: float = DIVERGED) -> CompiledSignals:
     """One call of the compiled chain, unpacked by name (for tests and analysis).
 
-    ``x = [q; qdot]``, ``xc = [hbar; theta_hat; tau_hat]``; with ``u`` the
-    derivatives ``hbar_dot`` (24), ``theta_hat_dot`` (42), ``tau_hat_dot`` (43)
-    are filled in as well.
+    ``x = [q; qdot]``, ``xc = [hbar; theta_hat; tau_hat]``.  With ``u`` (the
+    applied torque) or ``umax`` (u = sat(v), (2)) the derivatives ``hbar_dot``
+    (24), ``theta_hat_dot`` (42) and ``tau_hat_dot`` (43) are filled in as well.
     """
     ext = require_extension()
     n = int(params[0])
     out = np.full(out_size(n), np.nan)
-    bad = ext.evaluate(params, float(t), np.ascontiguousarray(x, float),
-                       np.ascontiguousarray(xc, float),
-                       None if u is None else np.ascontiguousarray(u, float), out)
-    vals = {name: out[k * n:(k + 1) * n].copy() for k, name in enumerate(OUTPUTS)}
-    return CompiledSignals(vals, float(out[-2]), float(out[-1]), int(bad))
+
+    def arr(a):
+        return None if a is None else np.ascontiguousarray(a, float)
+
+    code = ext.evaluate(params, float(t), arr(x), arr(xc), arr(u), arr(umax), float(limit), out)
+    return _unpack(out, n, code)
+
+
+def pack_plant(p: ArrayLike, g: float, disturbance_amplitude: float,
+               u_max: ArrayLike) -> Array:
+    """The plant vector of the fused loop: arm parameters p1..p5 and g of Section 4,
+    the disturbance ``tau_d = a sin(t)`` and the saturation bounds of (2)."""
+    p = np.asarray(p, float).ravel()
+    if p.size != 5:
+        raise ValueError(f"p: the 2-link arm has 5 lumped parameters, got {p.size}")
+    return np.concatenate([p, [float(g), float(disturbance_amplitude)],
+                           np.broadcast_to(np.asarray(u_max, float), (2,))])
+
+
+def forward_dynamics(plant: Array, q: ArrayLike, qdot: ArrayLike, tau: ArrayLike) -> Array:
+    """qddot of eq. (1) for the 2-link arm, from the compiled code (for tests)."""
+    out = np.zeros(2)
+    require_extension().forward_dynamics(plant, *(np.ascontiguousarray(a, float)
+                                                  for a in (q, qdot, tau)), out)
+    return out
+
+
+def closed_loop(params: Array, plant: Array, t: float, X: ArrayLike,
+                limit: float = DIVERGED) -> CompiledSignals:
+    """The whole loop's vector field at ``X = [q; qdot; hbar; theta_hat; tau_hat]``."""
+    ext = require_extension()
+    n = int(params[0])
+    out = np.full(out_size(n), np.nan)
+    xdot = np.full(3 * n + 2, np.nan)
+    code = ext.closed_loop(params, plant, float(t), np.ascontiguousarray(X, float),
+                           float(limit), out, xdot)
+    return _unpack(out, n, code, xdot)

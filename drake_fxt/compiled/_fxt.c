@@ -32,7 +32,7 @@ enum {
 };
 /* output blocks of n values, then two scalars */
 enum {
-    O_V, O_S, O_Z1, O_S1, O_SIGMA, O_RBF, O_QD, O_QD_DOT, O_QD_DDOT, O_HBAR_DOT, NOUT
+    O_V, O_S, O_Z1, O_S1, O_SIGMA, O_RBF, O_QD, O_QD_DOT, O_QD_DDOT, O_U, O_HBAR_DOT, NOUT
 };
 
 static inline double sgn(double x) { return (double)((x > 0.0) - (x < 0.0)); }
@@ -64,13 +64,32 @@ static int unpack(const double *p, Py_ssize_t len, Params *P) {
     return 0;
 }
 
+/* Return codes of evaluate() besides a joint index (>= 0, S1 of (20) not finite). */
+#define FXT_OK (-1)
+#define FXT_NONFINITE (-2)
+#define FXT_DIVERGED (-3)
+/* |state| above this counts as divergence (drake_fxt.compiled.DIVERGED, drake_fxt.run). */
+#define FXT_LIMIT 1e6
+
+/* The first problem of the state: FXT_NONFINITE, FXT_DIVERGED (|x| > limit) or FXT_OK. */
+static int check_state(const double *x, int m, double limit) {
+    int code = FXT_OK;
+    for (int k = 0; k < m; ++k) {
+        if (!isfinite(x[k])) return FXT_NONFINITE;
+        if (fabs(x[k]) > limit) code = FXT_DIVERGED;
+    }
+    return code;
+}
+
 /*
- * The chain of drake_fxt.math.control.controller_signals plus, when u != NULL,
- * the derivatives of (24), (42), (43).  x = [q; qdot] (2n), xc = [hbar; theta_hat;
- * tau_hat] (n + 2).  Returns -1, or the first joint whose S1 is not finite.
+ * The chain of drake_fxt.math.control.controller_signals plus the derivatives of
+ * (24), (42), (43).  x = [q; qdot] (2n), xc = [hbar; theta_hat; tau_hat] (n + 2).
+ * The applied torque is u if given, else sat(v) with the bounds umax of (2) if
+ * given; with neither, the derivatives are not computed.  Returns FXT_OK, a
+ * state code of check_state(), or the first joint whose S1 is not finite.
  */
 static int evaluate(const Params *P, double t, const double *x, const double *xc,
-                    const double *u, double *out) {
+                    const double *u, const double *umax, double limit, double *out) {
     const int n = P->n;
     const double *const *V = P->vec;
     const double *S = P->sc;
@@ -89,6 +108,10 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
     const double tau = adapt ? xc[n + 1] : 0.0;
     double *o[NOUT];
     for (int k = 0; k < NOUT; ++k) o[k] = out + k * n;
+    const int derivs = u != NULL || umax != NULL;
+    int code = check_state(x, 2 * n, limit);
+    const int code_c = check_state(xc, n + 2, limit);
+    if (code == FXT_OK || code_c == FXT_NONFINITE) code = code_c;
 
     /* rbf.rbf_sq_norm with Z = [q; qdot]: prod_k sum_c exp(-2 (Z_k - c)^2 / eta^2) */
     for (int i = 0; i < n; ++i) {
@@ -133,12 +156,21 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
         }
         if (!isfinite(S1) && bad < 0) bad = i;
         const double S2 = z2 - psi * z1;
-        const double aS1 = fabs(S1);
+        const double aS1 = fabs(S1), sS1 = sgn(S1);
+        /* |S1|^a2 and |S1|^b2 once; |S1|^(a2 - 1), |S1|^(b2 - 1) from them */
+        const double pa2 = pow(aS1, a2);
         /* surface.phi and surface.phi_derivative, eq. (30) */
-        const double phi = aS1 <= mu ? l1 * S1 + l2 * S1 * aS1 : sig(S1, b2);
-        const double dphi = aS1 <= mu ? l1 + 2.0 * l2 * aS1 : b2 * pow(aS1, b2 - 1.0);
+        double phi, dphi;
+        if (aS1 <= mu) {
+            phi = l1 * S1 + l2 * S1 * aS1;
+            dphi = l1 + 2.0 * l2 * aS1;
+        } else {
+            const double pb2 = pow(aS1, b2);
+            phi = pb2 * sS1;
+            dphi = b2 * (pb2 / aS1);
+        }
         /* surface.sliding_surface, eq. (29) */
-        const double s = S2 + V[V_LAMBDA1][i] * sig(S1, a2) + V[V_LAMBDA2][i] * phi - hbar;
+        const double s = S2 + V[V_LAMBDA1][i] * (pa2 * sS1) + V[V_LAMBDA2][i] * phi - hbar;
         const double hS2 = h * S2, M0 = V[V_M0][i];
         const double sig_h1 = sig(hbar, a1), sig_h2 = sig(hbar, b1);
         /* control.control_law, eq. (41) */
@@ -146,7 +178,8 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
             -V[V_K1][i] * sig(s, a3)
             - V[V_K2][i] * sig(s, b3)
             + M0 * (qd_ddot + psi_dot * z1 + psi * z2)
-            - a2 * M0 * V[V_LAMBDA1][i] * pow(aS1, dexp2) * hS2
+            - a2 * M0 * V[V_LAMBDA1][i] * (dexp2 == 0.0 ? 1.0 : aS1 > 0.0 ? pa2 / aS1
+                                                     : pow(aS1, dexp2)) * hS2
             - M0 * V[V_LAMBDA2][i] * dphi * hS2
             - M0 * V[V_H1][i] * sig_h1
             - M0 * V[V_H2][i] * sig_h2
@@ -158,14 +191,17 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
         o[O_QD_DDOT][i] = qd_ddot;
         ss += s * s;
         s2rbf += s * s * o[O_RBF][i];
-        if (u != NULL) {
+        if (derivs) {
+            /* the Saturation block's u = min(max(v, -umax), umax), unless u is given */
+            const double ui = u != NULL ? u[i] : fmin(fmax(v, -umax[i]), umax[i]);
+            o[O_U][i] = ui;
             /* auxiliary.hbar_dot, eq. (24) */
             o[O_HBAR_DOT][i] = aux ? (-V[V_H1][i] * sig_h1 - V[V_H2][i] * sig_h2
-                                      - U * sign_w(hbar, width) / M0 + (u[i] - v) / M0)
+                                      - U * sign_w(hbar, width) / M0 + (ui - v) / M0)
                                    : 0.0;
         }
     }
-    if (u != NULL) {
+    if (derivs) {
         double *d = out + NOUT * n;
         if (adapt) {
             /* adaptation.theta_hat_dot (42) and tau_hat_dot (43) */
@@ -175,7 +211,44 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
             d[0] = 0.0; d[1] = 0.0;
         }
     }
-    return bad;
+    return code != FXT_OK ? code : bad;
+}
+
+/*
+ * The paper's 2-link arm, eq. (1) with M, C, G of Section 4 (math.plant_model):
+ * qddot = M(q)^-1 (tau - C(q, qdot) qdot - G(q)), p = [p1..p5], g.
+ */
+static void arm_forward_dynamics(const double *p, double g, const double *q, const double *qd,
+                                 const double *tau, double *qdd) {
+    const double c2 = cos(q[1]), s2 = sin(q[1]), c12 = cos(q[0] + q[1]);
+    const double m11 = p[0] + p[1] + 2.0 * p[2] * c2, m12 = p[1] + p[2] * c2, m22 = p[1];
+    const double h = p[2] * s2;
+    const double r0 = tau[0] - (h * -qd[1] * qd[0] + h * -(qd[0] + qd[1]) * qd[1])
+                      - (p[3] * g * cos(q[0]) + p[4] * g * c12);
+    const double r1 = tau[1] - (h * qd[0] * qd[0]) - p[4] * g * c12;
+    const double det = m11 * m22 - m12 * m12;
+    qdd[0] = (m22 * r0 - m12 * r1) / det;
+    qdd[1] = (m11 * r1 - m12 * r0) / det;
+}
+
+/* Plant vector layout: p1..p5, g, disturbance amplitude a (tau_d = a sin t), umax (n). */
+#define PLANT_SIZE(n) (7 + (n))
+
+/*
+ * The whole closed loop of the paper as one vector field: state
+ * X = [q; qdot; hbar; theta_hat; tau_hat] (3n + 2, n = 2), arm (1), saturation (2),
+ * disturbance, controller (41), auxiliary system (24), adaptive laws (42)-(43).
+ */
+static int closed_loop(const Params *P, const double *plant, double t, const double *X,
+                       double limit, double *out, double *Xdot) {
+    const int n = P->n;
+    const int code = evaluate(P, t, X, X + 2 * n, NULL, plant + 7, limit, out);
+    double tau[2];
+    for (int i = 0; i < 2; ++i) tau[i] = out[O_U * n + i] + plant[6] * sin(t);
+    for (int i = 0; i < n; ++i) Xdot[i] = X[n + i];
+    arm_forward_dynamics(plant, plant[5], X, X + n, tau, Xdot + n);
+    for (int k = 0; k < n + 2; ++k) Xdot[2 * n + k] = out[O_HBAR_DOT * n + k];
+    return code;
 }
 
 static int get_buffer(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t want,
@@ -197,63 +270,270 @@ static int get_buffer(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t w
     return 0;
 }
 
-/* evaluate(params, t, x, xc, u_or_None, out) -> int */
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buf;
+
+static void release_all(Buf *b, int m) {
+    for (int k = 0; k < m; ++k)
+        if (b[k].held) PyBuffer_Release(&b[k].view);
+}
+
+static int take(PyObject *obj, Buf *b, int writable, Py_ssize_t want, const char *name) {
+    if (get_buffer(obj, &b->view, writable, want, name) < 0) return -1;
+    b->held = 1;
+    return 0;
+}
+
+static int take_params(PyObject *obj, Buf *b, Params *P) {
+    if (take(obj, b, 0, -1, "params") < 0) return -1;
+    if (unpack((const double *)b->view.buf, b->view.len / (Py_ssize_t)sizeof(double), P) < 0) {
+        PyErr_SetString(PyExc_ValueError, "params: not a vector made by pack_params");
+        return -1;
+    }
+    return 0;
+}
+
+#define BUF(k) ((double *)b[k].view.buf)
+
+/* evaluate(params, t, x, xc, u_or_None, umax_or_None, limit, out) -> int */
 static PyObject *py_evaluate(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "evaluate(params, t, x, xc, u, out) takes 6 arguments");
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "evaluate(params, t, x, xc, u, umax, limit, out) takes 8 arguments");
         return NULL;
     }
-    Py_buffer bp, bx, bxc, bu, bo;
+    Buf b[6] = {{{0}, 0}};
     Params P;
     const double t = PyFloat_AsDouble(args[1]);
-    if (t == -1.0 && PyErr_Occurred()) return NULL;
-    if (get_buffer(args[0], &bp, 0, -1, "params") < 0) return NULL;
-    if (unpack((const double *)bp.buf, bp.len / (Py_ssize_t)sizeof(double), &P) < 0) {
-        PyBuffer_Release(&bp);
-        PyErr_SetString(PyExc_ValueError, "params: not a vector made by pack_params");
+    const double limit = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    if (take_params(args[0], &b[0], &P) < 0) goto fail;
+    const int n = P.n;
+    if (take(args[2], &b[1], 0, 2 * n, "x") < 0) goto fail;
+    if (take(args[3], &b[2], 0, n + 2, "xc") < 0) goto fail;
+    if (args[4] != Py_None && take(args[4], &b[3], 0, n, "u") < 0) goto fail;
+    if (args[5] != Py_None && take(args[5], &b[4], 0, n, "umax") < 0) goto fail;
+    if (take(args[7], &b[5], 1, NOUT * n + 2, "out") < 0) goto fail;
+    const int code = evaluate(&P, t, BUF(1), BUF(2), b[3].held ? BUF(3) : NULL,
+                              b[4].held ? BUF(4) : NULL, limit, BUF(5));
+    release_all(b, 6);
+    return PyLong_FromLong(code);
+fail:
+    release_all(b, 6);
+    return NULL;
+}
+
+/* closed_loop(params, plant, t, X, limit, out, Xdot) -> int */
+static PyObject *py_closed_loop(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "closed_loop(params, plant, t, X, limit, out, Xdot) takes 7 arguments");
         return NULL;
     }
+    Buf b[5] = {{{0}, 0}};
+    Params P;
+    const double t = PyFloat_AsDouble(args[2]);
+    const double limit = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    if (take_params(args[0], &b[0], &P) < 0) goto fail;
     const int n = P.n;
-    int has_u = args[4] != Py_None, ok = 0, bad = -1;
-    if (get_buffer(args[2], &bx, 0, 2 * n, "x") == 0) {
-        if (get_buffer(args[3], &bxc, 0, n + 2, "xc") == 0) {
-            if (!has_u || get_buffer(args[4], &bu, 0, n, "u") == 0) {
-                if (get_buffer(args[5], &bo, 1, NOUT * n + 2, "out") == 0) {
-                    bad = evaluate(&P, t, (const double *)bx.buf, (const double *)bxc.buf,
-                                   has_u ? (const double *)bu.buf : NULL, (double *)bo.buf);
-                    ok = 1;
-                    PyBuffer_Release(&bo);
-                }
-                if (has_u) PyBuffer_Release(&bu);
-            }
-            PyBuffer_Release(&bxc);
-        }
-        PyBuffer_Release(&bx);
+    if (n != 2) {
+        PyErr_SetString(PyExc_ValueError, "params: the closed-form arm has 2 joints");
+        goto fail;
     }
-    PyBuffer_Release(&bp);
-    if (!ok) return NULL;
-    return PyLong_FromLong(bad);
+    if (take(args[1], &b[1], 0, PLANT_SIZE(n), "plant") < 0) goto fail;
+    if (take(args[3], &b[2], 0, 3 * n + 2, "X") < 0) goto fail;
+    if (take(args[5], &b[3], 1, NOUT * n + 2, "out") < 0) goto fail;
+    if (take(args[6], &b[4], 1, 3 * n + 2, "Xdot") < 0) goto fail;
+    const int code = closed_loop(&P, BUF(1), t, BUF(2), limit, BUF(3), BUF(4));
+    release_all(b, 5);
+    return PyLong_FromLong(code);
+fail:
+    release_all(b, 5);
+    return NULL;
 }
+
+/* forward_dynamics(plant, q, qdot, tau, qddot) -> None: the arm alone, for tests. */
+static PyObject *py_forward_dynamics(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError,
+                        "forward_dynamics(plant, q, qdot, tau, qddot) takes 5 arguments");
+        return NULL;
+    }
+    Buf b[5] = {{{0}, 0}};
+    if (take(args[0], &b[0], 0, PLANT_SIZE(2), "plant") < 0) goto fail;
+    if (take(args[1], &b[1], 0, 2, "q") < 0) goto fail;
+    if (take(args[2], &b[2], 0, 2, "qdot") < 0) goto fail;
+    if (take(args[3], &b[3], 0, 2, "tau") < 0) goto fail;
+    if (take(args[4], &b[4], 1, 2, "qddot") < 0) goto fail;
+    arm_forward_dynamics(BUF(0), BUF(0)[5], BUF(1), BUF(2), BUF(3), BUF(4));
+    release_all(b, 5);
+    Py_RETURN_NONE;
+fail:
+    release_all(b, 5);
+    return NULL;
+}
+
+/*
+ * Kernel: the same calls with params, plant and the output buffers bound once, so
+ * that a call of the hot path parses only t and the state (docs/performance.md).
+ * The kernel holds buffer views on the arrays it was given for its lifetime.
+ */
+typedef struct {
+    PyObject_HEAD
+    Buf b[4]; /* params, plant (or unused), out, xdot (or unused) */
+    Params P;
+    int has_plant;
+} Kernel;
+
+static void Kernel_dealloc(Kernel *self) {
+    release_all(self->b, 4);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+/* Kernel(params, plant_or_None, out, xdot_or_None) */
+static int Kernel_init(Kernel *self, PyObject *args, PyObject *kwds) {
+    PyObject *p, *pl, *o, *xd;
+    if (kwds != NULL && PyDict_Size(kwds) > 0) {
+        PyErr_SetString(PyExc_TypeError, "Kernel takes no keyword arguments");
+        return -1;
+    }
+    if (!PyArg_ParseTuple(args, "OOOO", &p, &pl, &o, &xd)) return -1;
+    release_all(self->b, 4);
+    memset(self->b, 0, sizeof(self->b));
+    if (take_params(p, &self->b[0], &self->P) < 0) goto fail;
+    const int n = self->P.n;
+    self->has_plant = pl != Py_None;
+    if (self->has_plant) {
+        if (n != 2) {
+            PyErr_SetString(PyExc_ValueError, "params: the closed-form arm has 2 joints");
+            goto fail;
+        }
+        if (take(pl, &self->b[1], 0, PLANT_SIZE(n), "plant") < 0) goto fail;
+    }
+    if (take(o, &self->b[2], 1, NOUT * n + 2, "out") < 0) goto fail;
+    if (self->has_plant && take(xd, &self->b[3], 1, 3 * n + 2, "xdot") < 0) goto fail;
+    return 0;
+fail:
+    release_all(self->b, 4);
+    memset(self->b, 0, sizeof(self->b));
+    return -1;
+}
+
+#define KBUF(k) ((double *)self->b[k].view.buf)
+
+static int kernel_ready(Kernel *self) {
+    if (!self->b[0].held) {
+        PyErr_SetString(PyExc_RuntimeError, "Kernel is not initialised");
+        return 0;
+    }
+    return 1;
+}
+
+/* kernel.closed_loop(t, X) -> int: closed_loop() into the bound out and xdot. */
+static PyObject *Kernel_closed_loop(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (!kernel_ready(self)) return NULL;
+    if (!self->has_plant) {
+        PyErr_SetString(PyExc_ValueError, "this kernel has no plant: use evaluate()");
+        return NULL;
+    }
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "closed_loop(t, X) takes 2 arguments");
+        return NULL;
+    }
+    const double t = PyFloat_AsDouble(args[0]);
+    if (t == -1.0 && PyErr_Occurred()) return NULL;
+    Buf x = {{0}, 0};
+    if (take(args[1], &x, 0, 3 * self->P.n + 2, "X") < 0) return NULL;
+    const int code = closed_loop(&self->P, KBUF(1), t, (const double *)x.view.buf, FXT_LIMIT,
+                                 KBUF(2), KBUF(3));
+    release_all(&x, 1);
+    return PyLong_FromLong(code);
+}
+
+/* kernel.evaluate(t, x, xc, u_or_None) -> int: evaluate() into the bound out. */
+static PyObject *Kernel_evaluate(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (!kernel_ready(self)) return NULL;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "evaluate(t, x, xc, u) takes 4 arguments");
+        return NULL;
+    }
+    const double t = PyFloat_AsDouble(args[0]);
+    if (t == -1.0 && PyErr_Occurred()) return NULL;
+    const int n = self->P.n;
+    Buf b[3] = {{{0}, 0}};
+    if (take(args[1], &b[0], 0, 2 * n, "x") < 0) goto fail;
+    if (take(args[2], &b[1], 0, n + 2, "xc") < 0) goto fail;
+    if (args[3] != Py_None && take(args[3], &b[2], 0, n, "u") < 0) goto fail;
+    const int code = evaluate(&self->P, t, BUF(0), BUF(1), b[2].held ? BUF(2) : NULL, NULL,
+                              FXT_LIMIT, KBUF(2));
+    release_all(b, 3);
+    return PyLong_FromLong(code);
+fail:
+    release_all(b, 3);
+    return NULL;
+}
+
+static PyMethodDef Kernel_methods[] = {
+    {"closed_loop", (PyCFunction)(void (*)(void))Kernel_closed_loop, METH_FASTCALL,
+     "closed_loop(t, X) -> int: the whole loop into the bound out and xdot arrays."},
+    {"evaluate", (PyCFunction)(void (*)(void))Kernel_evaluate, METH_FASTCALL,
+     "evaluate(t, x, xc, u) -> int: the controller chain into the bound out array."},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject KernelType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "drake_fxt.compiled._fxt.Kernel",
+    .tp_doc = "Kernel(params, plant_or_None, out, xdot_or_None): compiled calls with "
+              "bound buffers.",
+    .tp_basicsize = sizeof(Kernel),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)Kernel_init,
+    .tp_dealloc = (destructor)Kernel_dealloc,
+    .tp_methods = Kernel_methods,
+};
 
 static PyMethodDef methods[] = {
     {"evaluate", (PyCFunction)(void (*)(void))py_evaluate, METH_FASTCALL,
-     "evaluate(params, t, x, xc, u, out) -> int\n\n"
-     "The fused chain (17)-(41) and, if u is not None, the derivatives (24), (42), (43).\n"
-     "Writes out (10 n + 2 values) and returns -1, or the first joint whose S1 of (20)\n"
-     "is not finite (the state is outside the envelope (16))."},
+     "evaluate(params, t, x, xc, u, umax, limit, out) -> int\n\n"
+     "The fused chain (17)-(41) and, with u or umax, the derivatives (24), (42), (43).\n"
+     "Writes out (NOUT n + 2 values) and returns -1 (OK), -2 (non-finite state),\n"
+     "-3 (|state| > limit) or the first joint whose S1 of (20) is not finite."},
+    {"closed_loop", (PyCFunction)(void (*)(void))py_closed_loop, METH_FASTCALL,
+     "closed_loop(params, plant, t, X, limit, out, Xdot) -> int\n\n"
+     "The paper's whole closed loop with the closed-form arm; codes as evaluate."},
+    {"forward_dynamics", (PyCFunction)(void (*)(void))py_forward_dynamics, METH_FASTCALL,
+     "forward_dynamics(plant, q, qdot, tau, qddot) -> None: eq. (1) of the 2-link arm."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_fxt",
                                     "Compiled hot path of drake-fxt (see drake_fxt.compiled).",
-                                    -1, methods};
+                                    -1, methods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__fxt(void) {
+    if (PyType_Ready(&KernelType) < 0) return NULL;
     PyObject *m = PyModule_Create(&module);
     if (m == NULL) return NULL;
+    Py_INCREF(&KernelType);
+    if (PyModule_AddObject(m, "Kernel", (PyObject *)&KernelType) < 0) {
+        Py_DECREF(&KernelType);
+        Py_DECREF(m);
+        return NULL;
+    }
     PyModule_AddIntConstant(m, "NVEC", NVEC);
     PyModule_AddIntConstant(m, "NSCALAR", NSCALAR);
     PyModule_AddIntConstant(m, "NOUT", NOUT);
     PyModule_AddIntConstant(m, "MAX_JOINTS", MAX_JOINTS);
+    PyModule_AddIntConstant(m, "OK", FXT_OK);
+    PyModule_AddIntConstant(m, "NONFINITE", FXT_NONFINITE);
+    PyModule_AddIntConstant(m, "DIVERGED", FXT_DIVERGED);
+    PyModule_AddIntConstant(m, "PLANT_SIZE_2", PLANT_SIZE(2));
+    PyModule_AddObject(m, "LIMIT", PyFloat_FromDouble(FXT_LIMIT));
     return m;
 }

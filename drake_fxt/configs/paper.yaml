@@ -56,8 +56,10 @@ controller:
   sign_width: 0.0               # 0: exact sign(); > 0: tanh(x / sign_width)
   kind: paper                   # paper | computed_torque | computed_torque_mismatched |
                                 # pd_gravity | smc_boundary_layer | rbf_smc
-  implementation: compiled      # paper only: compiled (fused C chain, fast) | reference
-                                # (one NumPy system per equation group); same results
+  implementation: fused         # paper only (same results, docs/performance.md):
+                                # fused (whole loop compiled, closed-form arm; fastest) |
+                                # compiled (compiled controller + MultibodyPlant) |
+                                # reference (one NumPy system per equation group)
   ablation:                     # switches of the paper controller (all true: the paper)
     auxiliary: true             # false: no auxiliary system (24), hbar = 0
     prescribed_performance: true  # false: S1 = z1, no transform (20)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
@@ -59,3 +60,57 @@ def set_arm_parameters(plant: MultibodyPlant, context, link_mass_scale=(1.0, 1.0
             p = list(PAYLOAD_POSITION)
             scaled += SpatialInertia(float(payload_mass), p, UnitInertia.PointMass(p))
         body.SetSpatialInertiaInBodyFrame(context, scaled)
+
+
+def lumped_parameters(plant: MultibodyPlant, context, *, check_states: int = 20,
+                      rtol: float = 1e-9) -> tuple[np.ndarray, float]:
+    """The lumped parameters ``p1..p5`` and ``g`` of Section 4, read off ``plant``.
+
+    For a planar arm with two parallel revolute joints, eq. (1) has the form of
+    :mod:`drake_fxt.math.plant_model` with ``M = [[p1 + p2 + 2 p3 c2, p2 + p3 c2],
+    [p2 + p3 c2, p2]]`` and ``G = g [p4 c1 + p5 c12, p5 c12]``.  The parameters
+    come from Drake's mass matrix at q2 = pi/2 and q2 = 0 and from its gravity
+    forces at q = 0 (Drake returns -G), with the inertias of ``context`` (so a
+    plant mismatch is included).  The closed form is then checked against
+    Drake's M, C qdot and G at ``check_states`` random states; a plant that is
+    not such an arm raises ValueError.
+    """
+    if plant.num_positions() != 2 or plant.num_velocities() != 2:
+        raise ValueError(f"the closed-form arm needs 2 joints; the plant has "
+                         f"{plant.num_positions()} positions")
+    ctx = context.Clone()
+    g = -float(plant.gravity_field().gravity_vector()[2])
+
+    def M(q):
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, [0.0, 0.0])
+        return plant.CalcMassMatrix(ctx)
+
+    p2 = M([0.0, np.pi / 2])[1, 1]
+    p1 = M([0.0, np.pi / 2])[0, 0] - p2
+    p3 = M([0.0, 0.0])[0, 1] - p2
+    plant.SetPositions(ctx, [0.0, 0.0])
+    G0 = -plant.CalcGravityGeneralizedForces(ctx)
+    p5 = G0[1] / g
+    p4 = G0[0] / g - p5
+    p = np.array([p1, p2, p3, p4, p5])
+
+    from ..math.plant_model import coriolis_matrix, gravity_vector, mass_matrix
+
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(check_states):
+        q, v = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3.0, 3.0, 2)
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        pairs = ((plant.CalcMassMatrix(ctx), mass_matrix(q, p)),
+                 (plant.CalcBiasTerm(ctx), coriolis_matrix(q, v, p) @ v),
+                 (-plant.CalcGravityGeneralizedForces(ctx), gravity_vector(q, p, g)))
+        for drake_val, closed in pairs:
+            scale = 1.0 + np.max(np.abs(drake_val))
+            worst = max(worst, float(np.max(np.abs(drake_val - closed))) / scale)
+    if worst > rtol:
+        raise ValueError(f"the plant is not the planar 2-link arm of Section 4: its dynamics "
+                         f"differ from the closed form by {worst:.3g} (relative) at random "
+                         f"states; use controller.implementation: compiled or reference")
+    return p, g

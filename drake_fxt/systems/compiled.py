@@ -1,11 +1,15 @@
-"""The paper's controller as one LeafSystem over the compiled chain (docs/performance.md).
+"""LeafSystems over the compiled chain of :mod:`drake_fxt.compiled` (docs/performance.md).
 
-:class:`CompiledFixedTimeController` fuses the controller (29)-(41), the
-auxiliary system (24), the adaptive laws (42)-(43) and the reference of
-Section 4 into one system whose calculations are one call each of
-:mod:`drake_fxt.compiled`.  It is the default ``controller.implementation``;
-the per-equation systems of :mod:`drake_fxt.systems.paper_systems` are the
-``reference`` implementation, and both are tested to produce the same run.
+:class:`CompiledFixedTimeController` (``controller.implementation: compiled``)
+fuses the controller (29)-(41), the auxiliary system (24), the adaptive laws
+(42)-(43) and the reference of Section 4 into one system, wired to the
+MultibodyPlant through the ``Saturation`` block like the reference systems.
+:class:`CompiledClosedLoop` (``fused``, the default) also holds the arm, in the
+closed form (1) whose parameters are read off the MultibodyPlant, the
+saturation (2) and the disturbance: one Python callback per derivative
+evaluation.  The per-equation systems of :mod:`drake_fxt.systems.paper_systems`
+are the ``reference`` implementation; tests check that all three give the
+same run.
 """
 
 from __future__ import annotations
@@ -13,9 +17,33 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, ContinuousStateIndex, LeafSystem
 
-from ..compiled import OUTPUTS, Trajectory, out_size, pack_params, require_extension
+from ..compiled import (
+    DIVERGED,
+    NONFINITE,
+    OUTPUTS,
+    Trajectory,
+    out_size,
+    pack_params,
+    require_extension,
+)
 from ..math.control import ControlParams
 from .paper_systems import EnvelopeViolationError
+
+
+class StateDivergedError(RuntimeError):
+    """The closed-loop state became non-finite or exceeded :data:`DIVERGED` in magnitude."""
+
+
+def _raise_for(code: int, t: float, buf: np.ndarray, P: ControlParams) -> None:
+    """Turn a compiled call's code (not OK) into the matching exception."""
+    if code == NONFINITE:
+        raise StateDivergedError(f"state became non-finite at t = {t:.6g} s")
+    if code < 0:
+        raise StateDivergedError(f"state diverged (|x| > {DIVERGED:g}) at t = {t:.6g} s")
+    n = P.n
+    z1 = buf[OUTPUTS.index("z1") * n + code]
+    sigma = buf[OUTPUTS.index("sigma") * n + code]
+    raise EnvelopeViolationError(t, code, float(z1), -P.k1[code] * sigma, P.k2[code] * sigma)
 
 
 class CompiledFixedTimeController(LeafSystem):
@@ -31,7 +59,8 @@ class CompiledFixedTimeController(LeafSystem):
     ``auxiliary = False`` keeps hbar at 0 and ``adaptation = False`` keeps
     theta_hat and tau_hat at 0 (the ablations of ``controller.ablation``).
     Evaluating at a state outside the envelope (16) raises
-    :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does.
+    :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does, and
+    a non-finite or diverged state raises :class:`StateDivergedError`.
     """
 
     def __init__(self, P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = True,
@@ -42,6 +71,7 @@ class CompiledFixedTimeController(LeafSystem):
         self.n = n = P.n
         self.params = pack_params(P, trajectory, auxiliary=auxiliary, adaptation=adaptation)
         self._buf = np.zeros(out_size(n))
+        self._kernel = self._ext.Kernel(self.params, None, self._buf, None)
         self._v = slice(0, n)
         self._s = slice(OUTPUTS.index("s") * n, (OUTPUTS.index("s") + 1) * n)
         self._xdot = slice(OUTPUTS.index("hbar_dot") * n, out_size(n))
@@ -56,18 +86,13 @@ class CompiledFixedTimeController(LeafSystem):
         self.DeclareStateOutputPort("controller_state", ContinuousStateIndex(0))
 
     def _evaluate(self, context: Context, u: np.ndarray | None) -> np.ndarray:
-        """One compiled call into the shared buffer; raises outside (16)."""
-        x = self.state_port.Eval(context)
+        """One compiled call into the shared buffer; raises on a bad state."""
         t = context.get_time()
         buf = self._buf
-        bad = self._ext.evaluate(self.params, t, x,
-                                 context.get_continuous_state_vector().CopyToVector(), u, buf)
-        if bad >= 0 and np.all(np.isfinite(x)):
-            n, P = self.n, self.P
-            z1 = buf[OUTPUTS.index("z1") * n + bad]
-            sigma = buf[OUTPUTS.index("sigma") * n + bad]
-            raise EnvelopeViolationError(t, bad, float(z1), -P.k1[bad] * sigma,
-                                         P.k2[bad] * sigma)
+        code = self._kernel.evaluate(t, self.state_port.Eval(context),
+                                     context.get_continuous_state_vector().CopyToVector(), u)
+        if code != -1:
+            _raise_for(code, t, buf, self.P)
         return buf
 
     def _calc_v(self, context: Context, output: BasicVector) -> None:
@@ -79,7 +104,7 @@ class CompiledFixedTimeController(LeafSystem):
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
         """hbar_dot (24), theta_hat_dot (42), tau_hat_dot (43) in one compiled call."""
         buf = self._evaluate(context, self.u_port.Eval(context))
-        derivatives.get_mutable_vector().SetFromVector(buf[self._xdot])
+        derivatives.SetFromVector(buf[self._xdot])
 
     def evaluate(self, context: Context, with_derivatives: bool = False):
         """Every signal of the chain at ``context``, by name (:func:`drake_fxt.compiled.evaluate`)."""
@@ -88,3 +113,65 @@ class CompiledFixedTimeController(LeafSystem):
         u = self.u_port.Eval(context) if with_derivatives else None
         return evaluate(self.params, context.get_time(), self.state_port.Eval(context),
                         context.get_continuous_state_vector().CopyToVector(), u)
+
+
+#: The fused loop's ``signals`` output: these blocks of n values, in this order.
+FUSED_SIGNALS = ("v", "u", "s", "q_d", "q_d_dot", "q_d_ddot")
+
+
+class CompiledClosedLoop(LeafSystem):
+    """The paper's whole closed loop, arm included, as one compiled vector field.
+
+    Continuous state ``[q; qdot; hbar; theta_hat; tau_hat]`` (3n + 2, n = 2).
+    The arm is eq. (1) with the closed-form M, C, G of Section 4, whose
+    parameters ``plant`` (:func:`drake_fxt.compiled.pack_plant`) come from the
+    MultibodyPlant (:func:`drake_fxt.plant.arm.lumped_parameters`); the applied
+    torque is ``sat(v) + a sin(t)`` as in the diagram of the other
+    implementations.  Outputs: ``closed_loop_state`` (the state) and
+    ``signals`` = [v; u; s; q_d; q_d_dot; q_d_ddot] (6n), for logging.
+    """
+
+    def __init__(self, P: ControlParams, trajectory: Trajectory, plant: np.ndarray, *,
+                 auxiliary: bool = True, adaptation: bool = True) -> None:
+        super().__init__()
+        self._ext = require_extension()
+        if P.n != 2:
+            raise ValueError(f"controller.M0: the fused loop's arm has 2 joints, got {P.n}")
+        self.P = P
+        self.n = n = P.n
+        self.params = pack_params(P, trajectory, auxiliary=auxiliary, adaptation=adaptation)
+        self.plant = np.asarray(plant, float).copy()
+        self._buf = np.zeros(out_size(n))
+        self._xdot = np.zeros(3 * n + 2)
+        self._kernel = self._ext.Kernel(self.params, self.plant, self._buf, self._xdot)
+        self._closed_loop = self._kernel.closed_loop
+        self._pick = np.concatenate([np.arange(OUTPUTS.index(k) * n, (OUTPUTS.index(k) + 1) * n)
+                                     for k in FUSED_SIGNALS])
+        self.DeclareContinuousState(3 * n + 2)
+        self.DeclareStateOutputPort("closed_loop_state", ContinuousStateIndex(0))
+        self.DeclareVectorOutputPort("signals", len(FUSED_SIGNALS) * n, self._calc_signals,
+                                     prerequisites_of_calc={self.time_ticket(),
+                                                            self.xc_ticket()})
+
+    def _call(self, context: Context) -> None:
+        """One compiled call into the buffers; raises on a bad state."""
+        t = context.get_time()
+        code = self._closed_loop(t, context.get_continuous_state_vector().CopyToVector())
+        if code != -1:
+            _raise_for(code, t, self._buf, self.P)
+
+    def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
+        """The loop's vector field: (1) with (2), (41), (24), (42), (43).
+
+        The hot path of the default run: :meth:`_call` inlined (docs/performance.md).
+        """
+        t = context.get_time()
+        xdot = self._xdot
+        code = self._closed_loop(t, context.get_continuous_state_vector().CopyToVector())
+        if code != -1:
+            _raise_for(code, t, self._buf, self.P)
+        derivatives.SetFromVector(xdot)
+
+    def _calc_signals(self, context: Context, output: BasicVector) -> None:
+        self._call(context)
+        output.SetFromVector(self._buf[self._pick])
