@@ -8,6 +8,7 @@ Exit codes: 0 success; 2 bad usage or bad config; 3 run stopped early
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 import threading
@@ -27,6 +28,8 @@ def _add_out_quiet(p: argparse.ArgumentParser, out_text: str, quiet_text: str) -
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .config import IMPLEMENTATIONS
+
     p = argparse.ArgumentParser(
         prog="drake-fxt",
         description="The adaptive neural fixed-time sliding mode controller (with input "
@@ -90,6 +93,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="output folder (default: diagrams/)")
     d.add_argument("--name", default="paper_closed_loop",
                    help="file stem (default: paper_closed_loop)")
+    d.add_argument("--implementation", choices=("config", *IMPLEMENTATIONS, "all"),
+                   default="config",
+                   help="the paper controller's implementation to draw: the config's "
+                        "(default), one of them, or all (then the files are "
+                        "<name>_<implementation>)")
     return p
 
 
@@ -232,14 +240,23 @@ def cmd_diagram(args: argparse.Namespace) -> int:
         cfg = load_config(args.config)
     except ConfigError as e:
         return _error(str(e))
-    loop = make_closed_loop(cfg, log=False)
-    try:
-        paths = write_diagram(loop.diagram, args.out / f"{args.name}.svg",
-                              args.out / f"{args.name}.dot")
-    except GraphvizMissingError as e:
-        return _error(str(e))
-    for path in paths:
-        print(path)
+    from .config import IMPLEMENTATIONS
+
+    if args.implementation == "config":
+        jobs = [(args.name, cfg)]
+    else:
+        impls = IMPLEMENTATIONS if args.implementation == "all" else (args.implementation,)
+        jobs = [(f"{args.name}_{impl}" if args.implementation == "all" else args.name,
+                 dataclasses.replace(cfg, controller=dataclasses.replace(
+                     cfg.controller, implementation=impl))) for impl in impls]
+    for name, job_cfg in jobs:
+        loop = make_closed_loop(job_cfg, log=False)
+        try:
+            paths = write_diagram(loop.diagram, args.out / f"{name}.svg", args.out / f"{name}.dot")
+        except GraphvizMissingError as e:
+            return _error(str(e))
+        for path in paths:
+            print(path)
     return EXIT_OK
 
 

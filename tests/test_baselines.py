@@ -156,17 +156,28 @@ def short_cfg():
     return config_from_yaml_text("scenario:\n  t_final: 0.3\n")
 
 
-def test_ablated_diagrams_drop_their_systems(short_cfg):
-    loop = make_closed_loop(variant(short_cfg, "paper_no_auxiliary"))
+def test_ablated_reference_diagram_drops_its_systems(short_cfg):
+    cfg = variant(short_cfg, "paper_no_auxiliary")
+    cfg.controller.implementation = "reference"
+    loop = make_closed_loop(cfg)
     names = {s.get_name() for s in loop.diagram.GetSystems()}
     assert "auxiliary_system" not in names and "hbar_zero" in names and loop.auxiliary is None
-    res = simulate(variant(short_cfg, "paper_no_auxiliary"))
+
+
+@pytest.mark.parametrize("implementation", ["fused", "compiled", "reference"])
+def test_ablations_switch_their_part_off(short_cfg, implementation):
+    def run(name):
+        cfg = variant(short_cfg, name)
+        cfg.controller.implementation = implementation
+        return simulate(cfg)
+
+    res = run("paper_no_auxiliary")
     assert np.all(res.signals["hbar"] == 0.0)
-    res_full = simulate(short_cfg)
+    res_full = run("paper")
     assert np.abs(res_full.signals["hbar"]).max() > 0.1
     # without the auxiliary system v is not corrected for the saturation defect
     assert not np.allclose(res.signals["v"][10:50], res_full.signals["v"][10:50])
-    res = simulate(variant(short_cfg, "paper_no_adaptation"))
+    res = run("paper_no_adaptation")
     assert np.all(res.signals["theta_hat"] == 0.0) and np.all(res.signals["tau_hat"] == 0.0)
     assert res_full.signals["theta_hat"][-1] > 0
 

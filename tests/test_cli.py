@@ -130,9 +130,14 @@ def test_console_script_help():
 def test_diagram_subcommand(tmp_path):
     assert main(["diagram", "--out", str(tmp_path)]) == EXIT_OK
     dot = (tmp_path / "paper_closed_loop.dot").read_text()
+    assert "closed_loop" in dot and "plant" not in dot  # the default is the fused loop
+    assert (tmp_path / "paper_closed_loop.svg").read_text().lstrip().startswith("<?xml")
+    assert main(["diagram", "--out", str(tmp_path), "--implementation", "all"]) == EXIT_OK
+    dot = (tmp_path / "paper_closed_loop_reference.dot").read_text()
     for name in ("controller", "auxiliary_system", "adaptive_laws", "saturation", "plant"):
         assert name in dot
-    assert (tmp_path / "paper_closed_loop.svg").read_text().lstrip().startswith("<?xml")
+    dot = (tmp_path / "paper_closed_loop_compiled.dot").read_text()
+    assert "auxiliary_system" not in dot and "saturation" in dot and "plant" in dot
 
 
 @pytest.mark.skipif(shutil.which("drake-fxt") is None, reason="console script not installed")
@@ -142,21 +147,23 @@ def test_interrupted_run_keeps_its_files(tmp_path, signame):
     import time
 
     out = tmp_path / "r"
-    p = subprocess.Popen(["drake-fxt", "simulate", "--out", str(out), "--quiet"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cfg = tmp_path / "long.yaml"  # long enough (about 60 s) to be interrupted mid-run
+    cfg.write_text("scenario:\n  t_final: 1000.0\n")
+    p = subprocess.Popen(["drake-fxt", "simulate", "--config", str(cfg), "--out", str(out),
+                          "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not (out / "manifest.json").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "incomplete"  # written before the run starts
-    time.sleep(6)
+    time.sleep(4)
     p.send_signal(getattr(signal, signame))
     _, err = p.communicate(timeout=120)
     assert p.returncode == EXIT_INCOMPLETE, err
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "incomplete" and "interrupted" in man["reason"]
     d = np.load(out / "trajectory.npz")
-    assert 0 < d["t"][-1] < 20.0
+    assert 0 < d["t"][-1] < 1000.0
     assert "trajectory.npz" in man["files"] and "metrics.json" in man["files"]
 
 
@@ -168,20 +175,25 @@ def test_compare_rejects_unknown_controllers(tmp_path, capsys):
     assert not (tmp_path / "c").exists()
 
 
-def test_committed_diagram_is_current(paper_config):
+@pytest.mark.parametrize("implementation", ["fused", "compiled", "reference"])
+def test_committed_diagram_is_current(paper_config, implementation):
+    import dataclasses
     import re
 
     from drake_fxt.closed_loop import make_closed_loop
     from drake_fxt.diagram import diagram_dot
 
-    committed = Path(__file__).resolve().parents[1] / "diagrams" / "paper_closed_loop.dot"
+    committed = (Path(__file__).resolve().parents[1] / "diagrams"
+                 / f"paper_closed_loop_{implementation}.dot")
 
     def norm(text):  # system ids differ between builds; the structure must not
         return sorted(re.sub(r"\d+", "#", line) for line in text.splitlines())
 
-    fresh = diagram_dot(make_closed_loop(paper_config, log=False).diagram)
+    cfg = dataclasses.replace(paper_config, controller=dataclasses.replace(
+        paper_config.controller, implementation=implementation))
+    fresh = diagram_dot(make_closed_loop(cfg, log=False).diagram)
     assert norm(committed.read_text()) == norm(fresh), \
-        "diagrams/ is stale: run 'drake-fxt diagram --out diagrams'"
+        "diagrams/ is stale: run 'drake-fxt diagram --out diagrams --implementation all'"
 
 
 def test_unwritable_out_is_a_clean_error(tmp_path, capsys):

@@ -17,12 +17,27 @@ def short_run():
     return simulate(cfg)
 
 
-def test_every_system_is_named_and_wired(paper_config):
-    loop = make_closed_loop(paper_config)
+IMPLEMENTATIONS = ("fused", "compiled", "reference")
+EXPECTED_SYSTEMS = {
+    "reference": ("plant", "controller", "auxiliary_system", "adaptive_laws", "saturation",
+                  "disturbance", "torque_adder", "desired_trajectory", "log_hbar"),
+    "compiled": ("plant", "controller", "controller_state_split", "saturation", "disturbance",
+                 "torque_adder", "desired_trajectory", "log_hbar", "log_sliding_surface"),
+    "fused": ("closed_loop", "log_closed_loop_state", "log_signals"),
+}
+
+
+def with_implementation(cfg, implementation):
+    return dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, implementation=implementation))
+
+
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_every_system_is_named_and_wired(paper_config, implementation):
+    loop = make_closed_loop(with_implementation(paper_config, implementation))
     names = {s.get_name() for s in loop.diagram.GetSystems()}
-    for expected in ("plant", "controller", "auxiliary_system", "adaptive_laws", "saturation",
-                     "disturbance", "torque_adder", "desired_trajectory", "log_hbar"):
-        assert expected in names
+    assert set(EXPECTED_SYSTEMS[implementation]) <= names
+    assert (loop.plant is None) == (implementation == "fused")
     # No algebraic loop: the diagram's state-only outputs break it, so the
     # derivative evaluation succeeds.
     ctx = loop.diagram.CreateDefaultContext()
@@ -94,14 +109,28 @@ def test_integrator_failure_is_reported_failed(paper_config):
     assert res.t_end < 1.0
 
 
-def test_diagram_derivatives_equal_the_numpy_closed_loop(paper_config, rng):
-    """The wiring (signs, saturation, disturbance, plant) against an independent composition."""
+def _state_parts(loop, implementation):
+    """The systems holding [q; qdot], [hbar], [theta_hat; tau_hat], with their sizes."""
+    if implementation == "fused":
+        return [(loop.fused, 8)]
+    if implementation == "compiled":
+        return [(loop.plant, 4), (loop.controller, 4)]
+    return [(loop.plant, 4), (loop.auxiliary, 2), (loop.adaptive, 2)]
+
+
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_diagram_derivatives_equal_the_numpy_closed_loop(paper_config, rng, implementation):
+    """The wiring (signs, saturation, disturbance, plant) against an independent composition.
+
+    For ``fused`` this also checks the compiled arm against the NumPy closed form
+    and the compiled chain against :mod:`drake_fxt.math`, through the whole loop.
+    """
     from drake_fxt.reference import closed_loop_rhs
 
-    loop = make_closed_loop(paper_config, log=False)
+    loop = make_closed_loop(with_implementation(paper_config, implementation), log=False)
     f = closed_loop_rhs(paper_config)
     ctx = loop.diagram.CreateDefaultContext()
-    parts = [(loop.plant, 4), (loop.auxiliary, 2), (loop.adaptive, 2)]
+    parts = _state_parts(loop, implementation)
     for _ in range(20):
         t = rng.uniform(0, 5)
         x = np.concatenate([[0.6 + 0.5 * np.cos(t), 0.3 + 0.8 * np.sin(t)]
