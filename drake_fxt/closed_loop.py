@@ -43,12 +43,11 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
+from .compiled import Trajectory, pack_plant
 from .config import Config
 from .math.control import ControlParams
 from .math.plant_model import PAPER_P
-from .compiled import pack_plant
 from .plant.arm import add_arm, lumped_parameters, make_arm_plant, set_arm_parameters
-from .compiled import Trajectory
 from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
 from .systems.compiled import FUSED_SIGNALS, CompiledClosedLoop, CompiledFixedTimeController
 from .systems.paper_systems import (
@@ -318,6 +317,7 @@ class LogSlice:
     stop: int
 
     def FindLog(self, context: Context) -> _SlicedLog:  # noqa: N802 - Drake's name
+        """The sliced log of ``context`` (as ``VectorLogSink.FindLog``)."""
         return _SlicedLog(self.sink.FindLog(context), slice(self.start, self.stop))
 
 

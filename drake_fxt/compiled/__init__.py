@@ -150,8 +150,11 @@ def evaluate(params: Array, t: float, x: ArrayLike, xc: ArrayLike,
 
 def pack_plant(p: ArrayLike, g: float, disturbance_amplitude: float,
                u_max: ArrayLike) -> Array:
-    """The plant vector of the fused loop: arm parameters p1..p5 and g of Section 4,
-    the disturbance ``tau_d = a sin(t)`` and the saturation bounds of (2)."""
+    """The plant vector of the fused loop.
+
+    The arm's lumped parameters p1..p5 and g of Section 4, the disturbance
+    amplitude ``a`` of ``tau_d = a sin(t)`` and the saturation bounds of (2).
+    """
     p = np.asarray(p, float).ravel()
     if p.size != 5:
         raise ValueError(f"p: the 2-link arm has 5 lumped parameters, got {p.size}")
@@ -160,7 +163,7 @@ def pack_plant(p: ArrayLike, g: float, disturbance_amplitude: float,
 
 
 def forward_dynamics(plant: Array, q: ArrayLike, qdot: ArrayLike, tau: ArrayLike) -> Array:
-    """qddot of eq. (1) for the 2-link arm, from the compiled code (for tests)."""
+    """Qddot of eq. (1) for the 2-link arm, from the compiled code (for tests)."""
     out = np.zeros(2)
     require_extension().forward_dynamics(plant, *(np.ascontiguousarray(a, float)
                                                   for a in (q, qdot, tau)), out)

@@ -107,7 +107,11 @@ class CompiledFixedTimeController(LeafSystem):
         derivatives.SetFromVector(buf[self._xdot])
 
     def evaluate(self, context: Context, with_derivatives: bool = False):
-        """Every signal of the chain at ``context``, by name (:func:`drake_fxt.compiled.evaluate`)."""
+        """Every signal of the chain at ``context``, by name.
+
+        See :func:`drake_fxt.compiled.evaluate`; ``with_derivatives`` reads the
+        ``applied_torque`` input and fills in the state derivatives too.
+        """
         from ..compiled import evaluate
 
         u = self.u_port.Eval(context) if with_derivatives else None
