@@ -84,13 +84,15 @@ def test_auxiliary_state_only_moves_while_saturated(short_run):
     assert np.abs(sg["hbar"][sat]).max() > 0.1
 
 
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
 @pytest.mark.parametrize("simulator", [
     "",  # default: error control shrinks the step at the boundary, where (20) is singular
     "simulator:\n  use_error_control: false\n  max_step_size: 4.0e-4\n",  # stage leaves (16)
 ])
-def test_leaving_the_envelope_stops_the_run_incomplete(simulator):
+def test_leaving_the_envelope_stops_the_run_incomplete(simulator, implementation):
     # With 1 N m of torque the arm falls under gravity and z1 reaches the envelope.
-    cfg = config_from_yaml_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n" + simulator)
+    cfg = config_from_yaml_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n"
+                                f"controller:\n  implementation: {implementation}\n" + simulator)
     res = simulate(cfg)
     assert res.status == "incomplete", res.reason
     assert "joint 2" in res.reason and "prescribed envelope (16)" in res.reason

@@ -1,0 +1,381 @@
+"""The compiled hot path (drake_fxt.compiled) against the NumPy reference, to 1e-12.
+
+The C code is a second form of the equations of drake_fxt.math; these tests
+are what makes that allowed (docs/performance.md): every block of the chain,
+the arm, and the whole loop agree on random inputs, for the paper's constants
+and for each ablation.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_fxt.compiled import (
+    DIVERGED_CODE,
+    NONFINITE,
+    OK,
+    Trajectory,
+    closed_loop,
+    evaluate,
+    forward_dynamics,
+    pack_params,
+    pack_plant,
+)
+from drake_fxt.math.adaptation import tau_hat_dot, theta_hat_dot
+from drake_fxt.math.auxiliary import hbar_dot
+from drake_fxt.math.control import controller_signals
+from drake_fxt.math.envelope import performance_function
+from drake_fxt.math.plant_model import PAPER_G, PAPER_P
+from drake_fxt.math.plant_model import forward_dynamics as np_forward_dynamics
+from drake_fxt.math.trajectory import sinusoidal_reference
+from drake_fxt.plant.arm import lumped_parameters, make_arm_plant, set_arm_parameters
+
+RTOL = 1e-12
+
+
+def _traj(cfg):
+    qd = cfg.scenario.q_desired
+    return Trajectory(qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency)
+
+
+def _variants(cfg):
+    """The paper's constants, each ablation, and smoothed signs with U > 0."""
+    c = cfg.controller
+    base = c.params()
+    yield "paper", base
+    yield "no_prescribed_performance", dataclasses.replace(base, prescribed_performance=False)
+    yield "linear_surface", dataclasses.replace(base, m2=1, n2=1, p2=1, q2=1)
+    yield "smooth_sign_U", dataclasses.replace(base, sign_width=0.05, U=2.0)
+
+
+def _random_state(P, traj, rng):
+    """A time and a state with z1 strictly inside the envelope (16)."""
+    n = P.n
+    t = rng.uniform(0.0, 20.0)
+    qd, qd_dot, _ = sinusoidal_reference(t, traj.offset, traj.cos_amplitude,
+                                         traj.sin_amplitude, traj.frequency)
+    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
+    frac = rng.uniform(-0.98, 0.98, n)
+    z1 = np.where(frac < 0, frac * P.k1, frac * P.k2) * sigma
+    q, qdot = qd + z1, qd_dot + rng.normal(0.0, 2.0, n)
+    hbar = rng.normal(0.0, 1.0, n) * 10.0 ** rng.uniform(-4, 1, n)
+    theta, tau = rng.uniform(0.0, 5.0, 2)
+    return t, q, qdot, hbar, theta, tau
+
+
+def _reference(P, traj, t, q, qdot, hbar, theta, tau, u):
+    ref = sinusoidal_reference(t, traj.offset, traj.cos_amplitude, traj.sin_amplitude,
+                               traj.frequency)
+    sg = controller_signals(t, q, qdot, *ref, hbar, theta, tau, P)
+    hd = hbar_dot(hbar, u, sg.v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U, P.sign_width)
+    th = theta_hat_dot(theta, sg.s, sg.rbf_sq, P.kN, P.r1, P.r2, P.m3, P.n3, P.p3, P.q3)
+    ta = tau_hat_dot(tau, sg.s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3)
+    return ref, sg, hd, th, ta
+
+
+def _close(got, want, scale=None):
+    """|got - want| <= 1e-12 (|want| + scale), elementwise.
+
+    ``scale`` covers sums with cancellation: v of (41) adds terms such as
+    M0 h S2 that are much larger than v itself near the envelope, where h of
+    (21) is large; both forms round those terms alike but not identically.
+    """
+    got, want = np.asarray(got, float), np.asarray(want, float)
+    bound = RTOL * (np.abs(want) + (1.0 if scale is None else scale))
+    assert np.all(np.abs(got - want) <= bound), (got, want, np.abs(got - want) / bound)
+
+
+@pytest.mark.parametrize("variant", ["paper", "no_prescribed_performance", "linear_surface",
+                                     "smooth_sign_U"])
+def test_chain_and_derivatives_agree_with_the_numpy_math(paper_config, rng, variant):
+    P = dict(_variants(paper_config))[variant]
+    traj = _traj(paper_config)
+    params = pack_params(P, traj)
+    u_max = paper_config.u_max()
+    for _ in range(300):
+        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+        ext_u = rng.uniform(-50.0, 50.0, P.n)
+        for u_in, umax in ((ext_u, None), (None, u_max)):
+            c = evaluate(params, t, np.r_[q, qdot], np.r_[hbar, theta, tau], u=u_in, umax=umax)
+            assert c.code == OK
+            ref, sg, _, th, ta = _reference(P, traj, t, q, qdot, hbar, theta, tau, 0.0)
+            u = ext_u if u_in is not None else np.clip(sg.v, -u_max, u_max)
+            hd = hbar_dot(hbar, u, sg.v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U,
+                          P.sign_width)
+            big = np.abs(P.M0 * sg.h * sg.S2)
+            for name, want in (("z1", sg.z1), ("S1", sg.S1), ("sigma", sg.sigma),
+                               ("s", sg.s), ("rbf_sq", sg.rbf_sq), ("q_d", ref[0]),
+                               ("q_d_dot", ref[1]), ("q_d_ddot", ref[2])):
+                _close(c[name], want)
+            _close(c["v"], sg.v, scale=1.0 + big)
+            if u_in is None:  # the Saturation block's law, on the compiled v
+                np.testing.assert_array_equal(c["u"], np.clip(c["v"], -u_max, u_max))
+            _close(c["u"], u, scale=1.0 + big)
+            _close(c["hbar_dot"], hd, scale=1.0 + big / P.M0)
+            _close(c.theta_hat_dot, th)
+            _close(c.tau_hat_dot, ta)
+
+
+def test_more_joints_agree(paper_config, rng):
+    """The chain is written for n joints: three joints, parameters drawn at random."""
+    P0 = paper_config.controller.params()
+    n = 3
+
+    def grow(a):
+        return np.resize(np.asarray(a, float), n) * rng.uniform(0.8, 1.2, n)
+
+    P = dataclasses.replace(P0, **{k: grow(getattr(P0, k)) for k in (
+        "M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2", "sigma0", "sigma_inf",
+        "varpi", "eta")})
+    traj = Trajectory(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
+                      rng.uniform(0.5, 2, n))
+    params = pack_params(P, traj)
+    for _ in range(100):
+        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+        u = rng.uniform(-50.0, 50.0, n)
+        c = evaluate(params, t, np.r_[q, qdot], np.r_[hbar, theta, tau], u=u)
+        ref, sg, hd, th, ta = _reference(P, traj, t, q, qdot, hbar, theta, tau, u)
+        big = np.abs(P.M0 * sg.h * sg.S2)
+        _close(c["s"], sg.s)
+        _close(c["rbf_sq"], sg.rbf_sq)
+        _close(c["v"], sg.v, scale=1.0 + big)
+        _close(c["hbar_dot"], hd, scale=1.0 + big / P.M0)
+        _close(c.theta_hat_dot, th)
+        _close(c.tau_hat_dot, ta)
+
+
+def test_ablation_flags_freeze_their_states(paper_config, rng):
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+    x, xc, u = np.r_[q, qdot], np.r_[hbar, theta, tau], rng.uniform(-50, 50, 2)
+    no_aux = evaluate(pack_params(P, traj, auxiliary=False), t, x, xc, u=u)
+    sg = controller_signals(t, q, qdot, *sinusoidal_reference(
+        t, traj.offset, traj.cos_amplitude, traj.sin_amplitude, traj.frequency),
+        np.zeros(2), theta, tau, P)
+    _close(no_aux["v"], sg.v, scale=1.0 + np.abs(P.M0 * sg.h * sg.S2))
+    np.testing.assert_array_equal(no_aux["hbar_dot"], 0.0)
+    no_adapt = evaluate(pack_params(P, traj, adaptation=False), t, x, xc, u=u)
+    sg = controller_signals(t, q, qdot, *sinusoidal_reference(
+        t, traj.offset, traj.cos_amplitude, traj.sin_amplitude, traj.frequency),
+        hbar, 0.0, 0.0, P)
+    _close(no_adapt["v"], sg.v, scale=1.0 + np.abs(P.M0 * sg.h * sg.S2))
+    assert no_adapt.theta_hat_dot == 0.0 and no_adapt.tau_hat_dot == 0.0
+
+
+def test_bad_states_are_reported(paper_config):
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    params = pack_params(P, traj)
+    t = 1.0
+    qd = sinusoidal_reference(t, traj.offset, traj.cos_amplitude, traj.sin_amplitude,
+                              traj.frequency)[0]
+    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
+    xc = np.zeros(4)
+    inside = np.r_[qd, 0.0, 0.0]
+    assert evaluate(params, t, inside, xc).code == OK
+    outside = np.r_[qd + [0.0, 1.01 * P.k2[1] * sigma[1]], 0.0, 0.0]
+    assert evaluate(params, t, outside, xc).code == 1  # joint 2, 0-based
+    on_bound = np.r_[qd - [P.k1[0] * sigma[0], 0.0], 0.0, 0.0]
+    assert evaluate(params, t, on_bound, xc).code == 0
+    assert evaluate(params, t, np.r_[qd, np.nan, 0.0], xc).code == NONFINITE
+    assert evaluate(params, t, inside, np.array([0.0, 0.0, np.inf, 0.0])).code == NONFINITE
+    assert evaluate(params, t, np.r_[qd, 2e6, 0.0], xc).code == DIVERGED_CODE
+
+
+def test_arm_agrees_with_the_closed_form_and_the_multibody_plant(rng):
+    plant = make_arm_plant()
+    ctx = plant.CreateDefaultContext()
+    p, g = lumped_parameters(plant, ctx)
+    np.testing.assert_allclose(p, PAPER_P, rtol=1e-12)
+    assert g == PAPER_G
+    vec = pack_plant(p, g, 0.0, [50.0])
+    for _ in range(100):
+        q, v, tau = rng.uniform(-3, 3, 2), rng.normal(0, 3, 2), rng.normal(0, 50, 2)
+        _close(forward_dynamics(vec, q, v, tau), np_forward_dynamics(q, v, tau), scale=1.0)
+    # with a mismatch the parameters change, and the compiled arm follows Drake's plant
+    set_arm_parameters(plant, ctx, (1.1, 0.9), 0.25)
+    p, g = lumped_parameters(plant, ctx)
+    assert not np.allclose(p, PAPER_P)
+    vec = pack_plant(p, g, 0.0, [50.0])
+    for _ in range(50):
+        q, v, tau = rng.uniform(-3, 3, 2), rng.normal(0, 3, 2), rng.normal(0, 50, 2)
+        plant.SetPositions(ctx, q)
+        plant.SetVelocities(ctx, v)
+        plant.get_actuation_input_port().FixValue(ctx, tau)
+        drake_qdd = plant.EvalTimeDerivatives(ctx).CopyToVector()[2:]
+        np.testing.assert_allclose(forward_dynamics(vec, q, v, tau), drake_qdd, rtol=1e-10,
+                                   atol=1e-10)
+
+
+def test_lumped_parameters_reject_another_arm():
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_fxt.plant.arm import ARM_MODEL
+
+    # the same arm with its second joint about z: not the planar arm of Section 4
+    sdf = ARM_MODEL.read_text()
+    head, tail = sdf.split('<joint name="joint2"', 1)
+    tail = tail.replace("<xyz>1 0 0</xyz>", "<xyz>0 0 1</xyz>", 1)
+    plant = MultibodyPlant(time_step=0.0)
+    Parser(plant).AddModelsFromString(head + '<joint name="joint2"' + tail, "sdf")
+    plant.Finalize()
+    with pytest.raises(ValueError, match="not the planar 2-link arm"):
+        lumped_parameters(plant, plant.CreateDefaultContext())
+
+
+def test_whole_loop_agrees_with_the_numpy_closed_loop(paper_config, rng):
+    from drake_fxt.reference import closed_loop_rhs
+
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    f = closed_loop_rhs(paper_config)
+    params = pack_params(P, traj)
+    plant = pack_plant(PAPER_P, PAPER_G, paper_config.scenario.disturbance_amplitude,
+                       paper_config.u_max())
+    for _ in range(200):
+        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+        X = np.r_[q, qdot, hbar, theta, tau]
+        c = closed_loop(params, plant, t, X)
+        assert c.code == OK
+        want = f(t, X)
+        sg = controller_signals(t, q, qdot, *sinusoidal_reference(
+            t, traj.offset, traj.cos_amplitude, traj.sin_amplitude, traj.frequency),
+            hbar, theta, tau, P)
+        big = np.abs(P.M0 * sg.h * sg.S2)
+        _close(c.xdot[:2], want[:2])
+        # qddot and hbar_dot see v (through u = sat(v) and u - v): v's rounding scale
+        _close(c.xdot[2:4], want[2:4], scale=1.0 + np.max(big))
+        _close(c.xdot[4:6], want[4:6], scale=1.0 + big / P.M0)
+        _close(c.xdot[6:], want[6:])
+
+
+def test_bad_arguments_name_the_field(paper_config):
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    params = pack_params(P, traj)
+    with pytest.raises(ValueError, match="xc: expected 4 values, got 3"):
+        evaluate(params, 0.0, np.zeros(4), np.zeros(3))
+    with pytest.raises(ValueError, match="params: not a vector made by pack_params"):
+        evaluate(params[:-1], 0.0, np.zeros(4), np.zeros(4))
+    with pytest.raises(ValueError, match="p: the 2-link arm has 5 lumped parameters"):
+        pack_plant([1.0, 2.0], 9.8, 0.0, [50.0])
+    big = dataclasses.replace(P, M0=np.ones(40))
+    with pytest.raises(ValueError, match="at most 32 joints"):
+        pack_params(big, traj)
+
+
+def _feedthrough(system):
+    return {(system.get_input_port(i).get_name(), system.get_output_port(j).get_name()):
+            system.HasDirectFeedthrough(i, j)
+            for i in range(system.num_input_ports())
+            for j in range(system.num_output_ports())}
+
+
+def test_compiled_controller_system_with_fixed_inputs(paper_config, rng):
+    from drake_fxt.systems.compiled import CompiledFixedTimeController
+
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    sys = CompiledFixedTimeController(P, traj)
+    ctx = sys.CreateDefaultContext()
+    np.testing.assert_array_equal(ctx.get_continuous_state_vector().CopyToVector(), 0.0)
+    t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+    u = rng.uniform(-50, 50, 2)
+    ctx.SetTime(t)
+    ctx.SetContinuousState(np.r_[hbar, theta, tau])
+    sys.GetInputPort("plant_state").FixValue(ctx, np.r_[q, qdot])
+    sys.GetInputPort("applied_torque").FixValue(ctx, u)
+    ref, sg, hd, th, ta = _reference(P, traj, t, q, qdot, hbar, theta, tau, u)
+    big = np.abs(P.M0 * sg.h * sg.S2)
+    _close(sys.GetOutputPort("commanded_torque").Eval(ctx), sg.v, scale=1.0 + big)
+    _close(sys.GetOutputPort("sliding_surface").Eval(ctx), sg.s)
+    np.testing.assert_array_equal(sys.GetOutputPort("controller_state").Eval(ctx),
+                                  np.r_[hbar, theta, tau])
+    xdot = sys.EvalTimeDerivatives(ctx).CopyToVector()
+    _close(xdot[:2], hd, scale=1.0 + big / P.M0)
+    _close(xdot[2:], [th, ta])
+    ft = _feedthrough(sys)
+    assert ft[("plant_state", "commanded_torque")] and ft[("plant_state", "sliding_surface")]
+    assert not ft[("applied_torque", "commanded_torque")]  # no algebraic loop via sat(v)
+    assert not ft[("applied_torque", "sliding_surface")]
+    assert not ft[("plant_state", "controller_state")]
+    assert not ft[("applied_torque", "controller_state")]
+    # outside the envelope the system raises, as FixedTimeController does
+    from drake_fxt.systems.paper_systems import EnvelopeViolationError
+
+    sys.GetInputPort("plant_state").FixValue(ctx, np.r_[q + 5.0, qdot])
+    with pytest.raises(EnvelopeViolationError, match="joint 1 left the prescribed envelope"):
+        sys.GetOutputPort("commanded_torque").Eval(ctx)
+
+
+def test_fused_loop_system_outputs(paper_config, rng):
+    from drake_fxt.closed_loop import make_closed_loop
+    from drake_fxt.systems.compiled import FUSED_SIGNALS, StateDivergedError
+
+    loop = make_closed_loop(paper_config, log=False)
+    sys = loop.fused
+    assert sys.num_input_ports() == 0
+    ctx = sys.CreateDefaultContext()
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+    ctx.SetTime(t)
+    X = np.r_[q, qdot, hbar, theta, tau]
+    ctx.SetContinuousState(X)
+    np.testing.assert_array_equal(sys.GetOutputPort("closed_loop_state").Eval(ctx), X)
+    sig = sys.GetOutputPort("signals").Eval(ctx).reshape(len(FUSED_SIGNALS), 2)
+    ref, sg, *_ = _reference(P, traj, t, q, qdot, hbar, theta, tau, 0.0)
+    big = np.abs(P.M0 * sg.h * sg.S2)
+    _close(sig[FUSED_SIGNALS.index("v")], sg.v, scale=1.0 + big)
+    np.testing.assert_array_equal(sig[FUSED_SIGNALS.index("u")],
+                                  np.clip(sig[FUSED_SIGNALS.index("v")], -50.0, 50.0))
+    _close(sig[FUSED_SIGNALS.index("s")], sg.s)
+    for k, name in enumerate(("q_d", "q_d_dot", "q_d_ddot")):
+        _close(sig[FUSED_SIGNALS.index(name)], ref[k])
+    ctx.SetContinuousState(np.r_[q, 3e6, 0.0, hbar, theta, tau])
+    with pytest.raises(StateDivergedError, match="diverged"):
+        sys.EvalTimeDerivatives(ctx)
+
+
+def test_fused_loop_needs_the_two_link_arm(paper_config):
+    from drake_fxt.systems.compiled import CompiledClosedLoop
+
+    P = paper_config.controller.params()
+    P3 = dataclasses.replace(P, M0=np.ones(3))
+    with pytest.raises(ValueError, match="fused loop's arm has 2 joints, got 3"):
+        CompiledClosedLoop(P3, _traj(paper_config), pack_plant(PAPER_P, PAPER_G, 0.0, [50.0]))
+
+
+@pytest.fixture(scope="module")
+def runs_by_implementation():
+    from drake_fxt.config import config_from_yaml_text
+    from drake_fxt.run import simulate
+
+    out = {}
+    for impl in ("fused", "compiled", "reference"):
+        cfg = config_from_yaml_text(
+            f"scenario:\n  t_final: 1.5\ncontroller:\n  implementation: {impl}\n")
+        out[impl] = simulate(cfg)
+    return out
+
+
+@pytest.mark.parametrize("implementation", ["fused", "compiled"])
+def test_implementations_give_the_same_run(runs_by_implementation, implementation):
+    ref = runs_by_implementation["reference"]
+    res = runs_by_implementation[implementation]
+    assert res.status == ref.status == "complete"
+    np.testing.assert_array_equal(res.t, ref.t)
+    assert set(res.signals) == set(ref.signals)
+    # Same equations and integrator; the error-controlled steps differ only by
+    # rounding, so the runs agree to the integrator's accuracy.
+    for key, atol in (("q", 1e-5), ("z1", 1e-5), ("hbar", 1e-3), ("theta_hat", 1e-3),
+                      ("tau_hat", 1e-3), ("q_des", 0.0), ("sigma", 0.0)):
+        np.testing.assert_allclose(res.signals[key], ref.signals[key], rtol=0, atol=atol,
+                                   err_msg=key)
+    # v amplifies z1's differences by the high gains of (41) and chatters through
+    # sign(s): compare it in the median, relative to its size
+    dv = np.abs(res.signals["v"] - ref.signals["v"])
+    assert np.median(dv) < 1e-3 * np.median(np.abs(ref.signals["v"]))
