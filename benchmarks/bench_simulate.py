@@ -1,75 +1,161 @@
-"""Wall time per simulated second and derivative evaluations, per integration scheme.
+"""Wall time of the paper's 20 s run per implementation and scheme, against SciPy.
 
-Each scheme runs the paper config ``--repeats`` times (default 3); the table
-gives min / median / max wall time, derivative evaluations, and max|z1| over
-[5, t_final] against the reference (the first row, the shipped default).
-``--scipy`` adds a plain SciPy ``solve_ivp`` (RK45) integration of the same
-equations (:func:`drake_fxt.reference.closed_loop_rhs`, which calls the same
-math functions), sampled on the same log grid, and the ratio of every row's
-median wall time to it.
+One invocation times, ``--repeats`` times each (default 3):
 
-    python benchmarks/bench_simulate.py [--t-final 20] [--repeats 3] [--scipy]
-        [--only-default] [--json out.json]
+* the shipped default (``fused`` implementation, error-controlled RK3 1e-3);
+* the ``compiled`` and ``reference`` implementations with the same scheme
+  (the "before" rows; ``--skip-slow`` leaves the reference out);
+* the fused loop with fixed-step schemes (faster on this config, but close to
+  the step where the run goes wrong: ``benchmarks/scheme_robustness.py``);
+* a plain SciPy ``solve_ivp`` (RK45) integration of the same equations,
+  :func:`drake_fxt.reference.closed_loop_rhs`, which calls the same math
+  functions, sampled on the same 1 ms grid.
+
+Accuracy is measured against a converged run made in the same invocation
+(fused loop, fixed-step RK3 at 5e-5 s): the largest relative change of
+max|z1| over [5, t_final] and the largest change of the settling times
+(|z1| < 0.02 and 0.05 rad).  The bar of issue 5 is 1 % and 0.01 s.  Every
+row also gives its speed-up against SciPy (median / median) and its real-time
+factor (simulated s per wall s).
+
+    python benchmarks/bench_simulate.py [--t-final 20] [--repeats 3] [--skip-slow]
+        [--scipy-rtol 1e-4] [--json docs/bench_simulate.json] [--markdown FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import platform
 
-from _common import median_runs, median_scipy, paper, rel_change, scheme_config, write_rows
+import numpy as np
+from _common import median_runs, median_scipy, paper, run_once, scheme_config, write_rows
 
-SCHEMES = [
-    # (label, scheme, max step, error control, accuracy)
-    ("default: rk3 error-controlled 1e-3", "runge_kutta3", 0.01, True, 1e-3),
-    ("rk3 fixed 4e-4", "runge_kutta3", 4e-4, False, 1e-3),
-    ("rk3 fixed 2e-4", "runge_kutta3", 2e-4, False, 1e-3),
-    ("rk2 fixed 2e-4", "runge_kutta2", 2e-4, False, 1e-3),
-    ("rk5 error-controlled 1e-3", "runge_kutta5", 0.01, True, 1e-3),
-    ("bogacki-shampine3 error-controlled 1e-3", "bogacki_shampine3", 0.01, True, 1e-3),
+#: (label, implementation, scheme, max step, error control, accuracy, slow)
+ROWS = [
+    ("default: fused, rk3 error-controlled 1e-3", "fused", "runge_kutta3", 0.01, True, 1e-3,
+     False),
+    ("compiled controller + MultibodyPlant, rk3 ec 1e-3", "compiled", "runge_kutta3", 0.01,
+     True, 1e-3, False),
+    ("reference NumPy systems, rk3 ec 1e-3 (before)", "reference", "runge_kutta3", 0.01, True,
+     1e-3, True),
+    ("fused, rk3 fixed 4e-4", "fused", "runge_kutta3", 4e-4, False, 1e-3, False),
+    ("fused, rk3 fixed 5e-4", "fused", "runge_kutta3", 5e-4, False, 1e-3, False),
+    ("fused, rk2 fixed 2.5e-4", "fused", "runge_kutta2", 2.5e-4, False, 1e-3, False),
+    ("fused, explicit euler fixed 1/6 ms", "fused", "explicit_euler", 1e-3 / 6, False, 1e-3,
+     False),
+    ("fused, explicit euler fixed 2.5e-4", "fused", "explicit_euler", 2.5e-4, False, 1e-3,
+     False),
 ]
+#: The converged run the accuracy columns compare with.
+CONVERGED = ("fused", "runge_kutta3", 5e-5, False, 1e-3)
+#: The accuracy bar of issue 5.
+BAR_Z1, BAR_SETTLE = 0.01, 0.01
+
+
+def with_implementation(cfg, implementation):
+    return dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, implementation=implementation))
+
+
+def accuracy(r: dict, conv: dict) -> tuple[float | None, float | None]:
+    """(max relative change of max|z1|, max change of the settling times) against ``conv``."""
+    if r["status"] != "complete" or r["max_abs_z1"] is None:
+        return None, None
+    dz = float(np.max(np.abs(np.subtract(r["max_abs_z1"], conv["max_abs_z1"]))
+                      / np.abs(conv["max_abs_z1"])))
+    ds = 0.0
+    for key in ("settle_002", "settle_005"):
+        for a, b in zip(r[key], conv[key], strict=True):
+            if a is None or b is None:
+                return dz, None
+            ds = max(ds, abs(a - b))
+    return dz, ds
+
+
+def meets_bar(dz: float | None, ds: float | None) -> bool:
+    return dz is not None and ds is not None and dz <= BAR_Z1 and ds <= BAR_SETTLE + 1e-9
+
+
+def markdown(rows: list[dict]) -> str:
+    head = ("| implementation and scheme | step or accuracy | wall min / median / max (s) "
+            "| derivative evals | max\\|z1\\| change | settling change (s) | meets bar "
+            "| vs SciPy | real time |\n|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        step = (f"accuracy {r['accuracy']:g}" if r.get("error_control")
+                else f"step {r['step']:.3g} s" if r.get("step") else f"rtol {r['rtol']:g}")
+        dz, ds = r["max_abs_z1_change"], r["settling_change"]
+        lines.append(
+            f"| {r['label']} | {step} | {r['wall_min']:.2f} / {r['wall_median']:.2f} / "
+            f"{r['wall_max']:.2f} | {r['evals']} | "
+            f"{'—' if dz is None else f'{100 * dz:.3g} %'} | "
+            f"{'—' if ds is None else f'{ds:.3f}'} | {'yes' if r['meets_bar'] else 'no'} | "
+            f"{r['ratio_to_scipy']:.1f}× | {r['realtime_factor']:.2f}× |")
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-final", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
-    ap.add_argument("--scipy", action="store_true", help="add the SciPy solve_ivp baseline")
+    ap.add_argument("--skip-slow", action="store_true",
+                    help="leave out the reference implementation (about 50 s a run)")
     ap.add_argument("--scipy-rtol", type=float, default=1e-4)
-    ap.add_argument("--only-default", action="store_true", help="time the default scheme only")
+    ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
+    ap.add_argument("--markdown", default=None, help="also write the table to this file")
     args = ap.parse_args()
+    if args.repeats < 1:
+        ap.error(f"--repeats must be at least 1, got {args.repeats}")
+    if args.t_final <= 5.0:
+        ap.error(f"--t-final must exceed 5 s (the max|z1| window starts there), "
+                 f"got {args.t_final}")
     base = paper()
+    impl, scheme, h, ec, acc = CONVERGED
+    print(f"converged run: {impl}, {scheme} fixed {h:g} s ...", flush=True)
+    conv = run_once(scheme_config(with_implementation(base, impl), scheme, h, ec, acc,
+                                  args.t_final))
+    print(f"  max|z1| = {conv['max_abs_z1']}, settling(0.02) = {conv['settle_002']}, "
+          f"{conv['evals']} evals, {conv['wall']:.1f} s", flush=True)
     rows = []
-    ref = None
-    print(f"{'scheme':42s} {'status':>10s} {'wall min/med/max (s)':>22s} {'s per sim-s':>11s} "
-          f"{'evals':>8s} {'max|z1| vs default':>18s}")
-    for label, scheme, h, ec, acc in (SCHEMES[:1] if args.only_default else SCHEMES):
-        r = median_runs(scheme_config(base, scheme, h, ec, acc, args.t_final), args.repeats)
-        if ref is None:
-            ref = r["max_abs_z1"]
-        dev = rel_change(r["max_abs_z1"], ref)
-        per = r["wall_median"] / r["t_end"] if r["t_end"] > 0 else float("nan")
-        rows.append(dict(label=label, scheme=scheme, step=h, error_control=ec, accuracy=acc,
-                         wall_per_sim_second=per, max_abs_z1_rel_dev=dev, **r))
-        walls = f"{r['wall_min']:.1f}/{r['wall_median']:.1f}/{r['wall_max']:.1f}"
-        print(f"{label:42s} {r['status']:>10s} {walls:>22s} {per:11.2f} {r['evals']:8d} "
-              f"{'n/a' if dev is None else f'{100 * dev:.3f}%':>18s}", flush=True)
-    if args.scipy:
-        r = median_scipy(base, args.t_final, args.repeats, args.scipy_rtol)
-        dev = rel_change(r["max_abs_z1"], ref)
-        rows.append(dict(label=f"scipy solve_ivp RK45 rtol {args.scipy_rtol:g}", scheme="scipy",
-                         wall_per_sim_second=r["wall_median"] / args.t_final,
-                         max_abs_z1_rel_dev=dev, **r))
-        print(f"{rows[-1]['label']:42s} {r['status']:>10s} "
-              f"{r['wall_min']:.1f}/{r['wall_median']:.1f}/{r['wall_max']:.1f}".ljust(76)
-              + f"{r['wall_median'] / args.t_final:11.2f} {r['evals']:8d} "
-              f"{'n/a' if dev is None else f'{100 * dev:.3f}%':>18s}", flush=True)
-        for row in rows:
-            row["ratio_to_scipy"] = r["wall_median"] / row["wall_median"]
-        print("speed-up against SciPy (median / median): " + ", ".join(
-            f"{row['label']}: {row['ratio_to_scipy']:.2f}x" for row in rows))
+    for label, impl, scheme, h, ec, acc, slow in ROWS:
+        if slow and args.skip_slow:
+            continue
+        cfg = scheme_config(with_implementation(base, impl), scheme, h, ec, acc, args.t_final)
+        r = median_runs(cfg, args.repeats)
+        dz, ds = accuracy(r, conv)
+        rows.append(dict(label=label, implementation=impl, scheme=scheme, step=h,
+                         error_control=ec, accuracy=acc, max_abs_z1_change=dz,
+                         settling_change=ds, meets_bar=meets_bar(dz, ds), **r))
+        print(f"{label:52s} {r['status']:>10s} {r['wall_min']:.2f}/{r['wall_median']:.2f}/"
+              f"{r['wall_max']:.2f} s {r['evals']:8d} evals  dz={dz}  ds={ds}", flush=True)
+    r = median_scipy(base, args.t_final, args.repeats, args.scipy_rtol)
+    dz, ds = accuracy(r, conv)
+    rows.append(dict(label="SciPy solve_ivp RK45 (NumPy closed loop)", implementation="scipy",
+                     scheme="RK45", rtol=args.scipy_rtol, max_abs_z1_change=dz,
+                     settling_change=ds, meets_bar=meets_bar(dz, ds), **r))
+    print(f"{rows[-1]['label']:52s} {r['status']:>10s} {r['wall_min']:.2f}/"
+          f"{r['wall_median']:.2f}/{r['wall_max']:.2f} s {r['evals']:8d} evals  dz={dz}  "
+          f"ds={ds}", flush=True)
+    for row in rows:
+        row["ratio_to_scipy"] = r["wall_median"] / row["wall_median"]
+        row["realtime_factor"] = row["t_end"] / row["wall_median"]
+    table = markdown(rows)
+    print()
+    print(table)
+    default = rows[0]
+    print(f"default: median {default['wall_median']:.2f} s (target <= 2 s), "
+          f"{default['ratio_to_scipy']:.1f}x faster than SciPy (target >= 30x), "
+          f"accuracy bar {'met' if default['meets_bar'] else 'NOT met'}")
+    meta = dict(machine=platform.platform(), python=platform.python_version(),
+                t_final=args.t_final, repeats=args.repeats, converged=dict(
+                    implementation=CONVERGED[0], scheme=CONVERGED[1], step=CONVERGED[2],
+                    **conv))
     if args.json:
-        write_rows(args.json, rows)
+        write_rows(args.json, [dict(meta=meta), *rows])
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(table)
 
 
 if __name__ == "__main__":
