@@ -29,7 +29,7 @@ def run_once(cfg: Config) -> dict:
     res = simulate(cfg)
     wall = time.perf_counter() - start
     m = compute_metrics(res)
-    return {"status": res.status, "wall": wall, "t_end": res.t_end,
+    return {"status": res.status, "wall": wall, "t_end": res.t_end, "_z1": res.signals["z1"],
             "evals": m["integrator"].get("num_derivative_evaluations"),
             "steps": m["integrator"].get("num_steps_taken"),
             "max_abs_z1": m["max_abs_z1_window"], "settle_002": m["settling_time"]["0.02"],
@@ -52,8 +52,10 @@ def rel_change(a, b) -> float | None:
 
 
 def write_rows(path: str, rows: list[dict]) -> None:
+    """Write ``rows`` as JSON, without the private ``_`` keys (arrays)."""
+    clean = [{k: v for k, v in row.items() if not k.startswith("_")} for row in rows]
     with open(path, "w") as f:
-        json.dump(rows, f, indent=2)
+        json.dump(clean, f, indent=2)
 
 
 def paper() -> Config:
@@ -88,7 +90,7 @@ def run_scipy(cfg: Config, t_final: float, rtol: float) -> dict:
     z1 = sol.y[:n].T - q_des
     win = sol.t >= T_STEADY
     return {"status": "complete" if sol.status == 0 else "failed", "wall": wall,
-            "t_end": float(sol.t[-1]), "evals": calls[0], "steps": int(sol.t.size),
+            "t_end": float(sol.t[-1]), "_z1": z1, "evals": calls[0], "steps": int(sol.t.size),
             "max_abs_z1": np.abs(z1[win]).max(axis=0).tolist() if win.any() else None,
             "settle_002": [settling_time(sol.t, z1[:, i], 0.02) for i in range(n)],
             "settle_005": [settling_time(sol.t, z1[:, i], 0.05) for i in range(n)]}

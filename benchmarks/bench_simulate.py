@@ -14,7 +14,9 @@ One invocation times, ``--repeats`` times each (default 3):
 Accuracy is measured against a converged run made in the same invocation
 (fused loop, fixed-step RK3 at 5e-5 s): the largest relative change of
 max|z1| over [5, t_final] and the largest change of the settling times
-(|z1| < 0.02 and 0.05 rad).  The bar of issue 5 is 1 % and 0.01 s.  Every
+(|z1| < 0.02 and 0.05 rad).  The bar of issue 5 is 1 % and 0.01 s.  The
+largest sample-by-sample difference of z1 from the converged run shows what
+the bar does not: how well the transient itself is reproduced.  Every
 row also gives its speed-up against SciPy (median / median) and its real-time
 factor (simulated s per wall s).
 
@@ -58,6 +60,14 @@ def with_implementation(cfg, implementation):
         cfg.controller, implementation=implementation))
 
 
+def trajectory_error(r: dict, conv: dict) -> float | None:
+    """max |z1 - z1_converged| over the whole run, sample by sample (rad)."""
+    a, b = r.get("_z1"), conv.get("_z1")
+    if r["status"] != "complete" or a is None or b is None or a.shape != b.shape:
+        return None
+    return float(np.max(np.abs(a - b)))
+
+
 def accuracy(r: dict, conv: dict) -> tuple[float | None, float | None]:
     """(max relative change of max|z1|, max change of the settling times) against ``conv``."""
     if r["status"] != "complete" or r["max_abs_z1"] is None:
@@ -80,18 +90,20 @@ def meets_bar(dz: float | None, ds: float | None) -> bool:
 def markdown(rows: list[dict]) -> str:
     head = ("| implementation and scheme | step or accuracy | wall min / median / max (s) "
             "| derivative evals | max\\|z1\\| change | settling change (s) | meets bar "
-            "| vs SciPy | real time |\n|---|---|---|---|---|---|---|---|---|")
+            "| max\\|Δz1\\| along the run (rad) | vs SciPy | real time |\n"
+            "|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         step = (f"accuracy {r['accuracy']:g}" if r.get("error_control")
                 else f"step {r['step']:.3g} s" if r.get("step") else f"rtol {r['rtol']:g}")
-        dz, ds = r["max_abs_z1_change"], r["settling_change"]
+        dz, ds, te = r["max_abs_z1_change"], r["settling_change"], r["trajectory_error"]
         lines.append(
             f"| {r['label']} | {step} | {r['wall_min']:.2f} / {r['wall_median']:.2f} / "
             f"{r['wall_max']:.2f} | {r['evals']} | "
             f"{'—' if dz is None else f'{100 * dz:.3g} %'} | "
             f"{'—' if ds is None else f'{ds:.3f}'} | {'yes' if r['meets_bar'] else 'no'} | "
-            f"{r['ratio_to_scipy']:.1f}× | {r['realtime_factor']:.2f}× |")
+            f"{'—' if te is None else f'{te:.1e}'} | {r['ratio_to_scipy']:.1f}× | "
+            f"{r['realtime_factor']:.2f}× |")
     return "\n".join(lines) + "\n"
 
 
@@ -126,14 +138,16 @@ def main() -> None:
         dz, ds = accuracy(r, conv)
         rows.append(dict(label=label, implementation=impl, scheme=scheme, step=h,
                          error_control=ec, accuracy=acc, max_abs_z1_change=dz,
-                         settling_change=ds, meets_bar=meets_bar(dz, ds), **r))
+                         settling_change=ds, meets_bar=meets_bar(dz, ds),
+                         trajectory_error=trajectory_error(r, conv), **r))
         print(f"{label:52s} {r['status']:>10s} {r['wall_min']:.2f}/{r['wall_median']:.2f}/"
               f"{r['wall_max']:.2f} s {r['evals']:8d} evals  dz={dz}  ds={ds}", flush=True)
     r = median_scipy(base, args.t_final, args.repeats, args.scipy_rtol)
     dz, ds = accuracy(r, conv)
     rows.append(dict(label="SciPy solve_ivp RK45 (NumPy closed loop)", implementation="scipy",
                      scheme="RK45", rtol=args.scipy_rtol, max_abs_z1_change=dz,
-                     settling_change=ds, meets_bar=meets_bar(dz, ds), **r))
+                     settling_change=ds, meets_bar=meets_bar(dz, ds),
+                     trajectory_error=trajectory_error(r, conv), **r))
     print(f"{rows[-1]['label']:52s} {r['status']:>10s} {r['wall_min']:.2f}/"
           f"{r['wall_median']:.2f}/{r['wall_max']:.2f} s {r['evals']:8d} evals  dz={dz}  "
           f"ds={ds}", flush=True)
