@@ -164,7 +164,7 @@ def main() -> None:
     meta = dict(machine=platform.platform(), python=platform.python_version(),
                 t_final=args.t_final, repeats=args.repeats, converged=dict(
                     implementation=CONVERGED[0], scheme=CONVERGED[1], step=CONVERGED[2],
-                    **conv))
+                    **{k: v for k, v in conv.items() if not k.startswith("_")}))
     if args.json:
         write_rows(args.json, [dict(meta=meta), *rows])
     if args.markdown:
