@@ -69,8 +69,8 @@ def _parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="run every controller on equal terms",
                        description="Run the paper's controller, its ablations and the "
-                                   "baselines in the same diagram (plant, saturation, "
-                                   "disturbance, trajectory); write comparison.csv, "
+                                   "baselines on the same arm, saturation, disturbance "
+                                   "and trajectory; write comparison.csv, "
                                    "comparison.md, overlay plots and one run folder each.")
     _add_config(c, "YAML config")
     c.add_argument("--controllers", metavar="LIST", default=None,
