@@ -153,12 +153,14 @@ def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, 
     n = cfg.n
     P = cfg.controller.params()
     logs = {k: s.FindLog(context) for k, s in loop.loggers.items()}
-    t = logs["plant_state"].sample_times().copy()
-    m = len(t)
+    # Every logger samples at the same times; a run interrupted during a publish
+    # event can leave the last sample in some loggers only: keep the common ones.
+    m = min(len(log.sample_times()) for log in logs.values())
+    t = logs["plant_state"].sample_times()[:m].copy()
 
     def data(key: str) -> np.ndarray:
         d = logs[key].data().T
-        return d[:m].copy()  # every logger shares the sample times
+        return d[:m].copy()
 
     x, d = data("plant_state"), data("desired_state")
     q, qdot, q_des, qdot_des = x[:, :n], x[:, n:2 * n], d[:, :n], d[:, n:2 * n]

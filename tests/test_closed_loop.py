@@ -148,3 +148,32 @@ def test_diagram_derivatives_equal_the_numpy_closed_loop(paper_config, rng, impl
         perm = [int(np.flatnonzero(full == xi)[0]) for xi in x]  # where each value went
         xdot = loop.diagram.EvalTimeDerivatives(ctx).CopyToVector()[perm]
         np.testing.assert_allclose(xdot, f(t, x), rtol=1e-9, atol=1e-9)
+
+
+def test_collect_keeps_the_samples_every_logger_has(paper_config):
+    """An interrupt during a publish event can leave one logger a sample ahead."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_fxt.run import _collect
+
+    loop = make_closed_loop(paper_config)
+    sim = Simulator(loop.diagram)
+    loop.set_initial_conditions(sim.get_mutable_context())
+    sim.AdvanceTo(0.01)
+    ctx = sim.get_context()
+
+    class Behind:  # the same log without its last sample
+        def __init__(self, sink):
+            self.sink = sink
+
+        def FindLog(self, context):  # noqa: N802
+            log = self.sink.FindLog(context)
+            return type("Log", (), {"sample_times": lambda s: log.sample_times()[:-1],
+                                    "data": lambda s: log.data()[:, :-1]})()
+
+    full_t, full = _collect(loop, ctx)
+    loop.loggers["commanded_torque"] = Behind(loop.loggers["commanded_torque"])
+    t, signals = _collect(loop, ctx)
+    assert len(t) == len(full_t) - 1 == 10
+    assert all(len(v) == len(t) for v in signals.values())
+    np.testing.assert_array_equal(signals["q"], full["q"][:-1])
