@@ -1,4 +1,4 @@
-"""The complete 20 s paper run (Section 4) through the command line: about a minute."""
+"""The complete 20 s paper run (Section 4) through the command line, and per implementation."""
 
 import json
 import subprocess
@@ -63,3 +63,32 @@ def test_paper_run_layout(paper_run):
     r = subprocess.run([sys.executable, str(LAYOUT_CHECK), str(out)], capture_output=True,
                        text=True)
     assert r.returncode == 0, r.stdout
+
+
+@pytest.fixture(scope="module")
+def metrics_by_implementation():
+    from drake_fxt.config import config_from_yaml_text
+    from drake_fxt.metrics import compute_metrics
+    from drake_fxt.run import simulate
+
+    return {impl: compute_metrics(simulate(config_from_yaml_text(
+        f"controller:\n  implementation: {impl}\n"))) for impl in ("fused", "compiled",
+                                                                  "reference")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("implementation", ["compiled", "reference"])
+def test_every_implementation_gives_the_paper_run(metrics_by_implementation, implementation):
+    """Issue 5's accuracy bar between the default (fused) and the other implementations."""
+    fused = metrics_by_implementation["fused"]
+    other = metrics_by_implementation[implementation]
+    assert other["status"] == fused["status"] == "complete"
+    np.testing.assert_allclose(other["max_abs_z1_window"], fused["max_abs_z1_window"],
+                               rtol=0.01)
+    for th in ("0.05", "0.02"):
+        np.testing.assert_allclose(other["settling_time"][th], fused["settling_time"][th],
+                                   atol=0.01)
+    np.testing.assert_allclose(other["theta_hat_final"], fused["theta_hat_final"], rtol=0.01)
+    np.testing.assert_allclose(other["tau_hat_final"], fused["tau_hat_final"], rtol=0.01)
+    np.testing.assert_allclose(other["saturated_fraction"], fused["saturated_fraction"],
+                               atol=1e-3)
