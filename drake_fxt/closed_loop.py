@@ -113,8 +113,9 @@ class ClosedLoop:
     def checks_in_evaluation(self) -> bool:
         """Whether the controller itself stops a run on a bad state (the compiled paths).
 
-        The compiled calls check every evaluation for a non-finite or diverged
-        state and for leaving (16), so these loops need no per-step monitor.
+        The compiled calls check every evaluation for leaving (16), and every
+        logged sample (an accepted state, every ``output.log_period``) for a
+        non-finite or diverged state, so these loops need no per-step monitor.
         """
         c = self.config.controller
         return c.kind == "paper" and c.implementation in ("fused", "compiled")

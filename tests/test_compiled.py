@@ -60,7 +60,8 @@ def _random_state(P, traj, rng):
     z1 = np.where(frac < 0, frac * P.k1, frac * P.k2) * sigma
     q, qdot = qd + z1, qd_dot + rng.normal(0.0, 2.0, n)
     hbar = rng.normal(0.0, 1.0, n) * 10.0 ** rng.uniform(-4, 1, n)
-    theta, tau = rng.uniform(0.0, 5.0, 2)
+    hbar[rng.random(n) < 0.2] = 0.0  # hbar is exactly 0 whenever v is not saturated
+    theta, tau = rng.uniform(-1.0, 5.0, 2)
     return t, q, qdot, hbar, theta, tau
 
 
@@ -177,8 +178,12 @@ def test_bad_states_are_reported(paper_config):
     assert evaluate(params, t, inside, xc).code == OK
     outside = np.r_[qd + [0.0, 1.01 * P.k2[1] * sigma[1]], 0.0, 0.0]
     assert evaluate(params, t, outside, xc).code == 1  # joint 2, 0-based
-    on_bound = np.r_[qd - [P.k1[0] * sigma[0], 0.0], 0.0, 0.0]
-    assert evaluate(params, t, on_bound, xc).code == 0
+    below = np.r_[qd - [1.000001 * P.k1[0] * sigma[0], 0.0], 0.0, 0.0]
+    assert evaluate(params, t, below, xc).code == 0
+    # order: a non-finite state before a diverged one before the envelope
+    both = np.r_[qd + [0.0, 1.01 * P.k2[1] * sigma[1]], 2e6, np.nan]
+    assert evaluate(params, t, both, xc).code == NONFINITE
+    assert evaluate(params, t, np.r_[both[:3], 0.0], xc).code == DIVERGED_CODE
     assert evaluate(params, t, np.r_[qd, np.nan, 0.0], xc).code == NONFINITE
     assert evaluate(params, t, inside, np.array([0.0, 0.0, np.inf, 0.0])).code == NONFINITE
     assert evaluate(params, t, np.r_[qd, 2e6, 0.0], xc).code == DIVERGED_CODE
@@ -335,9 +340,16 @@ def test_fused_loop_system_outputs(paper_config, rng):
     _close(sig[FUSED_SIGNALS.index("s")], sg.s)
     for k, name in enumerate(("q_d", "q_d_dot", "q_d_ddot")):
         _close(sig[FUSED_SIGNALS.index(name)], ref[k])
+    # a diverged state: the derivatives are still computed (a trial stage is then
+    # rejected by error control); the logged signals raise (an accepted state)
     ctx.SetContinuousState(np.r_[q, 3e6, 0.0, hbar, theta, tau])
+    assert sys.EvalTimeDerivatives(ctx).CopyToVector().shape == (8,)
     with pytest.raises(StateDivergedError, match="diverged"):
-        sys.EvalTimeDerivatives(ctx)
+        sys.GetOutputPort("signals").Eval(ctx)
+    ctx.SetContinuousState(np.r_[q, np.nan, 0.0, hbar, theta, tau])
+    assert np.isnan(sys.EvalTimeDerivatives(ctx).CopyToVector()).any()
+    with pytest.raises(StateDivergedError, match="non-finite"):
+        sys.GetOutputPort("signals").Eval(ctx)
 
 
 def test_fused_loop_needs_the_two_link_arm(paper_config):
@@ -379,3 +391,155 @@ def test_implementations_give_the_same_run(runs_by_implementation, implementatio
     # sign(s): compare it in the median, relative to its size
     dv = np.abs(res.signals["v"] - ref.signals["v"])
     assert np.median(dv) < 1e-3 * np.median(np.abs(ref.signals["v"]))
+
+
+def test_nan_torque_stays_nan_through_the_saturation(paper_config):
+    """sat(NaN) is NaN in Drake's Saturation and in np.clip: the compiled law agrees."""
+    P = dataclasses.replace(paper_config.controller.params(), prescribed_performance=False,
+                            m2=17, n2=23)  # |S1|^((m2-n2)/n2) at S1 = 0 is inf, times 0
+    traj = _traj(paper_config)
+    t = 0.3
+    qd, qd_dot, _ = sinusoidal_reference(t, traj.offset, traj.cos_amplitude,
+                                         traj.sin_amplitude, traj.frequency)
+    c = evaluate(pack_params(P, traj), t, np.r_[qd, qd_dot], np.zeros(4), umax=[50.0, 50.0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sg = controller_signals(t, qd, qd_dot, *sinusoidal_reference(
+            t, traj.offset, traj.cos_amplitude, traj.sin_amplitude, traj.frequency),
+            np.zeros(2), 0.0, 0.0, P)
+    assert np.isnan(sg.v).all() and np.isnan(np.clip(sg.v, -50, 50)).all()
+    assert np.isnan(c["v"]).all() and np.isnan(c["u"]).all()
+
+
+def test_kernel_binds_once_and_checks_its_arguments(paper_config):
+    from drake_fxt.compiled import out_size, require_extension
+
+    ext = require_extension()
+    P = paper_config.controller.params()
+    params = pack_params(P, _traj(paper_config))
+    out, xdot = np.zeros(out_size(2)), np.zeros(8)
+    plant = pack_plant(PAPER_P, PAPER_G, 0.3, [50.0])
+    k = ext.Kernel(params, plant, out, xdot)
+    X = np.r_[1.4, 0.8, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    assert k.closed_loop(0.0, X) == OK
+    np.testing.assert_array_equal(xdot, closed_loop(params, plant, 0.0, X).xdot)
+    with pytest.raises(RuntimeError, match="already initialised"):
+        k.__init__(params, plant, out, xdot)
+    assert k.closed_loop(0.0, X) == OK  # still bound to the first buffers
+    with pytest.raises(RuntimeError, match="not initialised"):
+        ext.Kernel.__new__(ext.Kernel).closed_loop(0.0, X)
+    no_plant = ext.Kernel(params, None, out, None)
+    with pytest.raises(ValueError, match="no plant"):
+        no_plant.closed_loop(0.0, X)
+    with pytest.raises(ValueError, match="X: expected 8 values, got 7"):
+        k.closed_loop(0.0, X[:7])
+    with pytest.raises(ValueError, match="out: expected 24 values, got 23"):
+        ext.Kernel(params, plant, out[:23].copy(), xdot)
+    with pytest.raises(TypeError, match="x: expected a contiguous float64 array"):
+        no_plant.evaluate(0.0, np.zeros(4, dtype=np.float32), np.zeros(4), None)
+    with pytest.raises(TypeError):
+        k.closed_loop("now", X)
+    bad = params.copy()
+    bad[0] = 2.5
+    with pytest.raises(ValueError, match="params: not a vector made by pack_params"):
+        ext.Kernel(bad, None, out, None)
+
+
+def test_outputs_follow_time_and_state(paper_config, rng):
+    """The declared prerequisites: a new time or state gives new outputs, not stale ones."""
+    from drake_fxt.closed_loop import make_closed_loop
+    from drake_fxt.systems.compiled import CompiledFixedTimeController
+
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+    ctrl = CompiledFixedTimeController(P, traj)
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.GetInputPort("plant_state").FixValue(ctx, np.r_[q, qdot])
+    ctrl.GetInputPort("applied_torque").FixValue(ctx, np.zeros(2))
+    ctx.SetTime(t)
+    ctx.SetContinuousState(np.r_[hbar, theta, tau])
+    ports = [ctrl.GetOutputPort(k) for k in ("commanded_torque", "sliding_surface")]
+    before = [p.Eval(ctx).copy() for p in ports]
+    ctx.SetTime(t + 1e-3)
+    after_t = [p.Eval(ctx).copy() for p in ports]
+    ctx.SetContinuousState(np.r_[hbar + 0.1, theta, tau])
+    after_x = [p.Eval(ctx).copy() for p in ports]
+    for b, a, x in zip(before, after_t, after_x, strict=True):
+        assert not np.array_equal(a, b) and not np.array_equal(x, a)
+    fused = make_closed_loop(paper_config, log=False).fused
+    ctx = fused.CreateDefaultContext()
+    ctx.SetTime(t)
+    ctx.SetContinuousState(np.r_[q, qdot, hbar, theta, tau])
+    port = fused.GetOutputPort("signals")
+    b = port.Eval(ctx).copy()
+    ctx.SetTime(t + 1e-3)
+    a = port.Eval(ctx).copy()
+    ctx.SetContinuousState(np.r_[q, qdot + 0.1, hbar, theta, tau])
+    assert not np.array_equal(a, b) and not np.array_equal(port.Eval(ctx), a)
+
+
+@pytest.mark.parametrize("variant", ["no_prescribed_performance", "linear_surface"])
+def test_whole_loop_agrees_for_the_ablations(paper_config, rng, variant):
+    from drake_fxt.reference import closed_loop_rhs
+
+    ab = {"no_prescribed_performance": "prescribed_performance",
+          "linear_surface": "fixed_time_surface"}[variant]
+    cfg = dataclasses.replace(paper_config, controller=dataclasses.replace(
+        paper_config.controller, ablation=dataclasses.replace(
+            paper_config.controller.ablation, **{ab: False})))
+    P = cfg.controller.params()
+    traj = _traj(cfg)
+    f = closed_loop_rhs(cfg)
+    params = pack_params(P, traj)
+    plant = pack_plant(PAPER_P, PAPER_G, cfg.scenario.disturbance_amplitude, cfg.u_max())
+    for _ in range(100):
+        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+        X = np.r_[q, qdot, hbar, theta, tau]
+        c = closed_loop(params, plant, t, X)
+        want = f(t, X)
+        sg = controller_signals(t, q, qdot, *sinusoidal_reference(
+            t, traj.offset, traj.cos_amplitude, traj.sin_amplitude, traj.frequency),
+            hbar, theta, tau, P)
+        big = np.abs(P.M0 * sg.h * sg.S2)
+        _close(c.xdot[:2], want[:2])
+        _close(c.xdot[2:4], want[2:4], scale=1.0 + np.max(big))
+        _close(c.xdot[4:6], want[4:6], scale=1.0 + big / P.M0)
+        _close(c.xdot[6:], want[6:])
+
+
+def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, rng):
+    """The fused loop's arm, read off the plant with the mismatch, against the plant itself."""
+    from drake_fxt.closed_loop import make_closed_loop
+    from drake_fxt.compare import with_mismatch
+
+    cfg = with_mismatch(paper_config)
+
+    def loop_of(impl):
+        c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller,
+                                                                    implementation=impl))
+        loop = make_closed_loop(c, log=False)
+        ctx = loop.diagram.CreateDefaultContext()
+        loop.set_initial_conditions(ctx)
+        return loop, ctx
+
+    fused, fctx = loop_of("fused")
+    mbp, mctx = loop_of("compiled")
+    P = cfg.controller.params()
+    traj = _traj(cfg)
+    for _ in range(30):
+        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+        fctx.SetTime(t)
+        mctx.SetTime(t)
+        fused.fused.GetMyMutableContextFromRoot(fctx).SetContinuousState(
+            np.r_[q, qdot, hbar, theta, tau])
+        pctx = mbp.plant.GetMyMutableContextFromRoot(mctx)
+        mbp.plant.SetPositions(pctx, q)
+        mbp.plant.SetVelocities(pctx, qdot)
+        mbp.controller.GetMyMutableContextFromRoot(mctx).SetContinuousState(
+            np.r_[hbar, theta, tau])
+        def xdot(system, root):  # a subsystem's derivatives, its inputs from the diagram
+            return system.EvalTimeDerivatives(system.GetMyContextFromRoot(root)).CopyToVector()
+
+        f_x = xdot(fused.fused, fctx)
+        m_p, m_c = xdot(mbp.plant, mctx), xdot(mbp.controller, mctx)
+        np.testing.assert_allclose(f_x, np.r_[m_p, m_c], rtol=1e-9, atol=1e-9)

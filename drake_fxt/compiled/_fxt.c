@@ -54,9 +54,11 @@ typedef struct {
 
 static int unpack(const double *p, Py_ssize_t len, Params *P) {
     if (len < 2) return -1;
+    /* n and c must be integers in range before they are cast (NaN fails both tests) */
+    if (!(p[0] >= 1.0 && p[0] <= MAX_JOINTS && p[0] == floor(p[0]))) return -1;
+    if (!(p[1] >= 1.0 && p[1] <= (double)len && p[1] == floor(p[1]))) return -1;
     P->n = (int)p[0];
     P->c = (int)p[1];
-    if (P->n < 1 || P->n > MAX_JOINTS || P->c < 1) return -1;
     if (len != 2 + (Py_ssize_t)NVEC * P->n + NSCALAR + P->c) return -1;
     for (int k = 0; k < NVEC; ++k) P->vec[k] = p + 2 + k * P->n;
     P->sc = p + 2 + NVEC * P->n;
@@ -192,8 +194,10 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
         ss += s * s;
         s2rbf += s * s * o[O_RBF][i];
         if (derivs) {
-            /* the Saturation block's u = min(max(v, -umax), umax), unless u is given */
-            const double ui = u != NULL ? u[i] : fmin(fmax(v, -umax[i]), umax[i]);
+            /* the Saturation block's u = min(max(v, -umax), umax), unless u is given;
+               written with comparisons so that a NaN v stays NaN, as in Drake and NumPy */
+            const double ui = u != NULL ? u[i]
+                              : v < -umax[i] ? -umax[i] : v > umax[i] ? umax[i] : v;
             o[O_U][i] = ui;
             /* auxiliary.hbar_dot, eq. (24) */
             o[O_HBAR_DOT][i] = aux ? (-V[V_H1][i] * sig_h1 - V[V_H2][i] * sig_h2
@@ -308,8 +312,9 @@ static PyObject *py_evaluate(PyObject *self, PyObject *const *args, Py_ssize_t n
     Buf b[6] = {{{0}, 0}};
     Params P;
     const double t = PyFloat_AsDouble(args[1]);
+    if (t == -1.0 && PyErr_Occurred()) return NULL;
     const double limit = PyFloat_AsDouble(args[6]);
-    if (PyErr_Occurred()) return NULL;
+    if (limit == -1.0 && PyErr_Occurred()) return NULL;
     if (take_params(args[0], &b[0], &P) < 0) goto fail;
     const int n = P.n;
     if (take(args[2], &b[1], 0, 2 * n, "x") < 0) goto fail;
@@ -337,8 +342,9 @@ static PyObject *py_closed_loop(PyObject *self, PyObject *const *args, Py_ssize_
     Buf b[5] = {{{0}, 0}};
     Params P;
     const double t = PyFloat_AsDouble(args[2]);
+    if (t == -1.0 && PyErr_Occurred()) return NULL;
     const double limit = PyFloat_AsDouble(args[4]);
-    if (PyErr_Occurred()) return NULL;
+    if (limit == -1.0 && PyErr_Occurred()) return NULL;
     if (take_params(args[0], &b[0], &P) < 0) goto fail;
     const int n = P.n;
     if (n != 2) {
@@ -404,7 +410,12 @@ static int Kernel_init(Kernel *self, PyObject *args, PyObject *kwds) {
         return -1;
     }
     if (!PyArg_ParseTuple(args, "OOOO", &p, &pl, &o, &xd)) return -1;
-    release_all(self->b, 4);
+    /* A kernel is bound once: re-binding while a call is converting its arguments
+       (a __float__ that calls __init__) would leave that call with stale pointers. */
+    if (self->b[0].held) {
+        PyErr_SetString(PyExc_RuntimeError, "Kernel is already initialised; make a new one");
+        return -1;
+    }
     memset(self->b, 0, sizeof(self->b));
     if (take_params(p, &self->b[0], &self->P) < 0) goto fail;
     const int n = self->P.n;
@@ -437,17 +448,18 @@ static int kernel_ready(Kernel *self) {
 
 /* kernel.closed_loop(t, X) -> int: closed_loop() into the bound out and xdot. */
 static PyObject *Kernel_closed_loop(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "closed_loop(t, X) takes 2 arguments");
+        return NULL;
+    }
+    /* convert the arguments first: only then read the bound buffers */
+    const double t = PyFloat_AsDouble(args[0]);
+    if (t == -1.0 && PyErr_Occurred()) return NULL;
     if (!kernel_ready(self)) return NULL;
     if (!self->has_plant) {
         PyErr_SetString(PyExc_ValueError, "this kernel has no plant: use evaluate()");
         return NULL;
     }
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "closed_loop(t, X) takes 2 arguments");
-        return NULL;
-    }
-    const double t = PyFloat_AsDouble(args[0]);
-    if (t == -1.0 && PyErr_Occurred()) return NULL;
     Buf x = {{0}, 0};
     if (take(args[1], &x, 0, 3 * self->P.n + 2, "X") < 0) return NULL;
     const int code = closed_loop(&self->P, KBUF(1), t, (const double *)x.view.buf, FXT_LIMIT,
@@ -458,13 +470,13 @@ static PyObject *Kernel_closed_loop(Kernel *self, PyObject *const *args, Py_ssiz
 
 /* kernel.evaluate(t, x, xc, u_or_None) -> int: evaluate() into the bound out. */
 static PyObject *Kernel_evaluate(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (!kernel_ready(self)) return NULL;
     if (nargs != 4) {
         PyErr_SetString(PyExc_TypeError, "evaluate(t, x, xc, u) takes 4 arguments");
         return NULL;
     }
     const double t = PyFloat_AsDouble(args[0]);
     if (t == -1.0 && PyErr_Occurred()) return NULL;
+    if (!kernel_ready(self)) return NULL;
     const int n = self->P.n;
     Buf b[3] = {{{0}, 0}};
     if (take(args[1], &b[0], 0, 2 * n, "x") < 0) goto fail;

@@ -34,12 +34,25 @@ class StateDivergedError(RuntimeError):
     """The closed-loop state became non-finite or exceeded :data:`DIVERGED` in magnitude."""
 
 
-def _raise_for(code: int, t: float, buf: np.ndarray, P: ControlParams) -> None:
-    """Turn a compiled call's code (not OK) into the matching exception."""
+def _raise_for(code: int, t: float, buf: np.ndarray, P: ControlParams, *,
+               accepted: bool) -> None:
+    """Turn a compiled call's code into the matching exception, or let it pass.
+
+    Leaving the envelope (16) raises at any evaluation, as in
+    :class:`FixedTimeController`.  A non-finite or diverged state raises only
+    for an ``accepted`` state (a logged sample): in a trial stage of an
+    error-controlled step it yields non-finite or huge derivatives, the step
+    is rejected and retried smaller, as for the reference systems, whose
+    monitor also looks at accepted states only.
+    """
     if code == NONFINITE:
-        raise StateDivergedError(f"state became non-finite at t = {t:.6g} s")
+        if accepted:
+            raise StateDivergedError(f"state became non-finite at t = {t:.6g} s")
+        return
     if code < 0:
-        raise StateDivergedError(f"state diverged (|x| > {DIVERGED:g}) at t = {t:.6g} s")
+        if accepted:
+            raise StateDivergedError(f"state diverged (|x| > {DIVERGED:g}) at t = {t:.6g} s")
+        return
     n = P.n
     z1 = buf[OUTPUTS.index("z1") * n + code]
     sigma = buf[OUTPUTS.index("sigma") * n + code]
@@ -59,8 +72,11 @@ class CompiledFixedTimeController(LeafSystem):
     ``auxiliary = False`` keeps hbar at 0 and ``adaptation = False`` keeps
     theta_hat and tau_hat at 0 (the ablations of ``controller.ablation``).
     Evaluating at a state outside the envelope (16) raises
-    :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does, and
-    a non-finite or diverged state raises :class:`StateDivergedError`.
+    :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does; a
+    non-finite or diverged state raises :class:`StateDivergedError` when
+    ``sliding_surface`` is evaluated there (every logged sample).  One buffer is
+    shared by all contexts: safe as long as a system is not simulated from two
+    threads at once.
     """
 
     def __init__(self, P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = True,
@@ -85,21 +101,23 @@ class CompiledFixedTimeController(LeafSystem):
                                      prerequisites_of_calc=deps)
         self.DeclareStateOutputPort("controller_state", ContinuousStateIndex(0))
 
-    def _evaluate(self, context: Context, u: np.ndarray | None) -> np.ndarray:
-        """One compiled call into the shared buffer; raises on a bad state."""
+    def _evaluate(self, context: Context, u: np.ndarray | None, accepted: bool = False
+                  ) -> np.ndarray:
+        """One compiled call into the shared buffer; raises on a bad state (_raise_for)."""
         t = context.get_time()
         buf = self._buf
         code = self._kernel.evaluate(t, self.state_port.Eval(context),
                                      context.get_continuous_state_vector().CopyToVector(), u)
         if code != -1:
-            _raise_for(code, t, buf, self.P)
+            _raise_for(code, t, buf, self.P, accepted=accepted)
         return buf
 
     def _calc_v(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(self._evaluate(context, None)[self._v])
 
     def _calc_s(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._evaluate(context, None)[self._s])
+        # Logged at every sample, so this is where an accepted bad state stops the run.
+        output.SetFromVector(self._evaluate(context, None, accepted=True)[self._s])
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
         """hbar_dot (24), theta_hat_dot (42), tau_hat_dot (43) in one compiled call."""
@@ -133,6 +151,8 @@ class CompiledClosedLoop(LeafSystem):
     torque is ``sat(v) + a sin(t)`` as in the diagram of the other
     implementations.  Outputs: ``closed_loop_state`` (the state) and
     ``signals`` = [v; u; s; q_d; q_d_dot; q_d_ddot] (6n), for logging.
+    Errors as :class:`CompiledFixedTimeController`, the accepted-state check
+    being in ``signals``; the same note on threads applies.
     """
 
     def __init__(self, P: ControlParams, trajectory: Trajectory, plant: np.ndarray, *,
@@ -157,12 +177,12 @@ class CompiledClosedLoop(LeafSystem):
                                      prerequisites_of_calc={self.time_ticket(),
                                                             self.xc_ticket()})
 
-    def _call(self, context: Context) -> None:
-        """One compiled call into the buffers; raises on a bad state."""
+    def _call(self, context: Context, accepted: bool) -> None:
+        """One compiled call into the buffers; raises on a bad state (_raise_for)."""
         t = context.get_time()
         code = self._closed_loop(t, context.get_continuous_state_vector().CopyToVector())
         if code != -1:
-            _raise_for(code, t, self._buf, self.P)
+            _raise_for(code, t, self._buf, self.P, accepted=accepted)
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
         """The loop's vector field: (1) with (2), (41), (24), (42), (43).
@@ -173,9 +193,10 @@ class CompiledClosedLoop(LeafSystem):
         xdot = self._xdot
         code = self._closed_loop(t, context.get_continuous_state_vector().CopyToVector())
         if code != -1:
-            _raise_for(code, t, self._buf, self.P)
+            _raise_for(code, t, self._buf, self.P, accepted=False)
         derivatives.SetFromVector(xdot)
 
     def _calc_signals(self, context: Context, output: BasicVector) -> None:
-        self._call(context)
+        # Logged at every sample, so this is where an accepted bad state stops the run.
+        self._call(context, accepted=True)
         output.SetFromVector(self._buf[self._pick])
