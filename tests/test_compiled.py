@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _helpers import feedthrough
 
 from drake_fxt.compiled import (
     DIVERGED_CODE,
@@ -231,15 +232,20 @@ def test_lumped_parameters_reject_another_arm():
         lumped_parameters(plant, plant.CreateDefaultContext())
 
 
-def test_whole_loop_agrees_with_the_numpy_closed_loop(paper_config, rng):
+@pytest.mark.parametrize("ablation", [None, "prescribed_performance", "fixed_time_surface"])
+def test_whole_loop_agrees_with_the_numpy_closed_loop(paper_config, rng, ablation):
     from drake_fxt.reference import closed_loop_rhs
 
-    P = paper_config.controller.params()
-    traj = _traj(paper_config)
-    f = closed_loop_rhs(paper_config)
+    cfg = paper_config
+    if ablation is not None:
+        cfg = dataclasses.replace(cfg, controller=dataclasses.replace(
+            cfg.controller, ablation=dataclasses.replace(cfg.controller.ablation,
+                                                         **{ablation: False})))
+    P = cfg.controller.params()
+    traj = _traj(cfg)
+    f = closed_loop_rhs(cfg)
     params = pack_params(P, traj)
-    plant = pack_plant(PAPER_P, PAPER_G, paper_config.scenario.disturbance_amplitude,
-                       paper_config.u_max())
+    plant = pack_plant(PAPER_P, PAPER_G, cfg.scenario.disturbance_amplitude, cfg.u_max())
     for _ in range(200):
         t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
         X = np.r_[q, qdot, hbar, theta, tau]
@@ -272,13 +278,6 @@ def test_bad_arguments_name_the_field(paper_config):
         pack_params(big, traj)
 
 
-def _feedthrough(system):
-    return {(system.get_input_port(i).get_name(), system.get_output_port(j).get_name()):
-            system.HasDirectFeedthrough(i, j)
-            for i in range(system.num_input_ports())
-            for j in range(system.num_output_ports())}
-
-
 def test_compiled_controller_system_with_fixed_inputs(paper_config, rng):
     from drake_fxt.systems.compiled import CompiledFixedTimeController
 
@@ -302,7 +301,7 @@ def test_compiled_controller_system_with_fixed_inputs(paper_config, rng):
     xdot = sys.EvalTimeDerivatives(ctx).CopyToVector()
     _close(xdot[:2], hd, scale=1.0 + big / P.M0)
     _close(xdot[2:], [th, ta])
-    ft = _feedthrough(sys)
+    ft = feedthrough(sys)
     assert ft[("plant_state", "commanded_torque")] and ft[("plant_state", "sliding_surface")]
     assert not ft[("applied_torque", "commanded_torque")]  # no algebraic loop via sat(v)
     assert not ft[("applied_torque", "sliding_surface")]
@@ -476,35 +475,6 @@ def test_outputs_follow_time_and_state(paper_config, rng):
     a = port.Eval(ctx).copy()
     ctx.SetContinuousState(np.r_[q, qdot + 0.1, hbar, theta, tau])
     assert not np.array_equal(a, b) and not np.array_equal(port.Eval(ctx), a)
-
-
-@pytest.mark.parametrize("variant", ["no_prescribed_performance", "linear_surface"])
-def test_whole_loop_agrees_for_the_ablations(paper_config, rng, variant):
-    from drake_fxt.reference import closed_loop_rhs
-
-    ab = {"no_prescribed_performance": "prescribed_performance",
-          "linear_surface": "fixed_time_surface"}[variant]
-    cfg = dataclasses.replace(paper_config, controller=dataclasses.replace(
-        paper_config.controller, ablation=dataclasses.replace(
-            paper_config.controller.ablation, **{ab: False})))
-    P = cfg.controller.params()
-    traj = _traj(cfg)
-    f = closed_loop_rhs(cfg)
-    params = pack_params(P, traj)
-    plant = pack_plant(PAPER_P, PAPER_G, cfg.scenario.disturbance_amplitude, cfg.u_max())
-    for _ in range(100):
-        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
-        X = np.r_[q, qdot, hbar, theta, tau]
-        c = closed_loop(params, plant, t, X)
-        want = f(t, X)
-        sg = controller_signals(t, q, qdot, *sinusoidal_reference(
-            t, traj.offset, traj.cos_amplitude, traj.sin_amplitude, traj.frequency),
-            hbar, theta, tau, P)
-        big = np.abs(P.M0 * sg.h * sg.S2)
-        _close(c.xdot[:2], want[:2])
-        _close(c.xdot[2:4], want[2:4], scale=1.0 + np.max(big))
-        _close(c.xdot[4:6], want[4:6], scale=1.0 + big / P.M0)
-        _close(c.xdot[6:], want[6:])
 
 
 def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, rng):

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _helpers import feedthrough
 
 from drake_fxt.math.adaptation import tau_hat_dot, theta_hat_dot
 from drake_fxt.math.auxiliary import hbar_dot
@@ -14,13 +15,6 @@ from drake_fxt.systems import (
     DesiredTrajectorySource,
     FixedTimeController,
 )
-
-
-def _feedthrough(system):
-    return {(system.get_input_port(i).get_name(), system.get_output_port(j).get_name()):
-            system.HasDirectFeedthrough(i, j)
-            for i in range(system.num_input_ports())
-            for j in range(system.num_output_ports())}
 
 
 def test_auxiliary_system_derivatives_and_outputs(P, rng):
@@ -38,7 +32,7 @@ def test_auxiliary_system_derivatives_and_outputs(P, rng):
     np.testing.assert_allclose(got, hbar_dot(hbar, u, v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1,
                                              P.q1, U=1.2), rtol=1e-14)
     np.testing.assert_array_equal(sys.GetOutputPort("hbar").Eval(ctx), hbar)
-    assert not any(_feedthrough(sys).values())
+    assert not any(feedthrough(sys).values())
 
 
 def test_adaptive_laws_derivatives_and_outputs(P, rng):
@@ -56,7 +50,7 @@ def test_adaptive_laws_derivatives_and_outputs(P, rng):
         tau_hat_dot(0.3, s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3)], rtol=1e-14)
     assert sys.GetOutputPort("theta_hat").Eval(ctx)[0] == 0.7
     assert sys.GetOutputPort("tau_hat").Eval(ctx)[0] == 0.3
-    assert not any(_feedthrough(sys).values())
+    assert not any(feedthrough(sys).values())
 
 
 def test_desired_trajectory_source(paper_config):
@@ -115,7 +109,7 @@ def test_controller_cache_follows_inputs(P, rng):
 
 
 def test_controller_feedthrough_is_declared(P):
-    ft = _feedthrough(FixedTimeController(P))
+    ft = feedthrough(FixedTimeController(P))
     assert ft and all(ft.values())  # every output depends on every input
 
 
