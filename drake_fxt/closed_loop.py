@@ -1,6 +1,7 @@
 """The closed-loop diagram factory: ``make_closed_loop(config) -> ClosedLoop``.
 
-Data flow of the paper controller (every port connected by name)::
+Data flow of the paper controller's ``reference`` implementation (every port
+connected by name)::
 
     desired_trajectory --desired_state--> controller
     plant --state--> controller
@@ -12,10 +13,14 @@ Data flow of the paper controller (every port connected by name)::
     controller --sliding_surface (s)--> adaptive_laws
     v, u --> auxiliary_system
 
-``controller.kind`` swaps the part between the desired trajectory and the
-saturation for a baseline (:data:`CONTROLLERS`); the plant, the saturation, the
-disturbance and the trajectory stay the same.  Each logged signal goes to a
-``VectorLogSink`` named ``log_<signal>``.
+``controller.implementation: compiled`` replaces controller, auxiliary system
+and adaptive laws by one ``CompiledFixedTimeController``; ``fused`` (the
+default) builds the whole loop as one ``CompiledClosedLoop`` with two loggers
+(``log_closed_loop_state``, ``log_signals``), whose columns are the named
+signals (:class:`LogSlice`).  ``controller.kind`` swaps the part between the
+desired trajectory and the saturation for a baseline (:data:`CONTROLLERS`); the
+plant, the saturation, the disturbance and the trajectory stay the same.
+Otherwise each logged signal goes to a ``VectorLogSink`` named ``log_<signal>``.
 """
 
 from __future__ import annotations
@@ -62,9 +67,11 @@ from .systems.paper_systems import (
 class ClosedLoop:
     """The built diagram and handles to the parts that callers need.
 
-    ``controller`` is the system that outputs ``commanded_torque`` (v).
-    ``auxiliary`` and ``adaptive`` are the paper controller's systems (None
-    for baselines or when ablated); ``parts`` holds the other named systems.
+    ``controller`` is the system that outputs ``commanded_torque`` (v); for the
+    fused loop it is the whole loop (also ``fused``), and ``plant``, ``desired``
+    and ``saturation`` are None.  ``auxiliary`` and ``adaptive`` are the
+    reference implementation's systems (None for the compiled paths, for
+    baselines, or when ablated); ``parts`` holds the other named systems.
     """
 
     diagram: Diagram
@@ -389,7 +396,8 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
     config : Config
         A validated configuration (:func:`drake_fxt.config.load_config`).
     log : bool
-        Add a ``VectorLogSink`` (``log_<signal>``) for every logged signal.
+        Add the loggers: a ``VectorLogSink`` (``log_<signal>``) per logged
+        signal, or for the fused loop two, sliced by :class:`LogSlice`.
 
     Returns
     -------

@@ -161,7 +161,8 @@ class ControllerConfig:
     runs the whole loop, the arm in closed form included, as one compiled
     system; ``compiled`` runs the controller, auxiliary system and adaptive
     laws as one compiled system wired to the MultibodyPlant; ``reference``
-    runs one NumPy system per equation group.  All three give the same run.
+    runs one NumPy system per equation group.  All three give the same run
+    to within rounding (tests/test_compiled.py, tests/test_paper_run.py).
     """
 
     M0: list[float] = dc.field(default_factory=lambda: [2.0, 4.0])

@@ -1,9 +1,12 @@
 """Run the closed loop with Drake's Simulator: ``simulate(config) -> RunResult``.
 
-A monitor stops the run cleanly, with status ``incomplete``, as soon as the
-tracking error leaves the prescribed envelope (16) or the state stops being
-finite.  An exception from the integrator ends it as ``failed``.  Either way
-the samples logged so far are kept.
+A run ends with status ``incomplete`` as soon as the tracking error leaves the
+prescribed envelope (16) or the state stops being finite or diverges: for the
+reference implementation and the baselines a per-step monitor stops it cleanly;
+the compiled paths (``fused``, ``compiled``) raise from inside the evaluation
+(the envelope at any evaluation, a bad state at the next logged sample) and
+:func:`simulate` catches it.  Another exception from the integrator ends it as
+``failed``.  Either way the samples logged so far are kept.
 """
 
 from __future__ import annotations
@@ -238,8 +241,9 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
     Returns
     -------
     RunResult
-        Status ``complete``, ``incomplete`` (monitor stop or interrupt) or
-        ``failed`` (integrator exception), with everything logged until then.
+        Status ``complete``, ``incomplete`` (monitor stop, an envelope or
+        divergence error of a compiled path, or interrupt) or ``failed``
+        (another integrator exception), with everything logged until then.
     """
     loop = make_closed_loop(config) if loop is None else loop
     sim = Simulator(loop.diagram)

@@ -4,8 +4,9 @@
 written for speed: one pass, shared subexpressions computed once, no
 allocation.  ``tests/test_compiled.py`` checks that it agrees with the NumPy
 reference to 1e-12 on random inputs, function by function and for the whole
-chain.  The Drake system built on it is
-:class:`drake_fxt.systems.compiled.CompiledFixedTimeController`.
+chain.  The Drake systems built on it are
+:class:`drake_fxt.systems.compiled.CompiledClosedLoop` (the default ``fused``
+implementation) and :class:`drake_fxt.systems.compiled.CompiledFixedTimeController`.
 
 Signals of one evaluation (:func:`evaluate`, ``out`` of :func:`out_size`):
 ``v, s, z1, S1, sigma, rbf_sq, q_d, q_d_dot, q_d_ddot, u, hbar_dot`` (n each),
@@ -100,7 +101,7 @@ def pack_params(P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = T
 class CompiledSignals:
     """The named results of one compiled call (copies).
 
-    ``code`` is :data:`OK` (-1), :data:`NONFINITE` (-2), :data:`DIVERGED` (-3) or
+    ``code`` is :data:`OK` (-1), :data:`NONFINITE` (-2), :data:`DIVERGED_CODE` (-3) or
     the 0-based joint whose S1 (20) is not finite (outside the envelope (16)).
     """
 

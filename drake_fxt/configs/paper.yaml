@@ -56,8 +56,9 @@ controller:
   sign_width: 0.0               # 0: exact sign(); > 0: tanh(x / sign_width)
   kind: paper                   # paper | computed_torque | computed_torque_mismatched |
                                 # pd_gravity | smc_boundary_layer | rbf_smc
-  implementation: fused         # paper only (same results, docs/performance.md):
-                                # fused (whole loop compiled, closed-form arm; fastest) |
+  implementation: fused         # paper only (same results to rounding, docs/performance.md):
+                                # fused (whole loop compiled, the shipped 2-link arm in
+                                # closed form; fastest) |
                                 # compiled (compiled controller + MultibodyPlant) |
                                 # reference (one NumPy system per equation group)
   ablation:                     # switches of the paper controller (all true: the paper)

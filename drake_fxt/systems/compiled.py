@@ -9,7 +9,7 @@ closed form (1) whose parameters are read off the MultibodyPlant, the
 saturation (2) and the disturbance: one Python callback per derivative
 evaluation.  The per-equation systems of :mod:`drake_fxt.systems.paper_systems`
 are the ``reference`` implementation; tests check that all three give the
-same run.
+same run to within rounding.
 """
 
 from __future__ import annotations
