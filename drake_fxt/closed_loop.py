@@ -48,7 +48,7 @@ from pydrake.systems.primitives import (
     VectorLogSink,
 )
 
-from .compiled import Trajectory, pack_plant
+from .compiled import pack_plant
 from .config import Config
 from .math.control import ControlParams
 from .math.plant_model import PAPER_P
@@ -165,10 +165,8 @@ def _paper_compiled(builder: DiagramBuilder, config: Config, plant: MultibodyPla
     P = config.controller.params()
     n = P.n
     ab = config.controller.ablation
-    qd = config.scenario.q_desired
     ctrl = builder.AddNamedSystem("controller", CompiledFixedTimeController(
-        P, Trajectory(qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency),
-        auxiliary=ab.auxiliary, adaptation=ab.adaptation))
+        P, config.scenario.q_desired, auxiliary=ab.auxiliary, adaptation=ab.adaptation))
     builder.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("plant_state"))
     split = builder.AddNamedSystem("controller_state_split", Demultiplexer([n, 1, 1]))
     builder.Connect(ctrl.GetOutputPort("controller_state"), split.get_input_port())
@@ -308,9 +306,6 @@ class _SlicedLog:
     def data(self) -> np.ndarray:
         return self._log.data()[self._rows]
 
-    def num_samples(self) -> int:
-        return self._log.num_samples()
-
 
 @dataclass(frozen=True)
 class LogSlice:
@@ -355,11 +350,9 @@ def _make_fused(config: Config, log: bool) -> ClosedLoop:
     set_arm_parameters(arm, arm_ctx, sc.plant_mismatch.link_mass_scale,
                        sc.plant_mismatch.payload_mass)
     p, g = lumped_parameters(arm, arm_ctx)
-    qd = sc.q_desired
     builder = DiagramBuilder()
     loop = builder.AddNamedSystem("closed_loop", CompiledClosedLoop(
-        P, Trajectory(qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency),
-        pack_plant(p, g, sc.disturbance_amplitude, config.u_max()),
+        P, sc.q_desired, pack_plant(p, g, sc.disturbance_amplitude, config.u_max()),
         auxiliary=ab.auxiliary, adaptation=ab.adaptation))
     loggers: dict[str, Any] = {}
     if log:
@@ -383,9 +376,7 @@ def _make_fused(config: Config, log: bool) -> ClosedLoop:
     diagram = builder.Build()
     diagram.set_name("paper_closed_loop")
     return ClosedLoop(diagram=diagram, config=config, plant=None, controller=loop, desired=None,
-                      saturation=None, loggers=loggers,
-                      parts={}, params=P,
-                      fused=loop)
+                      saturation=None, loggers=loggers, params=P, fused=loop)
 
 
 def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:

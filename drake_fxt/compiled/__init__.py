@@ -46,6 +46,8 @@ OUTPUTS = ("v", "s", "z1", "S1", "sigma", "rbf_sq", "q_d", "q_d_dot", "q_d_ddot"
            "hbar_dot")
 #: A state component above this magnitude counts as divergence (as in :mod:`drake_fxt.run`).
 DIVERGED = 1e6
+#: Return codes of the compiled calls (a code >= 0 is the joint outside (16)).
+OK, NONFINITE, DIVERGED_CODE = -1, -2, -3
 
 
 def require_extension():
@@ -55,8 +57,9 @@ def require_extension():
             "drake_fxt.compiled._fxt is not built (it needs a C compiler and the Python "
             "headers; reinstall with `python -m pip install -e .`), or set "
             "controller.implementation: reference") from _IMPORT_ERROR
-    if ((_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT, _fxt.LIMIT)
-            != (len(VECTORS), len(SCALARS), len(OUTPUTS), DIVERGED)):
+    if ((_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT, _fxt.LIMIT, _fxt.OK, _fxt.NONFINITE, _fxt.DIVERGED)
+            != (len(VECTORS), len(SCALARS), len(OUTPUTS), DIVERGED, OK, NONFINITE,
+                DIVERGED_CODE)):
         raise ImportError("drake_fxt.compiled._fxt does not match this package's layout; "
                           "rebuild it with `python -m pip install -e .`")
     return _fxt
@@ -64,7 +67,11 @@ def require_extension():
 
 @dataclass(frozen=True)
 class Trajectory:
-    """The sinusoidal reference of :func:`drake_fxt.math.trajectory.sinusoidal_reference`."""
+    """The sinusoidal reference of :func:`drake_fxt.math.trajectory.sinusoidal_reference`.
+
+    Anything with these four attributes will do, e.g. the config's
+    ``scenario.q_desired`` (:class:`drake_fxt.config.DesiredTrajectoryConfig`).
+    """
 
     offset: ArrayLike
     cos_amplitude: ArrayLike
@@ -115,10 +122,6 @@ class CompiledSignals:
         return self.values[key]
 
 
-#: Return codes of the compiled calls.
-OK, NONFINITE, DIVERGED_CODE = -1, -2, -3
-
-
 def out_size(n: int) -> int:
     """Length of the ``out`` buffer for ``n`` joints."""
     return len(OUTPUTS) * n + 2
@@ -130,22 +133,21 @@ def _unpack(out: Array, n: int, code: int, xdot: Array | None = None) -> Compile
 
 
 def evaluate(params: Array, t: float, x: ArrayLike, xc: ArrayLike,
-             u: ArrayLike | None = None, umax: ArrayLike | None = None,
-             limit: float = DIVERGED) -> CompiledSignals:
+             u: ArrayLike | None = None, umax: ArrayLike | None = None) -> CompiledSignals:
     """One call of the compiled chain, unpacked by name (for tests and analysis).
 
     ``x = [q; qdot]``, ``xc = [hbar; theta_hat; tau_hat]``.  With ``u`` (the
     applied torque) or ``umax`` (u = sat(v), (2)) the derivatives ``hbar_dot``
     (24), ``theta_hat_dot`` (42) and ``tau_hat_dot`` (43) are filled in as well.
     """
-    ext = require_extension()
     n = int(params[0])
     out = np.full(out_size(n), np.nan)
 
     def arr(a):
         return None if a is None else np.ascontiguousarray(a, float)
 
-    code = ext.evaluate(params, float(t), arr(x), arr(xc), arr(u), arr(umax), float(limit), out)
+    code = require_extension().Kernel(params, None, out, None).evaluate(
+        float(t), arr(x), arr(xc), arr(u), arr(umax))
     return _unpack(out, n, code)
 
 
@@ -171,13 +173,11 @@ def forward_dynamics(plant: Array, q: ArrayLike, qdot: ArrayLike, tau: ArrayLike
     return out
 
 
-def closed_loop(params: Array, plant: Array, t: float, X: ArrayLike,
-                limit: float = DIVERGED) -> CompiledSignals:
+def closed_loop(params: Array, plant: Array, t: float, X: ArrayLike) -> CompiledSignals:
     """The whole loop's vector field at ``X = [q; qdot; hbar; theta_hat; tau_hat]``."""
-    ext = require_extension()
     n = int(params[0])
     out = np.full(out_size(n), np.nan)
     xdot = np.full(3 * n + 2, np.nan)
-    code = ext.closed_loop(params, plant, float(t), np.ascontiguousarray(X, float),
-                           float(limit), out, xdot)
+    code = require_extension().Kernel(params, plant, out, xdot).closed_loop(
+        float(t), np.ascontiguousarray(X, float))
     return _unpack(out, n, code, xdot)

@@ -73,12 +73,12 @@ static int unpack(const double *p, Py_ssize_t len, Params *P) {
 /* |state| above this counts as divergence (drake_fxt.compiled.DIVERGED, drake_fxt.run). */
 #define FXT_LIMIT 1e6
 
-/* The first problem of the state: FXT_NONFINITE, FXT_DIVERGED (|x| > limit) or FXT_OK. */
-static int check_state(const double *x, int m, double limit) {
+/* The first problem of the state: FXT_NONFINITE, FXT_DIVERGED (|x| > FXT_LIMIT) or FXT_OK. */
+static int check_state(const double *x, int m) {
     int code = FXT_OK;
     for (int k = 0; k < m; ++k) {
         if (!isfinite(x[k])) return FXT_NONFINITE;
-        if (fabs(x[k]) > limit) code = FXT_DIVERGED;
+        if (fabs(x[k]) > FXT_LIMIT) code = FXT_DIVERGED;
     }
     return code;
 }
@@ -91,7 +91,7 @@ static int check_state(const double *x, int m, double limit) {
  * state code of check_state(), or the first joint whose S1 is not finite.
  */
 static int evaluate(const Params *P, double t, const double *x, const double *xc,
-                    const double *u, const double *umax, double limit, double *out) {
+                    const double *u, const double *umax, double *out) {
     const int n = P->n;
     const double *const *V = P->vec;
     const double *S = P->sc;
@@ -111,8 +111,8 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
     double *o[NOUT];
     for (int k = 0; k < NOUT; ++k) o[k] = out + k * n;
     const int derivs = u != NULL || umax != NULL;
-    int code = check_state(x, 2 * n, limit);
-    const int code_c = check_state(xc, n + 2, limit);
+    int code = check_state(x, 2 * n);
+    const int code_c = check_state(xc, n + 2);
     if (code == FXT_OK || code_c == FXT_NONFINITE) code = code_c;
 
     /* rbf.rbf_sq_norm with Z = [q; qdot]: prod_k sum_c exp(-2 (Z_k - c)^2 / eta^2) */
@@ -244,9 +244,9 @@ static void arm_forward_dynamics(const double *p, double g, const double *q, con
  * disturbance, controller (41), auxiliary system (24), adaptive laws (42)-(43).
  */
 static int closed_loop(const Params *P, const double *plant, double t, const double *X,
-                       double limit, double *out, double *Xdot) {
+                       double *out, double *Xdot) {
     const int n = P->n;
-    const int code = evaluate(P, t, X, X + 2 * n, NULL, plant + 7, limit, out);
+    const int code = evaluate(P, t, X, X + 2 * n, NULL, plant + 7, out);
     double tau[2];
     for (int i = 0; i < 2; ++i) tau[i] = out[O_U * n + i] + plant[6] * sin(t);
     for (int i = 0; i < n; ++i) Xdot[i] = X[n + i];
@@ -300,68 +300,6 @@ static int take_params(PyObject *obj, Buf *b, Params *P) {
 }
 
 #define BUF(k) ((double *)b[k].view.buf)
-
-/* evaluate(params, t, x, xc, u_or_None, umax_or_None, limit, out) -> int */
-static PyObject *py_evaluate(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError,
-                        "evaluate(params, t, x, xc, u, umax, limit, out) takes 8 arguments");
-        return NULL;
-    }
-    Buf b[6] = {{{0}, 0}};
-    Params P;
-    const double t = PyFloat_AsDouble(args[1]);
-    if (t == -1.0 && PyErr_Occurred()) return NULL;
-    const double limit = PyFloat_AsDouble(args[6]);
-    if (limit == -1.0 && PyErr_Occurred()) return NULL;
-    if (take_params(args[0], &b[0], &P) < 0) goto fail;
-    const int n = P.n;
-    if (take(args[2], &b[1], 0, 2 * n, "x") < 0) goto fail;
-    if (take(args[3], &b[2], 0, n + 2, "xc") < 0) goto fail;
-    if (args[4] != Py_None && take(args[4], &b[3], 0, n, "u") < 0) goto fail;
-    if (args[5] != Py_None && take(args[5], &b[4], 0, n, "umax") < 0) goto fail;
-    if (take(args[7], &b[5], 1, NOUT * n + 2, "out") < 0) goto fail;
-    const int code = evaluate(&P, t, BUF(1), BUF(2), b[3].held ? BUF(3) : NULL,
-                              b[4].held ? BUF(4) : NULL, limit, BUF(5));
-    release_all(b, 6);
-    return PyLong_FromLong(code);
-fail:
-    release_all(b, 6);
-    return NULL;
-}
-
-/* closed_loop(params, plant, t, X, limit, out, Xdot) -> int */
-static PyObject *py_closed_loop(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError,
-                        "closed_loop(params, plant, t, X, limit, out, Xdot) takes 7 arguments");
-        return NULL;
-    }
-    Buf b[5] = {{{0}, 0}};
-    Params P;
-    const double t = PyFloat_AsDouble(args[2]);
-    if (t == -1.0 && PyErr_Occurred()) return NULL;
-    const double limit = PyFloat_AsDouble(args[4]);
-    if (limit == -1.0 && PyErr_Occurred()) return NULL;
-    if (take_params(args[0], &b[0], &P) < 0) goto fail;
-    const int n = P.n;
-    if (n != 2) {
-        PyErr_SetString(PyExc_ValueError, "params: the closed-form arm has 2 joints");
-        goto fail;
-    }
-    if (take(args[1], &b[1], 0, PLANT_SIZE(n), "plant") < 0) goto fail;
-    if (take(args[3], &b[2], 0, 3 * n + 2, "X") < 0) goto fail;
-    if (take(args[5], &b[3], 1, NOUT * n + 2, "out") < 0) goto fail;
-    if (take(args[6], &b[4], 1, 3 * n + 2, "Xdot") < 0) goto fail;
-    const int code = closed_loop(&P, BUF(1), t, BUF(2), limit, BUF(3), BUF(4));
-    release_all(b, 5);
-    return PyLong_FromLong(code);
-fail:
-    release_all(b, 5);
-    return NULL;
-}
 
 /* forward_dynamics(plant, q, qdot, tau, qddot) -> None: the arm alone, for tests. */
 static PyObject *py_forward_dynamics(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -462,32 +400,33 @@ static PyObject *Kernel_closed_loop(Kernel *self, PyObject *const *args, Py_ssiz
     }
     Buf x = {{0}, 0};
     if (take(args[1], &x, 0, 3 * self->P.n + 2, "X") < 0) return NULL;
-    const int code = closed_loop(&self->P, KBUF(1), t, (const double *)x.view.buf, FXT_LIMIT,
-                                 KBUF(2), KBUF(3));
+    const int code = closed_loop(&self->P, KBUF(1), t, (const double *)x.view.buf, KBUF(2),
+                                 KBUF(3));
     release_all(&x, 1);
     return PyLong_FromLong(code);
 }
 
-/* kernel.evaluate(t, x, xc, u_or_None) -> int: evaluate() into the bound out. */
+/* kernel.evaluate(t, x, xc, u_or_None[, umax_or_None]) -> int: evaluate() into the bound out. */
 static PyObject *Kernel_evaluate(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "evaluate(t, x, xc, u) takes 4 arguments");
+    if (nargs != 4 && nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "evaluate(t, x, xc, u[, umax]) takes 4 or 5 arguments");
         return NULL;
     }
     const double t = PyFloat_AsDouble(args[0]);
     if (t == -1.0 && PyErr_Occurred()) return NULL;
     if (!kernel_ready(self)) return NULL;
     const int n = self->P.n;
-    Buf b[3] = {{{0}, 0}};
+    Buf b[4] = {{{0}, 0}};
     if (take(args[1], &b[0], 0, 2 * n, "x") < 0) goto fail;
     if (take(args[2], &b[1], 0, n + 2, "xc") < 0) goto fail;
     if (args[3] != Py_None && take(args[3], &b[2], 0, n, "u") < 0) goto fail;
-    const int code = evaluate(&self->P, t, BUF(0), BUF(1), b[2].held ? BUF(2) : NULL, NULL,
-                              FXT_LIMIT, KBUF(2));
-    release_all(b, 3);
+    if (nargs == 5 && args[4] != Py_None && take(args[4], &b[3], 0, n, "umax") < 0) goto fail;
+    const int code = evaluate(&self->P, t, BUF(0), BUF(1), b[2].held ? BUF(2) : NULL,
+                              b[3].held ? BUF(3) : NULL, KBUF(2));
+    release_all(b, 4);
     return PyLong_FromLong(code);
 fail:
-    release_all(b, 3);
+    release_all(b, 4);
     return NULL;
 }
 
@@ -495,7 +434,10 @@ static PyMethodDef Kernel_methods[] = {
     {"closed_loop", (PyCFunction)(void (*)(void))Kernel_closed_loop, METH_FASTCALL,
      "closed_loop(t, X) -> int: the whole loop into the bound out and xdot arrays."},
     {"evaluate", (PyCFunction)(void (*)(void))Kernel_evaluate, METH_FASTCALL,
-     "evaluate(t, x, xc, u) -> int: the controller chain into the bound out array."},
+     "evaluate(t, x, xc, u[, umax]) -> int: the controller chain into the bound out array;\n"
+     "with u (the applied torque) or umax (u = sat(v), (2)) the derivatives too.\n"
+     "Codes: -1 OK, -2 non-finite state, -3 |state| > LIMIT, else the first joint whose\n"
+     "S1 of (20) is not finite."},
     {NULL, NULL, 0, NULL}};
 
 static PyTypeObject KernelType = {
@@ -512,14 +454,6 @@ static PyTypeObject KernelType = {
 };
 
 static PyMethodDef methods[] = {
-    {"evaluate", (PyCFunction)(void (*)(void))py_evaluate, METH_FASTCALL,
-     "evaluate(params, t, x, xc, u, umax, limit, out) -> int\n\n"
-     "The fused chain (17)-(41) and, with u or umax, the derivatives (24), (42), (43).\n"
-     "Writes out (NOUT n + 2 values) and returns -1 (OK), -2 (non-finite state),\n"
-     "-3 (|state| > limit) or the first joint whose S1 of (20) is not finite."},
-    {"closed_loop", (PyCFunction)(void (*)(void))py_closed_loop, METH_FASTCALL,
-     "closed_loop(params, plant, t, X, limit, out, Xdot) -> int\n\n"
-     "The paper's whole closed loop with the closed-form arm; codes as evaluate."},
     {"forward_dynamics", (PyCFunction)(void (*)(void))py_forward_dynamics, METH_FASTCALL,
      "forward_dynamics(plant, q, qdot, tau, qddot) -> None: eq. (1) of the 2-link arm."},
     {NULL, NULL, 0, NULL}};
