@@ -26,11 +26,20 @@ def settling_time(t: np.ndarray, err: np.ndarray, threshold: float) -> float | N
     return float(t[0]) if above.size == 0 else float(t[above[-1] + 1])
 
 
+def _final(signals: dict[str, np.ndarray], key: str) -> float | None:
+    """The last sample of ``signals[key]``; None if the controller has no such signal."""
+    x = signals.get(key)
+    return None if x is None or len(x) == 0 else float(x[-1])
+
+
 def compute_metrics(res: RunResult) -> dict[str, Any]:
     """Metrics of ``metrics.json`` (see the README for each key).
 
     For a run that stopped early, the window ends at its last sample and the
-    settling times are None.
+    settling times are None.  ``theta_hat_final`` and ``tau_hat_final`` are
+    None for a controller without adaptation (the signal is absent,
+    :data:`drake_fxt.run.OPTIONAL`).  Only the uniform grid ``res.t`` is used,
+    never the densely sampled start.
     """
     cfg = res.config
     P = cfg.controller.params()
@@ -61,8 +70,9 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
         "saturated_fraction": np.mean(np.abs(sg["v"]) >= u_max, axis=0).tolist(),
         "max_abs_v": np.abs(sg["v"]).max(axis=0).tolist(),
         "max_abs_u": np.abs(sg["u"]).max(axis=0).tolist(),
-        "theta_hat_final": float(sg["theta_hat"][-1]),
-        "tau_hat_final": float(sg["tau_hat"][-1]),
+        # None for a controller without the signal (run.OPTIONAL), never a zero.
+        "theta_hat_final": _final(sg, "theta_hat"),
+        "tau_hat_final": _final(sg, "tau_hat"),
         "wall_time_s": res.wall_time,
         "realtime_ratio": res.t_end / res.wall_time if res.wall_time > 0 else None,
         "num_samples": int(len(t)),
@@ -78,6 +88,9 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
             return "n/a"
         return "[" + ", ".join("never" if x is None else f"{x:.4g}" for x in xs) + "]"
 
+    def _num(x: float | None) -> str:
+        return "n/a" if x is None else f"{x:.4g}"
+
     w = m["window"]
     return [
         f"status            {m['status']} (t = {m['t_end']:.4g} s)",
@@ -88,7 +101,7 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
         f"envelope held     {m['envelope_held']}",
         f"saturated         {fmt(m['saturated_fraction'])} of samples",
         f"max |v|           {fmt(m['max_abs_v'])} N m",
-        f"theta_hat(end)    {m['theta_hat_final']:.4g}   tau_hat(end) {m['tau_hat_final']:.4g}",
+        f"theta_hat(end)    {_num(m['theta_hat_final'])}   tau_hat(end) {_num(m['tau_hat_final'])}",
         f"wall time         {m['wall_time_s']:.2f} s "
         f"({m['integrator'].get('num_derivative_evaluations', '?')} derivative evaluations)",
     ]

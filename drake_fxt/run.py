@@ -23,7 +23,6 @@ from pydrake.systems.framework import Context, EventStatus
 from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import DIVERGED
 from .config import Config
-from .math.baselines import error_surface
 from .math.envelope import (
     envelope_bounds,
     inside_envelope,
@@ -39,15 +38,35 @@ PER_JOINT = ("q", "qdot", "q_des", "qdot_des", "qddot_des", "z1", "S1", "s", "v"
              "sigma_joints")
 #: Keys of ``RunResult.signals`` with one value per sample.
 SCALAR = ("sigma", "theta_hat", "tau_hat")
+#: The signals that only some controllers have, and when they are present.  A
+#: controller without one has no such key (never an array of zeros).
+OPTIONAL = {
+    "S1": "the paper's controller: the transform (20) of z1, or z1 itself when "
+          "ablation.prescribed_performance is off",
+    "s": "controllers with a sliding surface: the paper's (29), smc_boundary_layer's and "
+         "rbf_smc's e_dot + Lambda e",
+    "hbar": "the paper's controller with its auxiliary system (24)",
+    "theta_hat": "the paper's controller with adaptation (42); rbf_smc: ||W||_F^2 / kN, "
+                 "the paper's theta read off its weights",
+    "tau_hat": "the paper's controller with adaptation (43)",
+}
+#: Suffix of the densely sampled start of every signal in ``trajectory.npz``.
+START_SUFFIX = "_start"
+#: Default length (s) of the start that is recorded at every integrator step.
+DENSE_START = 0.02
 
 
 @dataclass
 class RunResult:
     """What one simulation produced; writers and verifiers read only this.
 
-    ``signals`` maps each name of :data:`PER_JOINT` to an (N, n) array and
-    each of :data:`SCALAR` to an (N,) array, sampled at ``t``.  ``sigma`` is
-    joint 0's performance function; ``sigma_joints`` holds every joint's.
+    ``signals`` maps each present name of :data:`PER_JOINT` to an (N, n)
+    array and of :data:`SCALAR` to an (N,) array, sampled at ``t`` (uniform,
+    every ``output.log_period``); the keys of :data:`OPTIONAL` are absent for
+    a controller that lacks them.  ``sigma`` is joint 0's performance
+    function; ``sigma_joints`` holds every joint's.  ``t_start`` and ``start``
+    hold the same signals at every integrator step of the run's first
+    ``dense_start`` seconds (empty when that was off).
     """
 
     config: Config
@@ -58,10 +77,27 @@ class RunResult:
     t_end: float
     wall_time: float
     stats: dict[str, Any] = field(default_factory=dict)
+    t_start: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    start: dict[str, np.ndarray] = field(default_factory=dict)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """``t`` and every signal, as written to ``trajectory.npz``."""
-        return {"t": self.t, **self.signals}
+        """``t``, every signal, and ``t_start`` with ``<signal>_start`` (if any), for the npz."""
+        out = {"t": self.t, **self.signals}
+        if len(self.t_start):
+            out["t" + START_SUFFIX] = self.t_start
+            out.update({k + START_SUFFIX: v for k, v in self.start.items()})
+        return out
+
+
+def split_arrays(arrays: dict[str, np.ndarray]
+                 ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray]]:
+    """Invert :meth:`RunResult.arrays`: ``(t, signals, t_start, start)``."""
+    arrays = dict(arrays)
+    t = arrays.pop("t")
+    t_start = arrays.pop("t" + START_SUFFIX, np.zeros(0))
+    n = len(START_SUFFIX)
+    start = {k[:-n]: arrays.pop(k) for k in list(arrays) if k.endswith(START_SUFFIX)}
+    return t, arrays, t_start, start
 
 
 #: Relative distance to an envelope bound (of the envelope's width) below which
@@ -140,55 +176,112 @@ def _diagnose_failure(loop: ClosedLoop, root_context: Context, err: Exception
     return "failed", f"integration failed at t = {t:.6g} s: {err}"
 
 
-#: The classical sliding variable s = e_dot + Lambda e is logged as ``s`` for the
-#: controllers that have no surface of their own, with this Lambda.
-S_EQUIVALENT_LAMBDA = 5.0
+def _derive(loop: ClosedLoop, t: np.ndarray, raw: dict[str, np.ndarray]
+            ) -> dict[str, np.ndarray]:
+    """The run folder's signals from the loggers' data ``raw`` (rows sampled at ``t``).
 
-
-def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Signals of the run folder from the loggers; z1, S1 and sigma from (16)-(20).
-
-    For controllers without them, ``hbar``, ``theta_hat`` and ``tau_hat`` are
-    zero, ``s`` is ``e_dot + 5 e`` and ``theta_hat`` of the full-weight RBF
+    z1 and sigma follow from (16)-(17); S1 is the paper controller's own: (20),
+    or z1 when the transform is ablated.  Only the signals the controller has
+    are returned (:data:`OPTIONAL`); ``theta_hat`` of the full-weight RBF
     baseline is ``||W||_F^2 / kN``, the paper's theta read off its weights.
     """
     cfg = loop.config
     n = cfg.n
-    P = cfg.controller.params()
+    c = cfg.controller
+    P = c.params()
+    m = len(t)
+    x, d = raw["plant_state"], raw["desired_state"]
+    q, qdot, q_des, qdot_des = x[:, :n], x[:, n:2 * n], d[:, :n], d[:, n:2 * n]
+    z1 = q - q_des
+    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0].reshape(m, n)
+    sg: dict[str, np.ndarray] = {"q": q, "qdot": qdot, "q_des": q_des, "qdot_des": qdot_des,
+                                 "qddot_des": d[:, 2 * n:], "z1": z1}
+    if c.kind == "paper":
+        sg["S1"] = (transformed_error(z1, sigma, P.k1, P.k2)
+                    if c.ablation.prescribed_performance else z1.copy())
+    if "sliding_surface" in raw:
+        sg["s"] = raw["sliding_surface"]
+    sg["v"], sg["u"] = raw["commanded_torque"], raw["applied_torque"]
+    if "hbar" in raw:
+        sg["hbar"] = raw["hbar"]
+    sg["sigma_joints"], sg["sigma"] = sigma, sigma[:, 0].copy()
+    if "theta_hat" in raw:
+        sg["theta_hat"] = raw["theta_hat"][:, 0]
+    elif "weight_norm" in raw:
+        sg["theta_hat"] = raw["weight_norm"][:, 0] / P.kN
+    if "tau_hat" in raw:
+        sg["tau_hat"] = raw["tau_hat"][:, 0]
+    return sg
+
+
+def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Sample times and signals of the run folder from the loggers (:func:`_derive`)."""
     logs = {k: s.FindLog(context) for k, s in loop.loggers.items()}
     # Every logger samples at the same times; a run interrupted during a publish
     # event can leave the last sample in some loggers only: keep the common ones.
     m = min(len(log.sample_times()) for log in logs.values())
     t = logs["plant_state"].sample_times()[:m].copy()
+    raw = {k: log.data().T[:m].copy() for k, log in logs.items()}
+    return t, _derive(loop, t, raw)
 
-    def data(key: str) -> np.ndarray:
-        d = logs[key].data().T
-        return d[:m].copy()
 
-    x, d = data("plant_state"), data("desired_state")
-    q, qdot, q_des, qdot_des = x[:, :n], x[:, n:2 * n], d[:, :n], d[:, n:2 * n]
-    z1 = q - q_des
-    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0].reshape(m, n)
-    zeros = np.zeros((m, n))
-    if "sliding_surface" in logs:
-        s = data("sliding_surface")
-    else:
-        s = error_surface(q, qdot, q_des, qdot_des, S_EQUIVALENT_LAMBDA)
-    if "theta_hat" in logs:
-        theta = data("theta_hat")[:, 0]
-    elif "weight_norm" in logs:
-        theta = data("weight_norm")[:, 0] / P.kN
-    else:
-        theta = np.zeros(m)
-    signals = {
-        "q": q, "qdot": qdot, "q_des": q_des, "qdot_des": qdot_des, "qddot_des": d[:, 2 * n:],
-        "z1": z1, "S1": transformed_error(z1, sigma, P.k1, P.k2), "s": s,
-        "v": data("commanded_torque"), "u": data("applied_torque"),
-        "hbar": data("hbar") if "hbar" in logs else zeros,
-        "sigma_joints": sigma, "sigma": sigma[:, 0].copy(), "theta_hat": theta,
-        "tau_hat": data("tau_hat")[:, 0] if "tau_hat" in logs else np.zeros(m),
-    }
-    return t, signals
+class StartLog:
+    """Every logged signal at each integrator step of ``[0, until]``: a Simulator monitor.
+
+    The loggers sample every ``output.log_period``, which is only a few samples
+    of the fastest transient (s falls from 3.8 to 0.04 in 3 ms); this records
+    the loggers' inputs at every accepted step instead, without touching the
+    uniform grid of the loggers (metrics use only that one).  Drake calls the
+    monitor after every step and at initialisation; :func:`_advance` removes
+    it at the first progress chunk past ``until``, so it costs a Python call
+    per step of the start only.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The loop whose :attr:`~ClosedLoop.loggers` are read (``VectorLogSink``
+        or :class:`~drake_fxt.closed_loop.LogSlice`).
+    until : float
+        End of the recorded start (s).
+    """
+
+    def __init__(self, loop: ClosedLoop, until: float) -> None:
+        self.until = float(until)
+        self._readers = []
+        for key, lg in loop.loggers.items():
+            sink = getattr(lg, "sink", lg)
+            rows = slice(lg.start, lg.stop) if sink is not lg else slice(None)
+            self._readers.append((key, sink, rows))
+        self._t: list[float] = []
+        self._rows: dict[str, list[np.ndarray]] = {k: [] for k, _, _ in self._readers}
+
+    def record(self, root_context: Context) -> None:
+        """Append the loggers' inputs at ``root_context`` if its time is in the start."""
+        t = root_context.get_time()
+        if t > self.until:
+            return
+        vals = [sink.get_input_port().Eval(sink.GetMyContextFromRoot(root_context))[rows]
+                for _, sink, rows in self._readers]
+        for (key, _, _), val in zip(self._readers, vals, strict=True):
+            self._rows[key].append(np.array(val, float))
+        self._t.append(t)  # last: an interrupt above leaves extra rows, cut by collect()
+
+    def monitor(self, inner: Any = None):
+        """A monitor that runs ``inner`` (if any) and records the step unless it stopped."""
+        def both(root_context: Context) -> EventStatus:
+            status = inner(root_context) if inner is not None else EventStatus.Succeeded()
+            if status.severity() in (EventStatus.Severity.kDidNothing,
+                                     EventStatus.Severity.kSucceeded):
+                self.record(root_context)
+            return status
+        return both
+
+    def collect(self, loop: ClosedLoop) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The recorded steps' times and the signals derived from them (:func:`_derive`)."""
+        m = len(self._t)
+        t = np.asarray(self._t, float)
+        raw = {k: np.asarray(v[:m], float).reshape(m, -1) for k, v in self._rows.items()}
+        return t, _derive(loop, t, raw)
 
 
 def _integrator_stats(sim: Simulator) -> dict[str, Any]:
@@ -209,13 +302,25 @@ def _integrator_stats(sim: Simulator) -> dict[str, Any]:
     return stats
 
 
-def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any
-             ) -> tuple[str, str | None]:
-    """Advance to ``t_final`` in ``chunks`` pieces; stop early on the monitor's word."""
+def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any,
+             installed: Any = None, start: StartLog | None = None) -> tuple[str, str | None]:
+    """Advance to ``t_final`` in ``chunks`` pieces; stop early on the monitor's word.
+
+    ``installed`` is the monitor the run keeps (or None); ``start``, if given,
+    records every step until the first chunk boundary past ``start.until``.
+    """
     ctx = sim.get_context()
+    if start is not None:
+        sim.set_monitor(start.monitor(installed))
     sim.Initialize()
     for k in range(1, chunks + 1):
         st = sim.AdvanceTo(t_final * k / chunks)
+        if start is not None and ctx.get_time() >= start.until:
+            if installed is None:
+                sim.clear_monitor()
+            else:
+                sim.set_monitor(installed)
+            start = None
         if bar is not None:
             bar.update(ctx.get_time() - bar.n)
         if st.reason() == st.ReturnReason.kReachedTerminationCondition:
@@ -224,7 +329,7 @@ def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any
 
 
 def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
-             loop: ClosedLoop | None = None) -> RunResult:
+             loop: ClosedLoop | None = None, dense_start: float = DENSE_START) -> RunResult:
     """Simulate ``config`` for ``scenario.t_final`` seconds.
 
     Parameters
@@ -237,6 +342,9 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
         The run advances in this many equal pieces (progress granularity).
     loop : ClosedLoop, optional
         A prebuilt closed loop for ``config`` (default: built here).
+    dense_start : float
+        Also record every signal at each integrator step of [0, dense_start]
+        (s) into ``RunResult.t_start`` / ``start`` (:class:`StartLog`); 0: off.
 
     Returns
     -------
@@ -250,9 +358,13 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
     ApplySimulatorConfig(config.simulator, sim)
     ctx = sim.get_mutable_context()
     loop.set_initial_conditions(ctx)
+    if not (dense_start >= 0 and np.isfinite(dense_start)):
+        raise ValueError(f"dense_start must be a finite number >= 0 (0: off), got {dense_start}")
     monitor = envelope_monitor(loop)
-    if not loop.checks_in_evaluation:
-        sim.set_monitor(monitor)
+    installed = None if loop.checks_in_evaluation else monitor
+    if installed is not None:
+        sim.set_monitor(installed)
+    start_log = StartLog(loop, dense_start) if dense_start > 0 and loop.loggers else None
     t_final = float(config.scenario.t_final)
     bar = None
     if progress:
@@ -267,7 +379,7 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
         gc.disable()
         # Non-finite values are detected and reported below, not warned about.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            status, reason = _advance(sim, monitor, t_final, chunks, bar)
+            status, reason = _advance(sim, monitor, t_final, chunks, bar, installed, start_log)
     except (EnvelopeViolationError, StateDivergedError) as e:
         status, reason = "incomplete", f"{e} during an integration step"
     except KeyboardInterrupt:
@@ -281,8 +393,11 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
             bar.close()
     wall = time.perf_counter() - start
     t, signals = _collect(loop, ctx)
+    t_start, start_signals = (start_log.collect(loop) if start_log is not None
+                              else (np.zeros(0), {}))
     stats = _integrator_stats(sim)
     stats["simulator_config"] = {f.name: getattr(config.simulator, f.name)
                                  for f in type(config.simulator).__fields__}
     return RunResult(config=config, t=t, signals=signals, status=status, reason=reason,
-                     t_end=float(ctx.get_time()), wall_time=wall, stats=stats)
+                     t_end=float(ctx.get_time()), wall_time=wall, stats=stats,
+                     t_start=t_start, start=start_signals)
