@@ -16,7 +16,7 @@ from .diagram import GraphvizMissingError, write_diagram
 from .figures import write_figures
 from .io import write_json, write_manifest, write_npz, write_text
 from .metrics import compute_metrics
-from .run import RunResult, simulate
+from .run import RunResult, simulate, split_arrays
 
 
 def write_run(res: RunResult, out_dir: Path, files: list[str], config_text: str,
@@ -90,7 +90,7 @@ def read_run(run_dir: Path) -> RunResult:
     man = json.loads((run_dir / "manifest.json").read_text())
     with np.load(run_dir / "trajectory.npz") as d:
         arrays = {k: d[k] for k in d.files}
-    t = arrays.pop("t")
+    t, arrays, t_start, start = split_arrays(arrays)
     metrics = {}
     if (run_dir / "metrics.json").exists():
         metrics = json.loads((run_dir / "metrics.json").read_text())
@@ -98,4 +98,4 @@ def read_run(run_dir: Path) -> RunResult:
     return RunResult(config=cfg, t=t, signals=arrays, status=man["status"],
                      reason=man.get("reason"), t_end=t_end,
                      wall_time=float(man.get("wall_time_s", 0.0)),
-                     stats=metrics.get("integrator", {}))
+                     stats=metrics.get("integrator", {}), t_start=t_start, start=start)
