@@ -1,20 +1,48 @@
 """The ``drake-fxt`` command line: argument parsing only; each subcommand calls one function.
 
-Exit codes: 0 success; 2 bad usage or bad config; 3 run stopped early
-(``incomplete``: left the envelope, non-finite state, interrupted);
-4 run ``failed`` (integrator error).
+Exit codes: 0 success; 2 bad usage, bad config or a refused folder; 3 run
+stopped early (``incomplete``: left the envelope, non-finite state,
+interrupted); 4 run ``failed`` (integrator error, or the installation is
+broken, e.g. the C extension).
+
+Building the parser and ``drake-fxt config`` import only the standard library
+and :mod:`drake_fxt.names`; every command imports what it needs when it runs.
+
+Folders (:mod:`drake_fxt.io`): without ``--out``, ``simulate`` and ``compare``
+write to a new folder (``runs/<config name>``, ``runs/compare-<config
+name>[-mismatch]``, then ``-2``, ``-3`` ...); an explicit ``--out`` that holds
+results is refused unless ``--force``.  ``diagram`` is exempt: it writes only
+the files it names (``<name>.dot``, ``<name>.svg``), replacing those, and
+deletes nothing.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import os
 import signal
 import sys
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .names import CONTROLLER_NAMES, IMPLEMENTATIONS, config_name, paper_config_path
+
+if TYPE_CHECKING:
+    from .run import RunResult
 
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
+#: Where the default folders go.
+RUNS = Path("runs")
+
+FOLDER_RULE = (
+    "Folders: without --out, simulate writes to a new folder runs/<config name>, "
+    "compare to runs/compare-<config name>[-mismatch] (if taken: -2, -3, ...; the path is "
+    "printed); verify --run DIR writes DIR/verification. A folder holds results when it has "
+    "a manifest.json written by drake-fxt; such a folder is refused (exit 2) unless --force, "
+    "which deletes only what its manifest lists and drake-fxt's own subfolders. A non-empty "
+    "folder without such a manifest is refused even with --force. diagram writes only the "
+    "files it names and is exempt.")
 
 
 def _add_config(p: argparse.ArgumentParser, text: str) -> None:
@@ -22,29 +50,34 @@ def _add_config(p: argparse.ArgumentParser, text: str) -> None:
                    help=f"{text} (default: the shipped paper config)")
 
 
-def _add_out_quiet(p: argparse.ArgumentParser, out_text: str, quiet_text: str) -> None:
-    p.add_argument("--out", metavar="DIR", type=Path, default=None, help=out_text)
-    p.add_argument("--quiet", action="store_true", help=quiet_text)
+def _add_force(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--force", action="store_true",
+                   help=f"replace the results {what} already holds: delete the files its "
+                        "manifest.json lists and drake-fxt's own subfolders (never other "
+                        "files), then write")
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .config import IMPLEMENTATIONS
-
     p = argparse.ArgumentParser(
         prog="drake-fxt",
         description="The adaptive neural fixed-time sliding mode controller (with input "
                     "saturation and prescribed constraints) as Drake systems.",
-        epilog="Exit codes: 0 ok, 2 bad usage/config, 3 run incomplete (or interrupted), "
-               "4 run failed (compare: a controller raised).")
+        epilog="Exit codes: 0 ok, 2 bad usage/config or a refused folder, 3 run incomplete "
+               "(or interrupted), 4 run failed (compare: a controller raised; or the "
+               "installation is broken). " + FOLDER_RULE)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     s = sub.add_parser("simulate", help="run a scenario and write a run folder",
                        description="Run the scenario with Drake's Simulator and write "
                                    "trajectory.npz, metrics.json, config.yaml, manifest.json, "
-                                   "fig01..fig12 PNGs and diagram.svg to the output folder.")
+                                   "fig01..fig12 PNGs and diagram.svg to the output folder.",
+                       epilog=FOLDER_RULE)
     _add_config(s, "YAML config; absent keys take the paper's defaults")
-    _add_out_quiet(s, "output folder (default: runs/<config name>/)",
-                   "no progress bar and no summary")
+    s.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="output folder (default: a new folder runs/<config name>, or "
+                        "runs/<config name>-2, -3, ... if that exists)")
+    _add_force(s, "--out")
+    s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
     v = sub.add_parser("verify", help="check the paper's Lyapunov inequalities and bounds",
                        description="Check the settling-time bounds T1-T3 (printed, corrected, "
@@ -52,15 +85,18 @@ def _parser() -> argparse.ArgumentParser:
                                    "along the run and on sampled states (with a cvxpy LP for "
                                    "the best constants), the assumptions (|u - v| <= U, the "
                                    "RBF fit of f(Z)) and the fixed-time sweeps; write "
-                                   "verification.json, verification.md and plots.")
+                                   "verification.json, verification.md and plots.",
+                       epilog=FOLDER_RULE)
     src = v.add_mutually_exclusive_group()
     src.add_argument("--run", metavar="DIR", type=Path, default=None,
                      help="an existing 'drake-fxt simulate' folder to check")
     src.add_argument("--config", metavar="FILE", type=Path, default=None,
-                     help="simulate this config first (default: the paper config) into "
-                          "runs/<config name>/, then check it")
+                     help="simulate this config first (default: the paper config) into a "
+                          "new folder runs/<config name>[-k], then check it")
     v.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="report folder (default: <run folder>/verification/)")
+                   help="report folder (default: <run folder>/verification/, which is "
+                        "added to the run's manifest)")
+    _add_force(v, "the report folder")
     v.add_argument("--samples", metavar="N", type=int, default=100_000,
                    help="number of sampled states per check (default: 100000)")
     v.add_argument("--sweep-points", metavar="K", type=int, default=2,
@@ -71,23 +107,31 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run the paper's controller, its ablations and the "
                                    "baselines on the same arm, saturation, disturbance "
                                    "and trajectory; write comparison.csv, "
-                                   "comparison.md, overlay plots and one run folder each.")
+                                   "comparison.md, overlay plots, a manifest.json and one "
+                                   "run folder <out>/<controller>/ each.",
+                       epilog=FOLDER_RULE)
     _add_config(c, "YAML config")
     c.add_argument("--controllers", metavar="LIST", default=None,
                    help="comma-separated names (default: all of them): "
-                        + ", ".join(_controller_names()))
+                        + ", ".join(CONTROLLER_NAMES))
     c.add_argument("--mismatch", action="store_true",
                    help="simulate the mismatched plant: link masses x1.1 and a 0.1 kg "
                         "payload at the tip; the controllers keep the nominal model")
-    _add_out_quiet(c, "output folder (default: runs/compare/<config name>[_mismatch]/)",
-                   "no progress output")
+    c.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="output folder (default: a new folder "
+                        "runs/compare-<config name>[-mismatch], then -2, -3, ...)")
+    _add_force(c, "--out")
+    c.add_argument("--quiet", action="store_true", help="no progress output")
 
     sub.add_parser("config", help="print the default (paper) config as YAML",
                    description="Print the shipped paper config, to copy and edit.")
 
     d = sub.add_parser("diagram", help="export the closed-loop diagram (.dot and .svg)",
                        description="Write <name>.dot and <name>.svg of the closed-loop "
-                                   "diagram built from the config.")
+                                   "diagram built from the config. Only these files are "
+                                   "written (replacing files of the same name); nothing is "
+                                   "deleted, so the folder rule of the other commands does "
+                                   "not apply.")
     _add_config(d, "YAML config")
     d.add_argument("--out", metavar="DIR", type=Path, default=Path("diagrams"),
                    help="output folder (default: diagrams/)")
@@ -101,36 +145,52 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _controller_names() -> tuple[str, ...]:
-    from .compare import CONTROLLER_NAMES
-
-    return CONTROLLER_NAMES
-
-
 def _error(msg: str) -> int:
     print(f"drake-fxt: error: {msg}", file=sys.stderr)
     return EXIT_USAGE
 
 
+def _build_error(e: Exception, folder: Path | None = None) -> int:
+    """One line for a :class:`~drake_fxt.outputs.BuildError`; exit 4 if internal, else 2."""
+    where = f" (see {folder}/manifest.json)" if folder is not None else ""
+    print(f"drake-fxt: error: {e}{where}", file=sys.stderr)
+    return EXIT_FAILED if getattr(e, "internal", False) else EXIT_USAGE
+
+
+def _target(out: Path | None, default: Path) -> Path:
+    """The explicit ``--out``, or a new folder ``default[-k]`` (created now)."""
+    from .io import new_folder
+
+    return out if out is not None else new_folder(default)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``drake-fxt simulate``."""
-    from .config import ConfigError, config_name, load_config
+    from .config import ConfigError, load_config
+    from .io import FolderError
     from .metrics import summary_lines
-    from .outputs import run_and_write
+    from .outputs import BuildError, run_and_write
 
     try:
         cfg = load_config(args.config)
     except ConfigError as e:
         return _error(str(e))
-    out = args.out if args.out is not None else Path("runs") / config_name(args.config)
     try:
-        res, metrics = run_and_write(cfg, out, progress=not args.quiet)
+        out = _target(args.out, RUNS / config_name(args.config))
+    except OSError as e:
+        return _error(f"cannot create a run folder under {RUNS}: {e}")
+    try:
+        res, metrics = run_and_write(cfg, out, progress=not args.quiet, force=args.force)
+    except FolderError as e:
+        return _error(f"--out: {e}")
+    except BuildError as e:
+        return _build_error(e, out)
     except KeyboardInterrupt:
         print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
         return EXIT_INCOMPLETE
     except OSError as e:
         return _error(f"--out: cannot write {out}: {e}")
-    if not args.quiet:
+    if not args.quiet and metrics is not None:
         print("\n".join(summary_lines(metrics)))
     print(f"run folder: {out}/ ({res.status})")
     if res.status == "incomplete":
@@ -142,18 +202,23 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _inside(a: Path, b: Path) -> bool:
+    """Whether folder ``a`` is ``b`` or inside it."""
+    return Path(a).resolve().is_relative_to(Path(b).resolve())
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     """``drake-fxt verify``."""
-    from .config import ConfigError, config_name, load_config
-    from .outputs import read_run, run_and_write
-    from .verification.report import verify
+    from .config import ConfigError, load_config
+    from .io import FolderError, check_folder, new_folder
+    from .outputs import BuildError, read_run, run_and_write
+    from .verification.report import check_verifiable
 
     if args.samples < 100:
         return _error(f"--samples: must be at least 100, got {args.samples}")
     if args.sweep_points < 1:
         return _error(f"--sweep-points: must be at least 1, got {args.sweep_points}")
-    from .verification.report import check_verifiable
-
+    opt = "--out" if args.out is not None else "the report folder"
     if args.run is not None:
         try:
             res = read_run(args.run)
@@ -161,41 +226,104 @@ def cmd_verify(args: argparse.Namespace) -> int:
         except (FileNotFoundError, ConfigError, ValueError) as e:
             return _error(f"--run: {e}")
         run_dir = args.run
+        out = args.out if args.out is not None else run_dir / "verification"
+        if _inside(run_dir, out):
+            return _error(f"--out: {out} is (or holds) the run folder {run_dir}; the report "
+                          "needs a folder of its own")
+        try:
+            check_folder(out, force=args.force)
+        except FolderError as e:
+            return _error(f"{opt}: {e}" + ("" if args.out else " with --out"))
     else:
         try:
             cfg = load_config(args.config)
             check_verifiable(cfg)
         except (ConfigError, ValueError) as e:
             return _error(str(e))
-        run_dir = Path("runs") / config_name(args.config)
+        if args.out is not None:
+            try:  # refuse before the simulation, not after it
+                check_folder(args.out, force=args.force)
+            except FolderError as e:
+                return _error(f"--out: {e}")
+        try:
+            run_dir = new_folder(RUNS / config_name(args.config))
+        except OSError as e:
+            return _error(f"cannot create a run folder under {RUNS}: {e}")
         try:
             res, _ = run_and_write(cfg, run_dir, progress=not args.quiet)
+        except BuildError as e:
+            return _build_error(e, run_dir)
         except KeyboardInterrupt:
             print(f"drake-fxt: interrupted; see {run_dir}/manifest.json", file=sys.stderr)
             return EXIT_INCOMPLETE
         except OSError as e:
-            return _error(f"cannot write {run_dir}: {e}")
+            return _error(f"cannot write the run folder {run_dir}: {e}")
+        print(f"run folder: {run_dir}/ ({res.status})")
+        out = args.out if args.out is not None else run_dir / "verification"
     if res.status != "complete":
         print(f"drake-fxt: warning: the run is {res.status} ({res.reason}); checking the "
               f"{len(res.t)} samples it has", file=sys.stderr)
-    out = args.out if args.out is not None else Path(run_dir) / "verification"
     try:
-        verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points)
+        _verify_into(res, run_dir, out, args)
+    except FolderError as e:
+        return _error(f"{opt}: {e}")
+    except KeyboardInterrupt:
+        print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
+        return EXIT_INCOMPLETE
     except OSError as e:
-        return _error(f"--out: cannot write {out}: {e}")
+        return _error(f"{opt}: cannot write {out}: {e}")
     print(f"verification: {out}/verification.md")
     return EXIT_OK
+
+
+def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namespace) -> None:
+    """Run :func:`~drake_fxt.verification.report.verify` into ``out`` under the folder rule.
+
+    ``out`` gets a manifest (content ``verification``) listing what verify
+    wrote; a report folder inside the run folder is added to the run's manifest
+    before anything is written into it.
+    """
+    from .config import dump_config
+    from .io import holds_results, prepare_folder, register_files, write_manifest
+    from .verification.report import verify
+
+    prepare_folder(out, force=args.force)
+    if holds_results(run_dir) and _inside(out, run_dir):
+        rel = Path(out).resolve().relative_to(Path(run_dir).resolve()).as_posix()
+        register_files(run_dir, [f"{rel}/"])
+    before = {p.name for p in Path(out).iterdir()}
+    text = dump_config(res.config)
+    extra = {"run": str(run_dir)}
+
+    def manifest(status: str, reason: str | None, listed: tuple[str, ...] = ()) -> None:
+        new = [p.name for p in Path(out).iterdir() if p.name not in before
+               and not (p.name.startswith(".") and p.name.endswith(".tmp"))]
+        write_manifest(out, status=status, reason=reason, config_text=text,
+                       files=[*new, *listed], content="verification", extra=extra)
+
+    manifest("incomplete", "started; the verification has not finished")
+    try:
+        report = verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points)
+    except KeyboardInterrupt:
+        manifest("incomplete", "interrupted by the user")
+        raise
+    except BaseException as e:
+        manifest("failed", f"{type(e).__name__}: {e}")
+        raise
+    manifest("complete", None, ("verification.json", "verification.md",
+                                *report.get("figures", [])))
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``drake-fxt compare``."""
     from .compare import compare, variant, with_mismatch
-    from .config import ConfigError, config_name, load_config
+    from .config import ConfigError, load_config
+    from .io import FolderError
 
     try:
         cfg = load_config(args.config)
         names = ([x.strip() for x in args.controllers.split(",") if x.strip()]
-                 if args.controllers else list(_controller_names()))
+                 if args.controllers else list(CONTROLLER_NAMES))
         if not names:
             raise ConfigError("--controllers: the list is empty")
         for name in names:
@@ -205,10 +333,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
     tag = config_name(args.config) + ("_mismatch" if args.mismatch else "")
     if args.mismatch:
         cfg = with_mismatch(cfg)
-    out = args.out if args.out is not None else Path("runs") / "compare" / tag
+    default = RUNS / (f"compare-{config_name(args.config)}"
+                      + ("-mismatch" if args.mismatch else ""))
     title = f"Comparison: {tag} ({'mismatched' if args.mismatch else 'nominal'} plant)"
     try:
-        rows = compare(cfg, names, out, title=title, progress=not args.quiet)
+        out = _target(args.out, default)
+    except OSError as e:
+        return _error(f"cannot create a comparison folder under {RUNS}: {e}")
+    try:
+        rows = compare(cfg, names, out, title=title, progress=not args.quiet,
+                       force=args.force)
+    except FolderError as e:
+        return _error(f"--out: {e}")
     except KeyboardInterrupt as e:
         print(f"drake-fxt: {e}", file=sys.stderr)
         return EXIT_INCOMPLETE
@@ -223,25 +359,23 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    """``drake-fxt config``."""
-    from .config import paper_config_path
-
-    sys.stdout.write(paper_config_path().read_text())
+    """``drake-fxt config``: the shipped YAML file as it is (no config module, no pydrake)."""
+    sys.stdout.write(paper_config_path().read_text(encoding="utf-8"))
     return EXIT_OK
 
 
 def cmd_diagram(args: argparse.Namespace) -> int:
     """``drake-fxt diagram``."""
-    from .closed_loop import make_closed_loop
+    import dataclasses
+
     from .config import ConfigError, load_config
     from .diagram import GraphvizMissingError, write_diagram
+    from .outputs import BuildError, build_closed_loop
 
     try:
         cfg = load_config(args.config)
     except ConfigError as e:
         return _error(str(e))
-    from .config import IMPLEMENTATIONS
-
     if args.implementation == "config":
         jobs = [(args.name, cfg)]
     else:
@@ -250,7 +384,10 @@ def cmd_diagram(args: argparse.Namespace) -> int:
                  dataclasses.replace(cfg, controller=dataclasses.replace(
                      cfg.controller, implementation=impl))) for impl in impls]
     for name, job_cfg in jobs:
-        loop = make_closed_loop(job_cfg, log=False)
+        try:
+            loop = build_closed_loop(job_cfg, log=False)
+        except BuildError as e:
+            return _build_error(e)
         try:
             paths = write_diagram(loop.diagram, args.out / f"{name}.svg", args.out / f"{name}.dot")
         except GraphvizMissingError as e:
@@ -266,6 +403,9 @@ def _terminate_as_interrupt(signum: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``drake-fxt`` console script."""
+    # The figures need no display; set here (not in the library) and without importing
+    # matplotlib, so that --help and config stay fast.  An explicit MPLBACKEND wins.
+    os.environ.setdefault("MPLBACKEND", "Agg")
     args = _parser().parse_args(argv)
     if threading.current_thread() is threading.main_thread():
         # SIGTERM (kill, timeout) ends a run like Ctrl-C: the folder is written, marked incomplete.

@@ -28,22 +28,25 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .config import KINDS, AblationConfig, Config, ConfigError  # noqa: E402
-from .io import write_figure, write_text  # noqa: E402
+from .config import AblationConfig, Config, ConfigError, dump_config  # noqa: E402
+from .io import (  # noqa: E402
+    FolderError,
+    holds_results,
+    kept_by_clear,
+    prepare_folder,
+    register_files,
+    write_figure,
+    write_manifest,
+    write_text,
+)
 from .math.envelope import envelope_bounds  # noqa: E402
 from .metrics import T_STEADY  # noqa: E402
+from .names import ABLATIONS, CONTROLLER_NAMES  # noqa: E402
 from .outputs import run_and_write  # noqa: E402
 from .run import RunResult  # noqa: E402
 
-#: Ablations of the paper controller: name -> the switch that is turned off.
-ABLATIONS = {
-    "paper_no_auxiliary": "auxiliary",
-    "paper_no_prescribed_performance": "prescribed_performance",
-    "paper_no_adaptation": "adaptation",
-    "paper_linear_surface": "fixed_time_surface",
-}
-#: Every name ``--controllers`` accepts, in the default order.
-CONTROLLER_NAMES = ("paper", *ABLATIONS, *[k for k in KINDS if k != "paper"])
+# ABLATIONS (name -> the switch turned off) and CONTROLLER_NAMES (every name
+# ``--controllers`` accepts) live in drake_fxt.names, read by the CLI's parser.
 
 #: The plant mismatch of ``--mismatch``: heavier links and a payload at the tip.
 MISMATCH = {"link_mass_scale": [1.1, 1.1], "payload_mass": 0.1}
@@ -191,11 +194,39 @@ def overlay_plots(results: dict[str, RunResult], out_dir: Path) -> list[str]:
 
 
 def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Comparison",
-            progress: bool = False) -> list[dict[str, Any]]:
-    """Run each named controller on ``config`` and write the comparison into ``out_dir``."""
+            progress: bool = False, force: bool = False) -> list[dict[str, Any]]:
+    """Run each named controller on ``config`` and write the comparison into ``out_dir``.
+
+    ``out_dir`` follows the folder rule of :func:`drake_fxt.io.prepare_folder`
+    (``force`` replaces the results it holds, the per-controller folders
+    included).  It gets its own ``manifest.json`` (content ``comparison``)
+    listing ``comparison.csv``, ``comparison.md``, the overlays and one run
+    folder ``<out_dir>/<controller>/`` per name.
+
+    Raises
+    ------
+    drake_fxt.io.FolderError
+        If the folder rule refuses ``out_dir`` or a controller's folder in it
+        (checked before anything runs).
+    """
     out_dir = Path(out_dir)
     configs = {name: variant(config, name) for name in names}  # bad names fail first
+    if force and holds_results(out_dir):  # refuse before deleting anything
+        for name in configs:
+            child = out_dir / name
+            empty = child.is_dir() and not any(child.iterdir())
+            if child.exists() and not empty and (not holds_results(child)
+                                                 or kept_by_clear(child)):
+                raise FolderError(f"{child} holds files that drake-fxt did not write; compare "
+                                  f"writes the run of {name} there: move them or choose "
+                                  "another folder")
+    out_dir = prepare_folder(out_dir, force=force)
+    config_text = dump_config(config)
+    files: list[str] = []
+    write_manifest(out_dir, status="incomplete", reason="started; the comparison has not "
+                   "finished", config_text=config_text, files=files, content="comparison")
     rows, results = [], {}
+    interrupted = False
     for name, cfg in configs.items():
         if progress:
             print(f"compare: {name}", flush=True)
@@ -205,18 +236,33 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
             rows.append({"controller": name, "status": "incomplete", "envelope_held": False,
                          "reason": "interrupted by the user"})
             interrupted = True
-            break
         except Exception as e:  # record the failure; the others still run
             print(f"compare: {name} failed: {type(e).__name__}: {e}", file=sys.stderr)
             rows.append(_failed_row(name, e))
-            continue
-        results[name] = res
-        rows.append(comparison_row(name, res, metrics))
-    else:
-        interrupted = False
+        else:
+            if metrics is None:
+                rows.append({"controller": name, "status": res.status, "envelope_held": False,
+                             "reason": f"{res.reason}; no samples were logged"})
+            else:
+                results[name] = res
+                rows.append(comparison_row(name, res, metrics))
+        if (out_dir / name).is_dir():
+            files.append(f"{name}/")
+            register_files(out_dir, files)
+        if interrupted:
+            break
     write_text(out_dir / "comparison.csv", render_csv(rows))
     write_text(out_dir / "comparison.md", render_markdown(rows, title))
-    overlay_plots(results, out_dir)
+    files += ["comparison.csv", "comparison.md", *overlay_plots(results, out_dir)]
+    failed = [r["controller"] for r in rows if r["status"] == "failed"]
+    status, reason = "complete", None
+    if interrupted:
+        status, reason = "incomplete", "interrupted by the user"
+    elif failed:
+        status, reason = "failed", f"these controllers raised: {', '.join(failed)}"
+    write_manifest(out_dir, status=status, reason=reason, config_text=config_text, files=files,
+                   content="comparison",
+                   extra={"controllers": {r["controller"]: r["status"] for r in rows}})
     if interrupted:
         raise KeyboardInterrupt(f"compare interrupted; partial results in {out_dir}")
     return rows

@@ -9,7 +9,6 @@ would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
 import dataclasses as dc
 import math
 import typing
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,13 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
 from .math.trajectory import sinusoidal_reference
+from .names import (  # noqa: F401  (re-exported)
+    IMPLEMENTATIONS,
+    KINDS,
+    PAPER_CONFIG,
+    config_name,
+    paper_config_path,
+)
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
@@ -140,11 +146,8 @@ class RbfSmcConfig:
     kappa: float = 0.01
 
 
-#: Implementations of the paper controller, selected by ``controller.implementation``.
-IMPLEMENTATIONS = ("fused", "compiled", "reference")
-#: Controller kinds, selected by ``controller.kind``.
-KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
-         "smc_boundary_layer", "rbf_smc")
+# IMPLEMENTATIONS (``controller.implementation``) and KINDS (``controller.kind``)
+# live in drake_fxt.names, which the command line reads without importing this module.
 
 
 @dc.dataclass
@@ -265,14 +268,6 @@ class Config:
 # ----------------------------------------------------------------------------
 # Loading and dumping
 
-PAPER_CONFIG = "paper.yaml"
-
-
-def paper_config_path() -> Path:
-    """Path of the shipped paper defaults."""
-    return Path(str(resources.files("drake_fxt") / "configs" / PAPER_CONFIG))
-
-
 def _fields_of(schema: type) -> dict:
     if dc.is_dataclass(schema):
         hints = typing.get_type_hints(schema)
@@ -353,11 +348,6 @@ def load_config(path: str | Path | None = None) -> Config:
     except OSError as e:
         raise ConfigError(f"cannot read config file {str(p)!r}: {e.strerror}") from None
     return config_from_yaml_text(text)
-
-
-def config_name(path: str | Path | None) -> str:
-    """The name of a config: its file's stem, ``paper`` for the shipped defaults."""
-    return Path(PAPER_CONFIG if path is None else path).stem
 
 
 def dump_config(cfg: Config) -> str:

@@ -1,8 +1,9 @@
 """Write a run folder: trajectory.npz, metrics.json, config.yaml, manifest.json, figures, diagram.
 
-``run_and_write`` writes ``config.yaml`` and an ``incomplete`` manifest before
-the simulation starts, so an interrupted or crashed run still leaves a folder
-that says what it was and that it did not finish.
+``run_and_write`` applies the folder rule of :mod:`drake_fxt.io`, then writes
+``config.yaml`` and an ``incomplete`` manifest before the closed loop is even
+built, so an interrupted or crashed run still leaves a folder that says what
+it was and that it did not finish.
 """
 
 from __future__ import annotations
@@ -10,29 +11,77 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .closed_loop import make_closed_loop
-from .config import Config, dump_config
+from .closed_loop import ClosedLoop, make_closed_loop
+from .compiled import REBUILD_HINT, ExtensionError
+from .config import Config, ConfigError, dump_config
 from .diagram import GraphvizMissingError, write_diagram
 from .figures import write_figures
-from .io import write_json, write_manifest, write_npz, write_text
+from .io import prepare_folder, write_json, write_manifest, write_npz, write_text
 from .metrics import compute_metrics
 from .run import RunResult, simulate, split_arrays
 
 
-def write_run(res: RunResult, out_dir: Path, files: list[str], config_text: str,
-              diagram: Any = None) -> tuple[dict[str, Any], list[str]]:
-    """Write the result files of ``res``; return the metrics and the warnings."""
+class BuildError(Exception):
+    """The closed loop of a config could not be built.
+
+    ``internal`` is False for a problem of the config or the model (the CLI's
+    exit code 2) and True for a failure of the installation, such as a missing
+    or broken C extension (exit code 4); the message is one line and, for the
+    extension, says how to rebuild it.
+    """
+
+    def __init__(self, message: str, *, internal: bool) -> None:
+        super().__init__(message)
+        self.internal = internal
+
+
+def build_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
+    """:func:`~drake_fxt.closed_loop.make_closed_loop`; its failures become :class:`BuildError`.
+
+    Raises
+    ------
+    BuildError
+        ``internal=False`` for a :class:`~drake_fxt.config.ConfigError` or a
+        ``ValueError`` of the model; ``internal=True`` for an ``ImportError``
+        or ``OSError`` (the C extension, the arm's model file) and any other
+        exception.
+    """
+    try:
+        return make_closed_loop(config, log=log)
+    except (ConfigError, ValueError) as e:
+        raise BuildError(f"the closed loop cannot be built from this config: {e}",
+                         internal=False) from e
+    except ExtensionError as e:
+        raise BuildError(str(e), internal=True) from e
+    except (ImportError, OSError) as e:
+        raise BuildError(f"the installation is broken: {type(e).__name__}: {e}; "
+                         f"{REBUILD_HINT}", internal=True) from e
+    except Exception as e:  # an internal error: reported in one line, not a traceback
+        raise BuildError(f"internal error while building the closed loop: "
+                         f"{type(e).__name__}: {e}", internal=True) from e
+
+
+def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = None
+              ) -> tuple[dict[str, Any] | None, list[str]]:
+    """Write the result files of ``res`` into ``out_dir``, appending their names to ``files``.
+
+    Returns the metrics (None when no sample was logged: then neither
+    ``trajectory.npz``, ``metrics.json`` nor the figures are written) and the
+    warnings.
+    """
     out_dir = Path(out_dir)
     warnings: list[str] = []
-    write_npz(out_dir / "trajectory.npz", res.arrays())
-    files.append("trajectory.npz")
-    metrics = compute_metrics(res)
-    write_json(out_dir / "metrics.json", metrics)
-    files.append("metrics.json")
-    if len(res.t) > 0:
-        files.extend(write_figures(res, out_dir))
+    metrics = None
+    if len(res.t) == 0:  # stopped (e.g. Ctrl-C) before the sample at t = 0 was logged
+        warnings.append("no samples were logged; trajectory.npz, metrics.json and the figures "
+                        "were not written")
     else:
-        warnings.append("no samples were logged; figures skipped")
+        write_npz(out_dir / "trajectory.npz", res.arrays())
+        files.append("trajectory.npz")
+        metrics = compute_metrics(res)
+        write_json(out_dir / "metrics.json", metrics)
+        files.append("metrics.json")
+        files.extend(write_figures(res, out_dir))
     if diagram is not None:
         try:
             write_diagram(diagram, out_dir / "diagram.svg")
@@ -42,32 +91,58 @@ def write_run(res: RunResult, out_dir: Path, files: list[str], config_text: str,
     return metrics, warnings
 
 
-def run_and_write(config: Config, out_dir: Path, *, progress: bool = False
-                  ) -> tuple[RunResult, dict[str, Any]]:
+def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
+                  force: bool = False) -> tuple[RunResult, dict[str, Any] | None]:
     """Simulate ``config`` and write the whole run folder ``out_dir``.
 
-    Returns the result and the metrics.  The manifest's status is the run's.
+    Parameters
+    ----------
+    config : Config
+        A validated configuration.
+    out_dir : Path
+        The run folder, under the folder rule of :func:`drake_fxt.io.prepare_folder`.
+    progress : bool
+        Show a progress bar.
+    force : bool
+        Replace the results ``out_dir`` already holds.
+
+    Returns
+    -------
+    tuple
+        The result and its metrics (None if no sample was logged).  The
+        manifest's status is the run's.
+
+    Raises
+    ------
+    drake_fxt.io.FolderError
+        If the folder rule refuses ``out_dir`` (nothing is written).
+    BuildError
+        If the closed loop cannot be built; the manifest then says ``failed``
+        with the reason.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = prepare_folder(out_dir, force=force)
     config_text = dump_config(config)
     write_text(out_dir / "config.yaml", config_text)
     files = ["config.yaml"]
     write_manifest(out_dir, status="incomplete", reason="started; the run has not finished",
                    config_text=config_text, files=files)
-    loop = make_closed_loop(config)
     try:
+        loop = build_closed_loop(config)
         res = simulate(config, progress=progress, loop=loop)
     except KeyboardInterrupt:
         write_manifest(out_dir, status="incomplete",
                        reason="interrupted by the user before the simulation started",
                        config_text=config_text, files=files)
         raise
+    except BuildError as e:
+        write_manifest(out_dir, status="failed", reason=str(e), config_text=config_text,
+                       files=files)
+        raise
     except BaseException as e:  # keep the folder honest on any crash, then re-raise
         write_manifest(out_dir, status="failed", reason=f"{type(e).__name__}: {e}",
                        config_text=config_text, files=files)
         raise
-    metrics, warnings = write_run(res, out_dir, files, config_text, diagram=loop.diagram)
+    metrics, warnings = write_run(res, out_dir, files, diagram=loop.diagram)
     write_manifest(out_dir, status=res.status, reason=res.reason, config_text=config_text,
                    files=files, extra={"t_end": res.t_end, "t_final": config.scenario.t_final,
                                        "wall_time_s": res.wall_time, "warnings": warnings})

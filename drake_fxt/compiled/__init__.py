@@ -50,18 +50,29 @@ DIVERGED = 1e6
 OK, NONFINITE, DIVERGED_CODE = -1, -2, -3
 
 
+#: How to rebuild the extension; every :class:`ExtensionError` message ends with it.
+REBUILD_HINT = ("rebuild it with `python -m pip install -e .` (needs a C compiler and the "
+                "Python headers), or set controller.implementation: reference")
+
+
+class ExtensionError(ImportError):
+    """The C extension ``_fxt`` is missing, broken or out of date; the message says how to rebuild.
+
+    Raised when a compiled system is built (not when this package is
+    imported), so that :func:`drake_fxt.outputs.build_closed_loop` can report it.
+    """
+
+
 def require_extension():
-    """The compiled module, or an ImportError that says how to get it."""
+    """The compiled module, or an :class:`ExtensionError` that says how to get it."""
     if _fxt is None:
-        raise ImportError(
-            "drake_fxt.compiled._fxt is not built (it needs a C compiler and the Python "
-            "headers; reinstall with `python -m pip install -e .`), or set "
-            "controller.implementation: reference") from _IMPORT_ERROR
+        raise ExtensionError(f"drake_fxt.compiled._fxt cannot be imported ({_IMPORT_ERROR}); "
+                             f"{REBUILD_HINT}") from _IMPORT_ERROR
     if ((_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT, _fxt.LIMIT, _fxt.OK, _fxt.NONFINITE, _fxt.DIVERGED)
             != (len(VECTORS), len(SCALARS), len(OUTPUTS), DIVERGED, OK, NONFINITE,
                 DIVERGED_CODE)):
-        raise ImportError("drake_fxt.compiled._fxt does not match this package's layout; "
-                          "rebuild it with `python -m pip install -e .`")
+        raise ExtensionError("drake_fxt.compiled._fxt does not match this package's layout; "
+                             f"{REBUILD_HINT}")
     return _fxt
 
 

@@ -1,0 +1,39 @@
+"""Names the command line needs before any heavy import: one source for each.
+
+``drake-fxt --help`` and ``drake-fxt config`` import only this module (and the
+standard library), so they never load pydrake, matplotlib or NumPy;
+:mod:`drake_fxt.config` and :mod:`drake_fxt.compare` import these names from here.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+#: Implementations of the paper controller, selected by ``controller.implementation``.
+IMPLEMENTATIONS = ("fused", "compiled", "reference")
+#: Controller kinds, selected by ``controller.kind``.
+KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
+         "smc_boundary_layer", "rbf_smc")
+#: Ablations of the paper controller: name -> the switch of ``controller.ablation`` turned off.
+ABLATIONS = {
+    "paper_no_auxiliary": "auxiliary",
+    "paper_no_prescribed_performance": "prescribed_performance",
+    "paper_no_adaptation": "adaptation",
+    "paper_linear_surface": "fixed_time_surface",
+}
+#: Every name ``drake-fxt compare --controllers`` accepts, in the default order.
+CONTROLLER_NAMES = ("paper", *ABLATIONS, *[k for k in KINDS if k != "paper"])
+
+#: File name of the shipped defaults (the paper's Section 4 values).
+PAPER_CONFIG = "paper.yaml"
+
+
+def paper_config_path() -> Path:
+    """Path of the shipped paper defaults, ``drake_fxt/configs/paper.yaml``."""
+    return Path(str(resources.files("drake_fxt") / "configs" / PAPER_CONFIG))
+
+
+def config_name(path: str | Path | None) -> str:
+    """The name of a config: its file's stem, ``paper`` for the shipped defaults."""
+    return Path(PAPER_CONFIG if path is None else path).stem
