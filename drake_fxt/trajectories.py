@@ -5,7 +5,8 @@ The paper's Section 4 reference is the sinusoid of
 other family a user can configure: rest-to-rest motion through joint-space
 waypoints, as a Drake ``PiecewisePolynomial`` whose value and first two
 derivatives feed the controller's ``q_d, q_d_dot, q_d_ddot`` (the desired
-state of eqs. (14)-(15)) through a ``TrajectorySource``.
+state the tracking error ``z1 = q - q_d`` of (16) is measured from) through
+a ``TrajectorySource``.
 
 The curve
 ---------
