@@ -1,132 +1,420 @@
-"""One plotting function per kind of paper figure (Figs. 1-12), reading a RunResult."""
+"""The paper's figures (Figs. 1-12) of a run, each only for a controller that has its signal.
+
+:func:`figure_plan` decides which figures a run gets and
+:func:`write_figures` writes them.  A figure whose signal the controller
+does not have (``hbar`` without the auxiliary system, ``theta_hat`` without
+adaptation, ``s`` for a controller without a surface; see
+:data:`drake_fxt.run.OPTIONAL`) is left out, and the others keep the paper's
+numbers, so ``fig09_u1.png`` is always u1.  The paper's equation numbers
+appear only on the paper controller's figures; a baseline's or an
+ablation's title says which controller it is.
+
+Every line is decimated with :func:`minmax_decimate` (the first, last,
+smallest and largest sample of each of ``DECIMATE_BUCKETS`` runs of samples,
+more buckets than the axes have pixel columns), so chattering and every
+extreme stay visible.  The fast start of s, hbar and theta_hat is drawn in
+an inset from the densely sampled start of the run (``RunResult.t_start``).
+Legends sit outside the axes, and insets where they cover no data, so
+neither hides a curve.
+
+Only :class:`matplotlib.figure.Figure` is used, never ``pyplot``: importing
+or calling this module does not choose or change a backend.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import io
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import matplotlib
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+from .io import write_bytes
+from .math.envelope import envelope_bounds
+from .run import DENSE_START, RunResult
 
-from .io import write_figure  # noqa: E402
-from .math.envelope import envelope_bounds  # noqa: E402
-from .run import RunResult  # noqa: E402
+#: Buckets of :func:`minmax_decimate`: more than the pixel columns of an axes.
+DECIMATE_BUCKETS = 1000
+#: Resolution of the PNG files (dots per inch).
+DPI = 120
+#: Figure width and the margins around the axes (inches); the legend goes in
+#: the right margin.
+WIDTH, LEFT, RIGHT_LEGEND, RIGHT_PLAIN, TOP, BOTTOM, ROW = 8.0, 0.85, 1.95, 0.3, 0.45, 0.5, 2.7
+#: Where an inset may go (axes fractions ``[x0, y0, width, height]``), in order
+#: of preference; :func:`free_box` takes the first that covers no data.
+INSET_BOXES = tuple((x0, y0, 0.44, h) for h in (0.4, 0.3) for x0 in (0.52, 0.28, 0.06)
+                    for y0 in (0.9 - h, 0.12))
+#: Room (axes fraction) left of, below and above an inset box for its tick
+#: labels and title.
+INSET_PAD = (0.07, 0.1, 0.08)
 
 
-def _fig(title: str, ylabel: str, rows: int = 1) -> tuple[Figure, list]:
-    fig, axes = plt.subplots(rows, 1, figsize=(7, 3.2 * rows), sharex=True, squeeze=False)
-    axes = list(axes[:, 0])
-    axes[0].set_title(title)
-    for ax in axes:
+def minmax_decimate(x: np.ndarray, y: np.ndarray, buckets: int = DECIMATE_BUCKETS
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Thin ``(x, y)`` to at most five samples per bucket, keeping every extreme.
+
+    The samples are split into ``buckets`` runs of (nearly) equal length; of
+    each run the first, the last, the smallest and the largest sample are
+    kept, and the first NaN (so a gap stays a gap).  Within every bucket the
+    kept samples therefore have the same minimum and maximum as the original,
+    and a line drawn through them covers the same pixels when a bucket is no
+    wider than a pixel column.  Series of at most ``5 * buckets`` samples are
+    returned unchanged.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (N,)
+        The samples, in order.
+    buckets : int
+        Number of runs of samples (>= 1).
+
+    Returns
+    -------
+    x, y : ndarray
+        The kept samples, in their original order.
+    """
+    if buckets < 1:
+        raise ValueError(f"buckets must be >= 1, got {buckets}")
+    x, y = np.asarray(x), np.asarray(y, float)
+    n = len(y)
+    if len(x) != n:
+        raise ValueError(f"x and y must have the same length, got {len(x)} and {n}")
+    if n <= 5 * buckets:
+        return x, y
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    first, stop = edges[:-1], edges[1:]
+    cols = first[:, None] + np.arange(int(np.max(stop - first)))[None, :]
+    valid = cols < stop[:, None]
+    vals = y[np.minimum(cols, n - 1)]
+    nan = np.isnan(vals) & valid
+    ok = valid & ~nan
+    lo = first + np.argmin(np.where(ok, vals, np.inf), axis=1)
+    hi = first + np.argmax(np.where(ok, vals, -np.inf), axis=1)
+    gap = np.where(nan.any(axis=1), first + np.argmax(nan, axis=1), first)
+    keep = np.sort(np.stack([first, lo, hi, gap, stop - 1], axis=1), axis=1).ravel()
+    keep = keep[np.concatenate([[True], np.diff(keep) > 0])]
+    return x[keep], y[keep]
+
+
+def _line(ax: Axes, x: np.ndarray, y: np.ndarray, *args, **kwargs) -> None:
+    """``ax.plot`` of the decimated series (:func:`minmax_decimate`)."""
+    ax.plot(*minmax_decimate(x, y), *args, **kwargs)
+
+
+def controller_label(res: RunResult) -> str:
+    """Which controller ran, in words ('' for the paper's complete controller)."""
+    c = res.config.controller
+    if c.kind == "paper":
+        off = [text for flag, text in (
+            (c.ablation.auxiliary, "no auxiliary system (24)"),
+            (c.ablation.prescribed_performance, "no prescribed performance (20)"),
+            (c.ablation.adaptation, "no adaptation (42)-(43)"),
+            (c.ablation.fixed_time_surface, "linear surface")) if not flag]
+        return "paper, " + ", ".join(off) if off else ""
+    if c.kind in ("computed_torque", "computed_torque_mismatched"):
+        scale = getattr(c, c.kind).model_mass_scale
+        return "computed torque" + ("" if scale == 1 else f", model masses x{scale:g}")
+    return {"pd_gravity": "PD + gravity",
+            "smc_boundary_layer": "sliding mode with a boundary layer",
+            "rbf_smc": "adaptive RBF sliding mode (full weights)"}[c.kind]
+
+
+def _is_paper(res: RunResult) -> bool:
+    return res.config.controller.kind == "paper"
+
+
+def _eq(res: RunResult, text: str) -> str:
+    """`` (text)`` for the paper controller's figures, '' for the others."""
+    return f" ({text})" if _is_paper(res) else ""
+
+
+def _title(res: RunResult, text: str) -> str:
+    who = controller_label(res)
+    return f"{text}\n[{who}]" if who else text
+
+
+def _figure(res: RunResult, title: str, ylabels: Sequence[str], legend: bool = True
+            ) -> tuple[Figure, list[Axes]]:
+    """A figure with one axes per y label, stacked, sharing t; fixed margins (inches)."""
+    rows = len(ylabels)
+    top = TOP + (0.2 if controller_label(res) else 0.0)
+    right = RIGHT_LEGEND if legend else RIGHT_PLAIN
+    height = top + BOTTOM + ROW * rows
+    fig = Figure(figsize=(WIDTH, height))
+    fig.subplots_adjust(left=LEFT / WIDTH, right=1 - right / WIDTH, bottom=BOTTOM / height,
+                        top=1 - top / height, hspace=0.25)
+    axes = list(fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0])
+    axes[0].set_title(_title(res, title), fontsize=10)
+    for ax, label in zip(axes, ylabels, strict=True):
         ax.grid(True, alpha=0.3)
-        ax.set_ylabel(ylabel)
-    axes[-1].set_xlabel("t (s)")
+        ax.set_ylabel(label)
+    axes[-1].set_xlabel("$t$ (s)")
     return fig, axes
+
+
+def legend_outside(ax: Axes) -> None:
+    """The legend of ``ax`` to the right of its axes, where it hides no data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8)
+
+
+def free_box(ax: Axes, points: Sequence[tuple[np.ndarray, np.ndarray]],
+             boxes: Sequence[Sequence[float]] = INSET_BOXES) -> tuple[float, ...]:
+    """The first of ``boxes`` (axes fractions) that covers none of ``points``.
+
+    ``points`` are the (x, y) data of the lines drawn in ``ax``; a box also
+    keeps :data:`INSET_PAD` clear for its tick labels and title.  If every box covers
+    some data, the one that covers the fewest samples.
+    """
+    ax.get_xlim(), ax.get_ylim()  # apply the pending autoscale before reading the limits
+    to_axes = ax.transScale + ax.transLimits
+    xy = np.concatenate([to_axes.transform(np.column_stack([np.asarray(x, float),
+                                                            np.asarray(y, float)]))
+                         for x, y in points])
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    counts = []
+    for x0, y0, w, h in boxes:
+        inside = ((xy[:, 0] >= x0 - INSET_PAD[0]) & (xy[:, 0] <= x0 + w)
+                  & (xy[:, 1] >= y0 - INSET_PAD[1]) & (xy[:, 1] <= y0 + h + INSET_PAD[2]))
+        counts.append(int(inside.sum()))
+        if counts[-1] == 0:
+            return tuple(float(v) for v in (x0, y0, w, h))
+    return tuple(float(v) for v in boxes[int(np.argmin(counts))])
+
+
+def _start_window(res: RunResult, key: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """Times and values of ``key`` over the run's start, and where they come from.
+
+    The densely sampled start (every integrator step) when the run has it,
+    else the logged samples of the first :data:`~drake_fxt.run.DENSE_START` s.
+    """
+    if len(res.t_start) > 1 and key in res.start:
+        return res.t_start, res.start[key], "every integrator step"
+    sel = res.t <= min(DENSE_START, float(res.t[-1]))
+    return res.t[sel], res.signals[key][sel], "logged samples"
+
+
+def transient_inset(ax: Axes, res: RunResult, key: str, columns: Sequence[int | None],
+                    styles: Sequence[str], drawn: Sequence[tuple[np.ndarray, np.ndarray]]
+                    ) -> Axes:
+    """An inset of ``ax`` with signal ``key`` over the run's start, in ms.
+
+    ``columns`` are the columns to draw (None for a scalar signal), with
+    ``styles``; ``drawn`` is the data of ``ax`` (for :func:`free_box`).
+    """
+    t0, y0, source = _start_window(res, key)
+    ins = ax.inset_axes(free_box(ax, drawn))
+    for col, style in zip(columns, styles, strict=True):
+        _line(ins, t0 * 1e3, y0 if col is None else y0[:, col], style, lw=1)
+    ins.set_title(f"first {t0[-1] * 1e3:.3g} ms ({source})", fontsize=7)
+    ins.set_xlabel("$t$ (ms)", fontsize=7, labelpad=1)
+    ins.tick_params(labelsize=7)
+    ins.grid(True, alpha=0.3)
+    return ins
 
 
 def plot_tracking(res: RunResult, i: int) -> Figure:
     """Figs. 1-2: q_i against q_d,i."""
-    fig, (ax,) = _fig(f"Trajectory tracking of q{i + 1}", f"q{i + 1} (rad)")
-    ax.plot(res.t, res.signals["q_des"][:, i], "k--", label=f"q_d{i + 1}")
-    ax.plot(res.t, res.signals["q"][:, i], "C0", label=f"q{i + 1}")
-    ax.legend()
+    j = i + 1
+    fig, (ax,) = _figure(res, f"Trajectory tracking of $q_{{{j}}}$", [f"$q_{{{j}}}$ (rad)"])
+    _line(ax, res.t, res.signals["q_des"][:, i], "k--", label=f"$q_{{d,{j}}}$ (desired)")
+    _line(ax, res.t, res.signals["q"][:, i], "C0", label=f"$q_{{{j}}}$")
+    legend_outside(ax)
     return fig
 
 
 def plot_error_envelope(res: RunResult, i: int) -> Figure:
-    """Figs. 3-4: z1_i inside its prescribed envelope (16)."""
+    """Figs. 3-4: z1_i inside its prescribed envelope (16), with a zoom on the steady part."""
+    j = i + 1
     c = res.config.controller
+    t, z = res.t, res.signals["z1"][:, i]
     lo, hi = envelope_bounds(res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
-    fig, (ax,) = _fig(f"Tracking error of q{i + 1} and its envelope (16)", f"z1{i + 1} (rad)")
-    ax.plot(res.t, res.signals["z1"][:, i], "C0", label=f"z1{i + 1}")
-    ax.plot(res.t, hi, "r--", lw=1, label=f"k2{i + 1} sigma")
-    ax.plot(res.t, lo, "r-.", lw=1, label=f"-k1{i + 1} sigma")
-    ax.legend(loc="upper right")
-    late = res.t >= 0.25 * res.t[-1] if len(res.t) else res.t
-    if late.any():  # zoom on the steady part, where the envelope is narrow
-        ins = ax.inset_axes([0.35, 0.12, 0.4, 0.35])
-        ins.plot(res.t[late], res.signals["z1"][late, i], "C0")
-        ins.plot(res.t[late], hi[late], "r--", lw=1)
-        ins.plot(res.t[late], lo[late], "r-.", lw=1)
+    where = "its prescribed envelope (16)" if _is_paper(res) else "the paper's prescribed envelope"
+    fig, (ax,) = _figure(res, f"Tracking error $z_{{1,{j}}}$ and {where}",
+                         [f"$z_{{1,{j}}}$ (rad)"])
+    _line(ax, t, z, "C0", label=f"$z_{{1,{j}}}$")
+    _line(ax, t, hi, "r--", lw=1, label=f"$k_{{2,{j}}}\\,\\sigma_{{{j}}}$")
+    _line(ax, t, lo, "r-.", lw=1, label=f"$-k_{{1,{j}}}\\,\\sigma_{{{j}}}$")
+    legend_outside(ax)
+    late = t >= 0.25 * t[-1]
+    if late.sum() > 1:  # zoom on the steady part, where the envelope is narrow
+        ins = ax.inset_axes(free_box(ax, [(t, z), (t, hi), (t, lo)]))
+        _line(ins, t[late], z[late], "C0")
+        _line(ins, t[late], hi[late], "r--", lw=1)
+        _line(ins, t[late], lo[late], "r-.", lw=1)
+        ins.set_title(f"$t \\geq$ {t[late][0]:.3g} s", fontsize=7)
         ins.tick_params(labelsize=7)
         ins.grid(True, alpha=0.3)
     return fig
 
 
 def plot_transformed_error(res: RunResult, i: int) -> Figure:
-    """Figs. 5-6: transformed error S1_i (20)."""
-    fig, (ax,) = _fig(f"Transformed error S1{i + 1} (20)", f"S1{i + 1}")
-    ax.plot(res.t, res.signals["S1"][:, i], "C0")
+    """Figs. 5-6: the paper controller's transformed error S1_i (20) (z1_i when ablated)."""
+    j = i + 1
+    if res.config.controller.ablation.prescribed_performance:
+        title, ylabel = f"Transformed error $S_{{1,{j}}}$ (20)", f"$S_{{1,{j}}}$"
+    else:
+        title = f"$S_{{1,{j}}} = z_{{1,{j}}}$ (the transform (20) is switched off)"
+        ylabel = f"$S_{{1,{j}}}$ (rad)"
+    fig, (ax,) = _figure(res, title, [ylabel], legend=False)
+    _line(ax, res.t, res.signals["S1"][:, i], "C0")
     return fig
+
+
+def _surface_title(res: RunResult, j: int) -> str:
+    c = res.config.controller
+    if c.kind == "paper":
+        return f"Sliding mode surface $s_{{{j}}}$ (29)"
+    lam = getattr(c, c.kind).Lambda[j - 1]
+    return (f"Sliding variable $s_{{{j}}} = \\dot e_{{{j}}} + \\Lambda_{{{j}}} e_{{{j}}}$, "
+            f"$\\Lambda_{{{j}}}$ = {lam:g}, $e = q - q_d$")
 
 
 def plot_surface(res: RunResult, i: int) -> Figure:
-    """Figs. 7-8: sliding surface s_i (29)."""
-    fig, (ax,) = _fig(f"Sliding mode surface s{i + 1} (29)", f"s{i + 1}")
-    ax.plot(res.t, res.signals["s"][:, i], "C0")
+    """Figs. 7-8: the sliding surface s_i, with an inset on its fast start."""
+    j = i + 1
+    fig, (ax,) = _figure(res, _surface_title(res, j), [f"$s_{{{j}}}$"], legend=False)
+    s = res.signals["s"][:, i]
+    _line(ax, res.t, s, "C0")
+    transient_inset(ax, res, "s", [i], ["C0"], [(res.t, s)])
     return fig
 
 
-def plot_input(res: RunResult, i: int) -> Figure:
-    """Figs. 9-10: applied u_i and commanded v_i with the limit u_max drawn."""
-    lim = res.config.u_max()[i]
-    fig, (ax_u, ax_v) = _fig(f"Control input of joint {i + 1}", "N m", rows=2)
-    ax_u.plot(res.t, res.signals["u"][:, i], "C0", label=f"u{i + 1} (applied)")
-    ax_v.plot(res.t, res.signals["v"][:, i], "C1", label=f"v{i + 1} (commanded, 41)")
-    for ax in (ax_u, ax_v):
-        ax.axhline(lim, color="r", ls="--", lw=1, label="±u_max")
-        ax.axhline(-lim, color="r", ls="--", lw=1)
-        ax.legend(loc="upper right")
-    ax_v.set_yscale("symlog", linthresh=lim)
-    vmax = float(np.nanmax(np.abs(res.signals["v"][:, i]), initial=lim))
+def _symlog_ticks(ax: Axes, lim: float, vmax: float) -> None:
+    """Ticks at 0, +-lim and the decades beyond 5 lim up to ``vmax``."""
     decades = [10.0 ** k for k in range(int(np.ceil(np.log10(lim * 5.0))),
                                         int(np.ceil(np.log10(vmax))) + 1)]
-    ax_v.set_yticks(sorted([-d for d in decades] + [-lim, 0.0, lim] + decades))
-    ax_v.set_yticklabels([f"{x:g}" for x in ax_v.get_yticks()])
+    ticks = sorted([-d for d in decades] + [-lim, 0.0, lim] + decades)
+    ax.set_yticks(ticks)
+    ax.set_yticklabels([f"{x:g}" for x in ticks])
+
+
+def plot_input(res: RunResult, i: int) -> Figure:
+    """Figs. 9-10: applied u_i and commanded v_i, with the limit +-u_max drawn."""
+    j = i + 1
+    lim = float(res.config.u_max()[i])
+    fig, (ax_u, ax_v) = _figure(res, f"Control input of joint {j}",
+                                [f"$u_{{{j}}}$ (N m)", f"$v_{{{j}}}$ (N m, symlog)"])
+    _line(ax_u, res.t, res.signals["u"][:, i], "C0",
+          label=f"$u_{{{j}}}$ applied" + _eq(res, "2"))
+    v = res.signals["v"][:, i]
+    _line(ax_v, res.t, v, "C1", label=f"$v_{{{j}}}$ commanded" + _eq(res, "41"))
+    for ax in (ax_u, ax_v):
+        ax.axhline(lim, color="r", ls="--", lw=1, label=f"$\\pm u_{{\\max}}$ = {lim:g} N m")
+        ax.axhline(-lim, color="r", ls="--", lw=1)
+        legend_outside(ax)
+    ax_v.set_yscale("symlog", linthresh=lim)
+    finite = np.abs(v[np.isfinite(v)])
+    _symlog_ticks(ax_v, lim, float(max(finite.max(initial=lim), lim)))
     return fig
 
 
 def plot_hbar(res: RunResult) -> Figure:
-    """Fig. 11: auxiliary state hbar (24)."""
-    fig, (ax,) = _fig("Auxiliary dynamic system state hbar (24)", "hbar")
-    for i in range(res.signals["hbar"].shape[1]):
-        ax.plot(res.t, res.signals["hbar"][:, i], f"C{i}", label=f"hbar{i + 1}")
-    ax.legend()
+    """Fig. 11: the auxiliary state hbar (24), with an inset on its fast start."""
+    hb = res.signals["hbar"]
+    fig, (ax,) = _figure(res, "Auxiliary dynamic system state $\\hbar$ (24)", ["$\\hbar$"])
+    cols = list(range(hb.shape[1]))
+    for k in cols:
+        _line(ax, res.t, hb[:, k], f"C{k}", label=f"$\\hbar_{{{k + 1}}}$")
+    legend_outside(ax)
+    transient_inset(ax, res, "hbar", cols, [f"C{k}" for k in cols],
+                    [(res.t, hb[:, k]) for k in cols])
     return fig
 
 
 def plot_theta_hat(res: RunResult) -> Figure:
-    """Fig. 12: the estimate theta_hat of ||W*||_F^2 / kN (42)."""
-    fig, (ax,) = _fig("Norm estimate theta_hat of the RBF weights (42)", "theta_hat")
-    ax.plot(res.t, res.signals["theta_hat"], "C0")
+    """Fig. 12: the estimate theta_hat of ||W*||_F^2 / kN (42), with an inset on its start.
+
+    For the full-weight RBF baseline: ||W||_F^2 / kN read off its weights.
+    """
+    th = res.signals["theta_hat"]
+    if _is_paper(res):
+        title = "Estimate $\\hat\\theta$ of $\\|W^*\\|_F^2 / k_N$ (42)"
+        ylabel = "$\\hat\\theta$"
+    else:
+        title = "Weights of the RBF network, $\\|\\hat W\\|_F^2 / k_N$ (the paper's $\\theta$)"
+        ylabel = "$\\|\\hat W\\|_F^2 / k_N$"
+    fig, (ax,) = _figure(res, title, [ylabel], legend=False)
+    _line(ax, res.t, th, "C0")
+    transient_inset(ax, res, "theta_hat", [None], ["C0"], [(res.t, th)])
     return fig
 
 
-def figure_plan(n: int) -> list[tuple[str, Callable[[RunResult], Figure]]]:
-    """File names and makers of the paper's figures for ``n`` joints (12 for n = 2)."""
-    plan: list[tuple[str, Callable[[RunResult], Figure]]] = []
-    for stem, func in (("q", plot_tracking), ("z1_", plot_error_envelope),
-                       ("S1_", plot_transformed_error), ("s", plot_surface),
-                       ("u", plot_input)):
+#: Per joint: file stem, maker and the signal it needs (None: every controller has it).
+_PER_JOINT = (("q", plot_tracking, None), ("z1_", plot_error_envelope, None),
+              ("S1_", plot_transformed_error, "S1"), ("s", plot_surface, "s"),
+              ("u", plot_input, None))
+#: Whole-run figures: file stem, maker and the signal it needs.
+_WHOLE = (("hbar", plot_hbar, "hbar"), ("theta_hat", plot_theta_hat, "theta_hat"))
+
+
+def figure_plan(res: RunResult) -> list[tuple[str, Callable[[RunResult], Figure]]]:
+    """File names and makers of the paper's figures that apply to ``res``.
+
+    The numbering is the paper's (12 figures for n = 2 joints); a figure
+    whose signal the run lacks is left out and the others keep their numbers.
+    """
+    n = res.signals["q"].shape[1]
+    plan: list[tuple[str, Callable[[RunResult], Figure] | None]] = []
+    for stem, func, needs in _PER_JOINT:
         for i in range(n):
-            plan.append((f"{stem}{i + 1}", lambda r, f=func, i=i: f(r, i)))
-    plan.append(("hbar", plot_hbar))
-    plan.append(("theta_hat", plot_theta_hat))
-    return [(f"fig{k + 1:02d}_{name}.png", make) for k, (name, make) in enumerate(plan)]
+            make = None if needs and needs not in res.signals else (
+                lambda r, f=func, i=i: f(r, i))
+            plan.append((f"{stem}{i + 1}", make))
+    for stem, func, needs in _WHOLE:
+        plan.append((stem, func if needs in res.signals else None))
+    return [(f"fig{k + 1:02d}_{name}.png", make) for k, (name, make) in enumerate(plan)
+            if make is not None]
 
 
-def write_figures(res: RunResult, out_dir: Path) -> list[str]:
-    """Write every figure of :func:`figure_plan` into ``out_dir``; return the file names."""
-    names = []
-    for name, make in figure_plan(res.signals["q"].shape[1]):
-        fig = make(res)
-        try:
-            write_figure(Path(out_dir) / name, fig)
-        finally:
-            plt.close(fig)
-        names.append(name)
-    return names
+def render_png(fig: Figure) -> bytes:
+    """The PNG bytes of ``fig`` at :data:`DPI` (fixed margins, no tight bounding box)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    return buf.getvalue()
+
+
+#: The run whose figures the worker processes draw (inherited through fork).
+_RUN: RunResult | None = None
+
+
+def _write_one(out_dir: Path, name: str, make: Callable[[RunResult], Figure] | None = None
+               ) -> str:
+    res = _RUN
+    if make is None:
+        make = dict(figure_plan(res))[name]
+    write_bytes(Path(out_dir) / name, render_png(make(res)))
+    return name
+
+
+def write_figures(res: RunResult, out_dir: Path, *, workers: int | None = None) -> list[str]:
+    """Write every figure of :func:`figure_plan` into ``out_dir``; return the file names.
+
+    ``workers`` > 1 draws them in that many forked processes (default: one
+    per CPU, at most 2; 1 draws them here).  Each file is written atomically.
+    """
+    global _RUN
+    plan = figure_plan(res)
+    if workers is None:
+        workers = min(2, os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    _RUN = res
+    try:
+        if workers == 1 or len(plan) < 2 or "fork" not in _start_methods():
+            return [_write_one(out_dir, name, make) for name, make in plan]
+        import multiprocessing
+
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as ex:
+            return list(ex.map(_write_one, [out_dir] * len(plan), [n for n, _ in plan]))
+    finally:
+        _RUN = None
+
+
+def _start_methods() -> list[str]:
+    import multiprocessing
+
+    return multiprocessing.get_all_start_methods()
