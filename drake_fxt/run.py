@@ -252,6 +252,9 @@ class StartLog:
             sink = getattr(lg, "sink", lg)
             rows = slice(lg.start, lg.stop) if sink is not lg else slice(None)
             self._readers.append((key, sink, rows))
+        #: Columns per signal, for an empty record (stopped before the first sample).
+        self._width = {key: len(range(sink.get_input_port().size())[rows])
+                       for key, sink, rows in self._readers}
         self._t: list[float] = []
         self._rows: dict[str, list[np.ndarray]] = {k: [] for k, _, _ in self._readers}
 
@@ -280,7 +283,8 @@ class StartLog:
         """The recorded steps' times and the signals derived from them (:func:`_derive`)."""
         m = len(self._t)
         t = np.asarray(self._t, float)
-        raw = {k: np.asarray(v[:m], float).reshape(m, -1) for k, v in self._rows.items()}
+        raw = {k: np.asarray(v[:m], float).reshape(m, self._width[k])
+               for k, v in self._rows.items()}
         return t, _derive(loop, t, raw)
 
 

@@ -1,0 +1,448 @@
+"""The folder rule of simulate, verify and compare, and the errors of building the loop."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from drake_fxt.cli import EXIT_FAILED, EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
+from drake_fxt.io import (
+    FolderError,
+    clear_results,
+    holds_results,
+    new_folder,
+    prepare_folder,
+    register_files,
+    write_manifest,
+)
+
+PAPER_YAML = Path(__file__).resolve().parents[1] / "drake_fxt" / "configs" / "paper.yaml"
+
+
+def _short(tmp_path, t_final=0.1, name="short"):
+    cfg = tmp_path / f"{name}.yaml"
+    cfg.write_text(f"scenario:\n  t_final: {t_final}\n")
+    return cfg
+
+
+def _manifest(folder):
+    return json.loads((Path(folder) / "manifest.json").read_text())
+
+
+def _t_final(folder):
+    return yaml.safe_load((Path(folder) / "config.yaml").read_text())["scenario"]["t_final"]
+
+
+def _our_child(folder, files=("report.md",)):
+    """A subfolder that holds a manifest of ours, as verify or compare write one."""
+    folder.mkdir()
+    for f in files:
+        (folder / f).write_text("x")
+    write_manifest(folder, status="complete", reason=None, config_text="c", files=list(files),
+                   content="verification")
+
+
+# --------------------------------------------------------------------------- defaults
+
+
+def test_default_folders_are_numbered_and_printed(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    cfg = _short(tmp_path)
+    assert main(["simulate", "--config", str(cfg), "--quiet"]) == EXIT_OK
+    first = capsys.readouterr().out
+    assert main(["simulate", "--config", str(cfg), "--quiet"]) == EXIT_OK
+    second = capsys.readouterr().out
+    assert "runs/short/" in first and "runs/short-2/" in second
+    for d in ("runs/short", "runs/short-2"):
+        assert _manifest(tmp_path / d)["status"] == "complete"
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["short", "short-2"]
+
+
+def test_new_folder_takes_the_first_name_that_does_not_exist(tmp_path):
+    base = tmp_path / "runs" / "paper"
+    base.mkdir(parents=True)  # an empty folder is taken, too: never shared
+    (tmp_path / "runs" / "paper-2").write_text("a file of that name")
+    assert new_folder(base) == tmp_path / "runs" / "paper-3"
+    assert (tmp_path / "runs" / "paper-3").is_dir()
+    assert new_folder(base) == tmp_path / "runs" / "paper-4"
+
+
+# --------------------------------------------------------------------------- explicit --out
+
+
+@pytest.fixture
+def old_run(tmp_path):
+    """A finished run folder (t_final 0.2) with a verification child and a user's file."""
+    out = tmp_path / "run"
+    assert main(["simulate", "--config", str(_short(tmp_path, 0.2, "old")), "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    _our_child(out / "verification")
+    register_files(out, ["verification/"])
+    (out / "notes.txt").write_text("my notes")
+    (out / "mine").mkdir()
+    (out / "mine" / "data.csv").write_text("1,2")
+    return out
+
+
+def test_explicit_out_holding_results_is_refused(old_run, tmp_path, capsys):
+    before = {p.name: p.read_bytes() for p in old_run.iterdir() if p.is_file()}
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out", str(old_run), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE
+    assert "--out" in err and "--force" in err and "Traceback" not in err
+    assert {p.name: p.read_bytes() for p in old_run.iterdir() if p.is_file()} == before
+    assert (old_run / "verification" / "report.md").exists()
+
+
+def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path):
+    man = _manifest(old_run)
+    (old_run / "stale.png").write_text("written by an older version")
+    man["files"].append("stale.png")
+    (old_run / "manifest.json").write_text(json.dumps(man))
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out", str(old_run), "--quiet",
+               "--force"])
+    assert rc == EXIT_OK
+    assert _t_final(old_run) == 0.1  # the new run
+    assert not (old_run / "verification").exists()  # the old run's report went with it
+    assert not (old_run / "stale.png").exists()
+    assert (old_run / "notes.txt").read_text() == "my notes"
+    assert (old_run / "mine" / "data.csv").read_text() == "1,2"
+    new = _manifest(old_run)
+    assert new["status"] == "complete" and new["generator"] == "drake-fxt"
+    assert "notes.txt" not in new["files"] and "verification/" not in new["files"]
+    assert set(new["files"]) == {p.name for p in old_run.iterdir()} - {"notes.txt", "mine"}
+
+
+def test_a_folder_of_other_files_is_refused_even_with_force(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("precious")
+    (out / "manifest.json").write_text('{"name": "another tool", "files": ["thesis.tex"]}')
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet",
+               "--force"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "--out" in err and "Traceback" not in err
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "thesis.tex"]
+    with pytest.raises(FolderError):
+        clear_results(out)
+
+
+def test_an_empty_folder_is_written_into(tmp_path):
+    out = tmp_path / "empty"
+    out.mkdir()
+    assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    assert _manifest(out)["status"] == "complete"
+
+
+def test_older_manifests_of_ours_are_recognised(tmp_path):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "trajectory.npz").write_text("x")
+    (out / "keep.txt").write_text("y")
+    legacy = {"status": "complete", "reason": None, "config_sha256": "0" * 64,
+              "files": ["manifest.json", "trajectory.npz"]}
+    (out / "manifest.json").write_text(json.dumps(legacy))
+    assert holds_results(out)
+    with pytest.raises(FolderError, match="--force"):
+        prepare_folder(out)
+    prepare_folder(out, force=True)
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+def test_clear_never_leaves_the_folder(tmp_path):
+    outside = tmp_path / "outside.txt"
+    outside.write_text("not ours")
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "link").symlink_to(tmp_path)
+    write_manifest(out, status="complete", reason=None, config_text="c",
+                   files=["../outside.txt", str(outside), "link/outside.txt"])
+    clear_results(out)
+    assert outside.read_text() == "not ours"
+    assert (out / "link").is_symlink()
+
+
+def test_register_files_adds_to_the_manifest(tmp_path):
+    write_manifest(tmp_path, status="complete", reason=None, config_text="c",
+                   files=["a.txt"], extra={"t_end": 1.5})
+    register_files(tmp_path, ["verification/", "a.txt"])
+    man = _manifest(tmp_path)
+    assert man["files"] == ["a.txt", "manifest.json", "verification/"]
+    assert man["t_end"] == 1.5 and man["status"] == "complete"
+    assert not list(tmp_path.glob(".*.tmp"))
+    with pytest.raises(FolderError):
+        register_files(tmp_path / "nothing", ["x"])
+
+
+# --------------------------------------------------------------------------- verify
+
+
+@pytest.fixture(scope="module")
+def verified_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("verify")
+    out = d / "run"
+    assert main(["simulate", "--config", str(_short(d, 0.2)), "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    rc = main(["verify", "--run", str(out), "--samples", "100", "--sweep-points", "1",
+               "--quiet"])
+    return rc, out
+
+
+def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
+    rc, out = verified_run
+    assert rc == EXIT_OK
+    assert "verification/" in _manifest(out)["files"]
+    rep = _manifest(out / "verification")
+    assert rep["generator"] == "drake-fxt" and rep["content"] == "verification"
+    assert rep["status"] == "complete"
+    assert set(rep["files"]) == {p.name for p in (out / "verification").iterdir()}
+    assert {"verification.json", "verification.md"} <= set(rep["files"])
+
+
+def test_verify_into_an_earlier_report_is_refused(verified_run, capsys):
+    _, out = verified_run
+    rc = main(["verify", "--run", str(out), "--samples", "100", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "--force" in err and "--out" in err
+    rc = main(["verify", "--run", str(out), "--out", str(out), "--force", "--quiet"])
+    assert rc == EXIT_USAGE and "run folder" in capsys.readouterr().err
+    assert _manifest(out)["status"] == "complete"  # the run was not touched
+
+
+def _fake_verify(written, interrupt=False):
+    def verify(res, out, n_samples, sweep_points):
+        for name in written:
+            (Path(out) / name).write_text(name)
+        if interrupt:
+            raise KeyboardInterrupt
+        return {"figures": []}
+    return verify
+
+
+def test_verify_force_replaces_only_its_own_report(verified_run, tmp_path, monkeypatch):
+    import drake_fxt.verification.report as report
+
+    _, out = verified_run
+    run = tmp_path / "run"
+    import shutil
+
+    shutil.copytree(out, run)
+    (run / "verification" / "my_notes.txt").write_text("keep")
+    monkeypatch.setattr(report, "verify", _fake_verify(["verification.json", "verification.md"]))
+    assert main(["verify", "--run", str(run), "--force", "--quiet"]) == EXIT_OK
+    assert sorted(p.name for p in (run / "verification").iterdir()) == [
+        "manifest.json", "my_notes.txt", "verification.json", "verification.md"]
+    assert "my_notes.txt" not in _manifest(run / "verification")["files"]
+    assert (run / "trajectory.npz").exists()
+
+
+def test_interrupted_verify_lists_what_it_wrote(verified_run, tmp_path, monkeypatch):
+    import shutil
+
+    import drake_fxt.verification.report as report
+
+    _, out = verified_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run, ignore=shutil.ignore_patterns("verification"))
+    monkeypatch.setattr(report, "verify", _fake_verify(["fig_a.png"], interrupt=True))
+    assert main(["verify", "--run", str(run), "--quiet"]) == EXIT_INCOMPLETE
+    rep = _manifest(run / "verification")
+    assert rep["status"] == "incomplete" and "fig_a.png" in rep["files"]
+    assert "verification/" in _manifest(run)["files"]
+
+
+def test_verify_config_writes_a_new_run_folder(tmp_path, monkeypatch, capsys):
+    import drake_fxt.verification.report as report
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs" / "short").mkdir(parents=True)
+    monkeypatch.setattr(report, "verify", _fake_verify(["verification.md"]))
+    assert main(["verify", "--config", str(_short(tmp_path)), "--quiet"]) == EXIT_OK
+    assert "runs/short-2/" in capsys.readouterr().out
+    run = tmp_path / "runs" / "short-2"
+    assert "verification/" in _manifest(run)["files"]
+    assert (run / "verification" / "verification.md").exists()
+
+
+# --------------------------------------------------------------------------- compare
+
+
+def test_compare_default_layout_does_not_repeat_names(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", "--config", str(_short(tmp_path, 0.05)), "--controllers", "paper",
+                 "--quiet"]) == EXIT_OK
+    top = tmp_path / "runs" / "compare-short"
+    assert (top / "paper" / "manifest.json").exists()
+    man = _manifest(top)
+    assert man["content"] == "comparison" and man["status"] == "complete"
+    assert {"paper/", "comparison.csv", "comparison.md"} <= set(man["files"])
+    assert set(man["files"]) == {p.name + ("/" if p.is_dir() else "") for p in top.iterdir()}
+
+
+def test_compare_force_leaves_no_stale_controller_folders(tmp_path, capsys):
+    cfg, out = _short(tmp_path, 0.05), tmp_path / "cmp"
+    assert main(["compare", "--config", str(cfg), "--controllers", "paper,pd_gravity",
+                 "--out", str(out), "--quiet"]) == EXIT_OK
+    (out / "notes.md").write_text("mine")
+    rc = main(["compare", "--config", str(cfg), "--controllers", "paper", "--out", str(out),
+               "--quiet"])
+    assert rc == EXIT_USAGE and "--out" in capsys.readouterr().err
+    assert (out / "pd_gravity").exists()
+    assert main(["compare", "--config", str(cfg), "--controllers", "paper", "--out", str(out),
+                 "--quiet", "--force"]) == EXIT_OK
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["paper"]
+    assert len((out / "comparison.csv").read_text().splitlines()) == 2
+    assert (out / "notes.md").read_text() == "mine"
+    assert "pd_gravity/" not in _manifest(out)["files"]
+
+
+def test_compare_force_refuses_a_users_folder_where_a_run_would_go(tmp_path):
+    cfg, out = _short(tmp_path, 0.05), tmp_path / "cmp"
+    assert main(["compare", "--config", str(cfg), "--controllers", "paper", "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    (out / "pd_gravity").mkdir()
+    (out / "pd_gravity" / "mine.txt").write_text("mine")
+    before = _manifest(out)
+    rc = main(["compare", "--config", str(cfg), "--controllers", "pd_gravity", "--out", str(out),
+               "--quiet", "--force"])
+    assert rc == EXIT_USAGE
+    assert _manifest(out) == before and (out / "paper" / "trajectory.npz").exists()
+
+
+# --------------------------------------------------------------------------- build errors
+
+
+def _three_joint_config(tmp_path, implementation):
+    """The paper config for 3 joints: valid as a config, but the shipped arm has 2."""
+    d = yaml.safe_load(PAPER_YAML.read_text())
+
+    def grow(x, key=""):
+        if isinstance(x, dict):
+            return {k: grow(v, k) for k, v in x.items()}
+        if isinstance(x, list) and len(x) == 2 and key != "link_mass_scale":
+            return [*x, x[-1]]
+        return x
+
+    d = grow(d)
+    d["scenario"]["t_final"] = 0.1
+    d["scenario"]["q0"] = [1.4, 0.8, 0.3]
+    d["controller"]["implementation"] = implementation
+    path = tmp_path / "three.yaml"
+    path.write_text(yaml.safe_dump(d))
+    return path
+
+
+def test_a_model_the_loop_cannot_use_is_exit_2(tmp_path, capsys):
+    out = tmp_path / "r"
+    rc = main(["simulate", "--config", str(_three_joint_config(tmp_path, "reference")),
+               "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE
+    assert "scenario.q0" in err and "Traceback" not in err and len(err.splitlines()) == 1
+    man = _manifest(out)
+    assert man["status"] == "failed" and "scenario.q0" in man["reason"]
+
+
+@pytest.fixture
+def broken_extension(monkeypatch):
+    import drake_fxt.compiled as compiled
+
+    monkeypatch.setattr(compiled, "_fxt", None)
+    monkeypatch.setattr(compiled, "_IMPORT_ERROR", ImportError("_fxt.so: undefined symbol"))
+
+
+def test_a_broken_extension_is_exit_4_with_the_rebuild_hint(tmp_path, capsys,
+                                                            broken_extension):
+    out = tmp_path / "r"
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_FAILED
+    assert "python -m pip install -e ." in err and "Traceback" not in err
+    assert len(err.splitlines()) == 1
+    man = _manifest(out)
+    assert man["status"] == "failed"
+    assert "undefined symbol" in man["reason"] and "python -m pip install -e ." in man["reason"]
+
+
+def test_a_broken_extension_in_verify_and_compare(tmp_path, monkeypatch, capsys,
+                                                  broken_extension):
+    monkeypatch.chdir(tmp_path)
+    cfg = _short(tmp_path)
+    assert main(["verify", "--config", str(cfg), "--quiet"]) == EXIT_FAILED
+    assert _manifest(tmp_path / "runs" / "short")["status"] == "failed"
+    rc = main(["compare", "--config", str(cfg), "--controllers", "paper,pd_gravity", "--quiet"])
+    assert rc == EXIT_FAILED
+    top = tmp_path / "runs" / "compare-short"
+    assert _manifest(top / "paper")["status"] == "failed"
+    assert _manifest(top / "pd_gravity")["status"] == "complete"  # the others still run
+    assert _manifest(top)["controllers"] == {"paper": "failed", "pd_gravity": "complete"}
+    assert "pip install -e ." in (top / "comparison.md").read_text()
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_the_extension_failing_to_import_is_one_line_on_the_console(tmp_path):
+    # A real import failure of drake_fxt.compiled._fxt, in a fresh interpreter.
+    code = (
+        "import sys\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'drake_fxt.compiled._fxt':\n"
+        "            raise ImportError('synthetic: invalid ELF header')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "from drake_fxt.cli import main\n"
+        "sys.exit(main(sys.argv[1:]))\n")
+    out = tmp_path / "r"
+    r = subprocess.run([sys.executable, "-c", code, "simulate", "--config",
+                        str(_short(tmp_path)), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == EXIT_FAILED, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "invalid ELF header" in r.stderr and "pip install -e ." in r.stderr
+    assert _manifest(out)["status"] == "failed"
+
+
+def test_no_samples_logged_is_an_honest_folder(tmp_path, monkeypatch, capsys):
+    import drake_fxt.run as run
+
+    def interrupted_at_once(sim, *args):  # Ctrl-C before the sample at t = 0
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run, "_advance", interrupted_at_once)
+    out = tmp_path / "r"
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out)])
+    assert rc == EXIT_INCOMPLETE
+    man = _manifest(out)
+    assert man["status"] == "incomplete" and "interrupted" in man["reason"]
+    assert any("no samples" in w for w in man["warnings"])
+    assert "trajectory.npz" not in man["files"] and not (out / "trajectory.npz").exists()
+    assert "Traceback" not in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- startup
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["config"], ["simulate", "--help"]])
+def test_help_and_config_import_no_heavy_modules(argv):
+    code = (
+        "import sys\n"
+        "from drake_fxt.cli import main\n"
+        "try:\n"
+        f"    rc = main({argv!r})\n"
+        "except SystemExit as e:\n"
+        "    rc = e.code\n"
+        "heavy = sorted({m.split('.')[0] for m in sys.modules} & "
+        "{'pydrake', 'matplotlib', 'numpy'})\n"
+        "heavy += [m for m in ('drake_fxt.config', 'drake_fxt.compare') if m in sys.modules]\n"
+        "print('HEAVY', heavy, rc)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "HEAVY [] 0"
+
+
+def test_config_prints_the_shipped_file(capsys):
+    assert main(["config"]) == EXIT_OK
+    assert capsys.readouterr().out == PAPER_YAML.read_text()
