@@ -14,9 +14,17 @@ from typing import Any
 from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import REBUILD_HINT, ExtensionError
 from .config import Config, ConfigError, dump_config
-from .diagram import GraphvizMissingError, write_diagram
+from .diagram import GraphvizMissingError, write_block_diagram, write_diagram
 from .figures import write_figures
-from .io import prepare_folder, write_json, write_manifest, write_npz, write_text
+from .io import (
+    holds_results,
+    kept_by_clear,
+    prepare_folder,
+    write_json,
+    write_manifest,
+    write_npz,
+    write_text,
+)
 from .metrics import compute_metrics
 from .run import RunResult, simulate, split_arrays
 
@@ -61,6 +69,17 @@ def build_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
                          f"{type(e).__name__}: {e}", internal=True) from e
 
 
+def kept_files_warning(folder: Path) -> list[str]:
+    """The warning that ``--force`` keeps files of ``folder`` no manifest of ours lists, or []."""
+    if not holds_results(folder):
+        return []
+    kept = [p.relative_to(folder).as_posix() for p in kept_by_clear(folder)]
+    if not kept:
+        return []
+    return [f"--force kept what drake-fxt did not list (not deleted; it may not belong to "
+            f"this run): {', '.join(kept)}"]
+
+
 def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = None
               ) -> tuple[dict[str, Any] | None, list[str]]:
     """Write the result files of ``res`` into ``out_dir``, appending their names to ``files``.
@@ -82,12 +101,14 @@ def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = No
         write_json(out_dir / "metrics.json", metrics)
         files.append("metrics.json")
         files.extend(write_figures(res, out_dir))
-    if diagram is not None:
-        try:
+    try:
+        if diagram is not None:
             write_diagram(diagram, out_dir / "diagram.svg")
             files.append("diagram.svg")
-        except GraphvizMissingError as e:
-            warnings.append(str(e))
+        write_block_diagram(res.config, out_dir / "block_diagram.svg")
+        files.append("block_diagram.svg")
+    except GraphvizMissingError as e:
+        warnings.append(str(e))
     return metrics, warnings
 
 
@@ -120,6 +141,7 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
         If the closed loop cannot be built; the manifest then says ``failed``
         with the reason.
     """
+    kept = kept_files_warning(out_dir) if force else []
     out_dir = prepare_folder(out_dir, force=force)
     config_text = dump_config(config)
     write_text(out_dir / "config.yaml", config_text)
@@ -143,6 +165,7 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
                        config_text=config_text, files=files)
         raise
     metrics, warnings = write_run(res, out_dir, files, diagram=loop.diagram)
+    warnings = kept + warnings
     write_manifest(out_dir, status=res.status, reason=res.reason, config_text=config_text,
                    files=files, extra={"t_end": res.t_end, "t_final": config.scenario.t_final,
                                        "wall_time_s": res.wall_time, "warnings": warnings})
