@@ -167,7 +167,7 @@ def _target(out: Path | None, default: Path) -> Path:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``drake-fxt simulate``."""
     from .config import ConfigError, load_config
-    from .io import FolderError
+    from .io import FolderError, read_manifest
     from .metrics import summary_lines
     from .outputs import BuildError, run_and_write
 
@@ -190,6 +190,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return EXIT_INCOMPLETE
     except OSError as e:
         return _error(f"--out: cannot write {out}: {e}")
+    for warning in (read_manifest(out) or {}).get("warnings", []):
+        print(f"drake-fxt: warning: {warning}", file=sys.stderr)
     if not args.quiet and metrics is not None:
         print("\n".join(summary_lines(metrics)))
     print(f"run folder: {out}/ ({res.status})")

@@ -42,7 +42,7 @@ from .io import (  # noqa: E402
 from .math.envelope import envelope_bounds  # noqa: E402
 from .metrics import T_STEADY  # noqa: E402
 from .names import ABLATIONS, CONTROLLER_NAMES  # noqa: E402
-from .outputs import run_and_write  # noqa: E402
+from .outputs import kept_files_warning, run_and_write  # noqa: E402
 from .run import RunResult  # noqa: E402
 
 # ABLATIONS (name -> the switch turned off) and CONTROLLER_NAMES (every name
@@ -220,6 +220,7 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
                 raise FolderError(f"{child} holds files that drake-fxt did not write; compare "
                                   f"writes the run of {name} there: move them or choose "
                                   "another folder")
+    kept = kept_files_warning(out_dir) if force else []
     out_dir = prepare_folder(out_dir, force=force)
     config_text = dump_config(config)
     files: list[str] = []
@@ -262,7 +263,8 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
         status, reason = "failed", f"these controllers raised: {', '.join(failed)}"
     write_manifest(out_dir, status=status, reason=reason, config_text=config_text, files=files,
                    content="comparison",
-                   extra={"controllers": {r["controller"]: r["status"] for r in rows}})
+                   extra={"controllers": {r["controller"]: r["status"] for r in rows},
+                          "warnings": kept})
     if interrupted:
         raise KeyboardInterrupt(f"compare interrupted; partial results in {out_dir}")
     return rows

@@ -171,16 +171,37 @@ def is_our_manifest(man: Any) -> bool:
     return man.get(GENERATOR[0]) == GENERATOR[1] or _LEGACY_KEYS <= set(man)
 
 
-def read_manifest(folder: Path) -> dict[str, Any] | None:
-    """The manifest of ``folder`` if drake-fxt wrote it, else None (absent, unreadable, other)."""
-    path = Path(folder) / MANIFEST
+def _read_json(path: Path) -> Any:
     if path.is_symlink() or not path.is_file():
         return None
     try:
-        man = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return None
-    return man if is_our_manifest(man) else None
+
+
+#: Keys of ``verification.json``; a report folder of a version without its own
+#: manifest is recognised by them, and its ``figures`` list says what it wrote.
+_LEGACY_REPORT_KEYS = frozenset({"run", "bounds", "decrease_trajectory", "figures"})
+
+
+def read_manifest(folder: Path) -> dict[str, Any] | None:
+    """The manifest of ``folder`` if drake-fxt wrote it, else None (absent, unreadable, other).
+
+    A ``verify`` report written before reports had a manifest stands in for
+    one: ``verification.json`` lists its figures, so its files are known.
+    """
+    folder = Path(folder)
+    man = _read_json(folder / MANIFEST)
+    if man is not None:
+        return man if is_our_manifest(man) else None
+    rep = _read_json(folder / "verification.json")
+    if (isinstance(rep, dict) and _LEGACY_REPORT_KEYS <= set(rep)
+            and isinstance(rep["figures"], list)):
+        return {"content": "verification", "status": rep["run"].get("status")
+                if isinstance(rep["run"], dict) else None,
+                "files": ["verification.json", "verification.md", *rep["figures"]]}
+    return None
 
 
 def holds_results(folder: Path) -> bool:
@@ -259,8 +280,9 @@ def clear_results(folder: Path) -> list[Path]:
             if not any(child.iterdir()):
                 child.rmdir()
                 deleted.append(child)
-    (folder / MANIFEST).unlink()
-    deleted.append(folder / MANIFEST)
+    if (folder / MANIFEST).exists():  # absent in a report of an earlier version
+        (folder / MANIFEST).unlink()
+        deleted.append(folder / MANIFEST)
     return deleted
 
 

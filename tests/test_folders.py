@@ -97,7 +97,7 @@ def test_explicit_out_holding_results_is_refused(old_run, tmp_path, capsys):
     assert (old_run / "verification" / "report.md").exists()
 
 
-def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path):
+def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path, capsys):
     man = _manifest(old_run)
     (old_run / "stale.png").write_text("written by an older version")
     man["files"].append("stale.png")
@@ -114,6 +114,34 @@ def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path):
     assert new["status"] == "complete" and new["generator"] == "drake-fxt"
     assert "notes.txt" not in new["files"] and "verification/" not in new["files"]
     assert set(new["files"]) == {p.name for p in old_run.iterdir()} - {"notes.txt", "mine"}
+    warning = capsys.readouterr().err
+    assert "kept" in warning and "notes.txt" in warning and "mine" in warning
+    assert any("notes.txt" in w for w in new["warnings"])
+
+
+def test_force_removes_a_report_of_an_earlier_version(tmp_path):
+    """verify reports without a manifest.json are known by their verification.json."""
+    out = tmp_path / "run"
+    assert main(["simulate", "--config", str(_short(tmp_path, 0.2)), "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    rep = out / "verification"
+    rep.mkdir()
+    (rep / "verification.json").write_text(json.dumps(
+        {"run": {"status": "complete", "samples": 20001}, "bounds": {},
+         "decrease_trajectory": [], "figures": ["fig_T3_delta.png"]}))
+    for f in ("verification.md", "fig_T3_delta.png"):
+        (rep / f).write_text("old")
+    assert holds_results(rep)
+    assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet",
+                 "--force"]) == EXIT_OK
+    assert not rep.exists()
+    # Without its figures list, the folder is not known to be ours: it stays.
+    rep.mkdir()
+    (rep / "verification.json").write_text('{"run": {}, "bounds": {}}')
+    assert not holds_results(rep)
+    assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet",
+                 "--force"]) == EXIT_OK
+    assert (rep / "verification.json").exists()
 
 
 def test_a_folder_of_other_files_is_refused_even_with_force(tmp_path, capsys):
