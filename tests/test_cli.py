@@ -121,9 +121,11 @@ def test_console_script_help():
         r = subprocess.run(["drake-fxt", *args, "--help"], capture_output=True, text=True)
         assert r.returncode == 0
         assert "usage: drake-fxt" in r.stdout
-    r = subprocess.run(["drake-fxt", "simulate", "--help"], capture_output=True, text=True)
-    for opt in ("--config", "--out", "--quiet"):
-        assert opt in r.stdout
+    for sub in ("simulate", "verify", "compare"):
+        r = subprocess.run(["drake-fxt", sub, "--help"], capture_output=True, text=True)
+        for opt in ("--config", "--out", "--quiet", "--force"):
+            assert opt in r.stdout, (sub, opt)
+        assert "manifest.json" in r.stdout  # the folder rule is explained
 
 
 @pytest.mark.skipif(shutil.which("dot") is None, reason="graphviz not installed")
