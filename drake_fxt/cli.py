@@ -38,7 +38,9 @@ RUNS = Path("runs")
 FOLDER_RULE = (
     "Folders: without --out, simulate writes to a new folder runs/<config name>, "
     "compare to runs/compare-<config name>[-mismatch] (if taken: -2, -3, ...; the path is "
-    "printed); verify --run DIR writes DIR/verification. A folder holds results when it has "
+    "printed); verify --run DIR reports into DIR/verification, verify --config simulates into "
+    "a new runs/<config name>[-k] and reports into its verification. A folder holds results "
+    "when it has "
     "a manifest.json written by drake-fxt; such a folder is refused (exit 2) unless --force, "
     "which deletes only what its manifest lists and drake-fxt's own subfolders. A non-empty "
     "folder without such a manifest is refused even with --force. diagram writes only the "

@@ -1,6 +1,7 @@
 """The folder rule of simulate, verify and compare, and the errors of building the loop."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -474,3 +475,12 @@ def test_help_and_config_import_no_heavy_modules(argv):
 def test_config_prints_the_shipped_file(capsys):
     assert main(["config"]) == EXIT_OK
     assert capsys.readouterr().out == PAPER_YAML.read_text()
+
+
+def test_the_cli_sets_the_figure_backend_without_overriding_the_users(monkeypatch, capsys):
+    monkeypatch.delenv("MPLBACKEND", raising=False)
+    assert main(["config"]) == EXIT_OK
+    assert os.environ["MPLBACKEND"] == "Agg"
+    monkeypatch.setenv("MPLBACKEND", "pdf")
+    assert main(["config"]) == EXIT_OK
+    assert os.environ["MPLBACKEND"] == "pdf"
