@@ -22,28 +22,27 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .config import AblationConfig, Config, ConfigError, dump_config  # noqa: E402
-from .io import (  # noqa: E402
+from .config import AblationConfig, Config, ConfigError, dump_config
+from .figures import legend_outside, minmax_decimate, render_png
+from .io import (
     FolderError,
     holds_results,
     kept_by_clear,
     prepare_folder,
     register_files,
-    write_figure,
+    write_bytes,
     write_manifest,
     write_text,
 )
-from .math.envelope import envelope_bounds  # noqa: E402
-from .metrics import T_STEADY  # noqa: E402
-from .names import ABLATIONS, CONTROLLER_NAMES  # noqa: E402
-from .outputs import kept_files_warning, run_and_write  # noqa: E402
-from .run import RunResult  # noqa: E402
+from .math.envelope import envelope_bounds
+from .metrics import T_STEADY
+from .names import ABLATIONS, CONTROLLER_NAMES
+from .outputs import kept_files_warning, run_and_write
+from .run import RunResult
 
 # ABLATIONS (name -> the switch turned off) and CONTROLLER_NAMES (every name
 # ``--controllers`` accepts) live in drake_fxt.names, read by the CLI's parser.
@@ -108,11 +107,26 @@ def _failed_row(name: str, err: BaseException) -> dict[str, Any]:
             "reason": f"{type(err).__name__}: {err}"}
 
 
-COLUMNS = ("controller", "status", "max_abs_z1_j1", "max_abs_z1_j2", "rms_z1_j1", "rms_z1_j2",
-           "settle_0.05_j1", "settle_0.05_j2", "settle_0.02_j1", "settle_0.02_j2",
-           "envelope_held", "envelope_first_exit_s", "saturated_fraction_j1",
-           "saturated_fraction_j2", "int_u2_dt", "u_total_variation_per_s", "max_abs_v_j1",
-           "max_abs_v_j2", "wall_time_s", "reason")
+def _per_joint(key: str, n: int) -> list[str]:
+    return [f"{key}_j{j}" for j in range(1, n + 1)]
+
+
+def columns(n: int = 2) -> tuple[str, ...]:
+    """The columns of ``comparison.csv`` for ``n`` joints (seconds, radians, newton metres)."""
+    return ("controller", "status", *_per_joint("max_abs_z1", n), *_per_joint("rms_z1", n),
+            *_per_joint("settle_0.05", n), *_per_joint("settle_0.02", n), "envelope_held",
+            "envelope_first_exit_s", *_per_joint("saturated_fraction", n), "int_u2_dt",
+            "u_total_variation_per_s", *_per_joint("max_abs_v", n), "wall_time_s", "reason")
+
+
+#: The columns of ``comparison.csv`` for the shipped 2-joint arm.
+COLUMNS = columns(2)
+
+
+def _joints(rows: list[dict[str, Any]]) -> int:
+    """Number of joints the rows describe (2 if no row has per-joint values)."""
+    n = max((sum(k.startswith("max_abs_z1_j") for k in r) for r in rows), default=0)
+    return n or 2
 
 
 def _fmt(x: Any) -> str:
@@ -126,71 +140,163 @@ def _fmt(x: Any) -> str:
 
 
 def render_csv(rows: list[dict[str, Any]]) -> str:
-    """The rows as CSV with :data:`COLUMNS`."""
+    """The rows as CSV with :func:`columns` (machine-friendly snake_case names, SI units)."""
+    cols = columns(_joints(rows))
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore")
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
     w.writeheader()
     for r in rows:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in COLUMNS})
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in cols})
     return buf.getvalue()
 
 
+def markdown_tables(n: int) -> list[tuple[str, str, list[tuple[str, str]]]]:
+    """The tables of ``comparison.md``: title, note, and (row key, header with unit) columns."""
+    def joints(key: str, header: str) -> list[tuple[str, str]]:
+        return [(f"{key}_j{j}", header.format(j=j)) for j in range(1, n + 1)]
+
+    return [
+        ("Tracking", f"Max and RMS over the window [{T_STEADY:g} s, t_final]; the envelope "
+         "(16) over the whole run.",
+         [("status", "status"), *joints("max_abs_z1", "max \\|z1\\| j{j} (rad)"),
+          *joints("rms_z1", "RMS z1 j{j} (rad)"), ("envelope_held", "envelope (16) held"),
+          ("envelope_first_exit_s", "first left the envelope at (s)")]),
+        ("Settling", "The time after which \\|z1\\| stays below the threshold; — if it is "
+         "not below it at t_final or the run stopped early.",
+         [*joints("settle_0.05", "\\|z1\\| < 0.05 rad j{j} from (s)"),
+          *joints("settle_0.02", "\\|z1\\| < 0.02 rad j{j} from (s)")]),
+        ("Effort", "Saturated: the fraction of samples with \\|v\\| >= u_max.  "
+         "∫‖u‖² dt and the total variation of u are summed over the joints.",
+         [*joints("saturated_fraction", "saturated j{j} (fraction of samples)"),
+          *joints("max_abs_v", "max \\|v\\| j{j} (N m)"),
+          ("int_u2_dt", "∫‖u‖² dt (N² m² s)"),
+          ("u_total_variation_per_s", "total variation of u (N m / s)"),
+          ("wall_time_s", "wall time (s)")]),
+    ]
+
+
 def render_markdown(rows: list[dict[str, Any]], title: str) -> str:
-    """The rows as a Markdown table (times in s, torques in N m, errors in rad)."""
-    cols = [c for c in COLUMNS if c != "reason"]
-    lines = [f"# {title}", "", f"Window of max/RMS |z1|: [{T_STEADY:g}, t_final] s.", "",
-             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
+    """The rows as three Markdown tables, tracking, settling and effort, with units."""
+    lines = [f"# {title}", ""]
+    for name, note, cols in markdown_tables(_joints(rows)):
+        lines += [f"## {name}", "", note, "",
+                  "| controller | " + " | ".join(h for _, h in cols) + " |",
+                  "|---|" + "---|" * len(cols)]
+        lines += ["| " + " | ".join(_fmt(r.get(k)) for k in ("controller", *[k for k, _ in cols]))
+                  + " |" for r in rows]
+        lines.append("")
     notes = [f"- {r['controller']}: {r['reason']}" for r in rows if r.get("reason")]
     if notes:
-        lines += ["", "Stopped early or failed:", *notes]
-    return "\n".join(lines) + "\n"
+        lines += ["Stopped early or failed:", "", *notes, ""]
+    return "\n".join(lines)
 
 
-def _per_joint_overlay(results: dict[str, RunResult], key: str, ylabel: str,
-                       path: Path, envelope: bool = False) -> None:
+#: The zoom panels of the overlays show the first ``ZOOM_S`` seconds (or the run's first quarter).
+ZOOM_S = 1.0
+#: Overlay figure width, the margins around the axes and the height per row (inches).
+_OW, _OLEFT, _ORIGHT, _OTOP, _OBOTTOM, _OROW = 11.0, 0.9, 2.5, 0.5, 0.5, 2.8
+
+
+def _overlay_figure(rows: int, cols: int = 1, widths: tuple[float, ...] = (1.0,)
+                    ) -> tuple[Figure, np.ndarray]:
+    height = _OTOP + _OBOTTOM + _OROW * rows
+    fig = Figure(figsize=(_OW, height))
+    fig.subplots_adjust(left=_OLEFT / _OW, right=1 - _ORIGHT / _OW, bottom=_OBOTTOM / height,
+                        top=1 - _OTOP / height, hspace=0.3, wspace=0.25)
+    axes = fig.subplots(rows, cols, squeeze=False, sharex="col",
+                        gridspec_kw={"width_ratios": list(widths)})
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("$t$ (s)")
+    return fig, axes
+
+
+def _zoom_end(results: dict[str, RunResult]) -> float:
+    t_end = max(float(r.t[-1]) for r in results.values() if len(r.t))
+    return min(ZOOM_S, 0.25 * t_end)
+
+
+def _draw(ax: Axes, t: np.ndarray, y: np.ndarray, k: int, label: str | None = None) -> None:
+    ax.plot(*minmax_decimate(t, y), color=f"C{k % 10}", lw=0.9, label=label)
+
+
+def overlay_z1_figure(results: dict[str, RunResult]) -> Figure:
+    """z1 of every controller in the paper's envelope (16), one row per joint (symlog)."""
     any_res = next(iter(results.values()))
     n = any_res.signals["q"].shape[1]
     c = any_res.config.controller
-    fig, axes = plt.subplots(n, 1, figsize=(9, 3.2 * n), sharex=True, squeeze=False)
+    fig, axes = _overlay_figure(n)
     for i, ax in enumerate(axes[:, 0]):
         for k, (name, res) in enumerate(results.items()):
-            ax.plot(res.t, res.signals[key][:, i], color=f"C{k % 10}", lw=0.9, label=name)
-        if envelope:
-            lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
-            ax.plot(any_res.t, hi, "k--", lw=0.8)
-            ax.plot(any_res.t, lo, "k--", lw=0.8, label="envelope (16)")
-            ax.set_yscale("symlog", linthresh=1e-2)
-        ax.set_ylabel(ylabel.format(i + 1))
-        ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=2)
-    axes[-1, 0].set_xlabel("t (s)")
-    try:
-        write_figure(path, fig)
-    finally:
-        plt.close(fig)
+            _draw(ax, res.t, res.signals["z1"][:, i], k, name)
+        lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
+        ax.plot(*minmax_decimate(any_res.t, hi), "k--", lw=0.8, label="envelope (16)")
+        ax.plot(*minmax_decimate(any_res.t, lo), "k--", lw=0.8)
+        ax.set_yscale("symlog", linthresh=1e-2)
+        ax.set_ylabel(f"$z_{{1,{i + 1}}}$ (rad, symlog)")
+    axes[0, 0].set_title("Tracking error of every controller in the prescribed envelope (16)")
+    legend_outside(axes[0, 0])
+    return fig
+
+
+def overlay_u_figure(results: dict[str, RunResult]) -> Figure:
+    """The applied u of every controller with +-u_max, per joint; right: a zoom on the start."""
+    any_res = next(iter(results.values()))
+    n = any_res.signals["q"].shape[1]
+    u_max = any_res.config.u_max()
+    t_zoom = _zoom_end(results)
+    fig, axes = _overlay_figure(n, 2, (2.2, 1.0))
+    for i in range(n):
+        for col, ax in enumerate(axes[i]):
+            for k, (name, res) in enumerate(results.items()):
+                sel = slice(None) if col == 0 else res.t <= t_zoom
+                _draw(ax, res.t[sel], res.signals["u"][sel, i], k, name)
+            ax.axhline(u_max[i], color="r", ls="--", lw=1,
+                       label=f"$\\pm u_{{\\max}}$ = {u_max[i]:g} N m")
+            ax.axhline(-u_max[i], color="r", ls="--", lw=1)
+        axes[i, 0].set_ylabel(f"$u_{{{i + 1}}}$ (N m)")
+        axes[i, 1].set_xlim(0.0, t_zoom)
+    axes[0, 0].set_title("Applied torque of every controller")
+    axes[0, 1].set_title(f"zoom: first {t_zoom:g} s")
+    legend_outside(axes[0, 1])
+    return fig
+
+
+def overlay_s_figure(results: dict[str, RunResult]) -> Figure | None:
+    """||s|| of every controller that has a sliding surface (log scale); None if none has."""
+    with_s = {k: r for k, r in results.items() if "s" in r.signals}
+    if not with_s:
+        return None
+    fig, axes = _overlay_figure(1)
+    ax = axes[0, 0]
+    for k, (name, res) in enumerate(results.items()):
+        if name in with_s:
+            _draw(ax, res.t, np.linalg.norm(res.signals["s"], axis=1) + 1e-12, k, name)
+    ax.set_yscale("log")
+    ax.set_ylabel("$\\|s\\|$ (log)")
+    without = [k for k in results if k not in with_s]
+    ax.set_title("Norm of each controller's own sliding surface: the paper's (29), "
+                 "the baselines' $\\dot e + \\Lambda e$"
+                 + (f"\n(no surface, not drawn: {', '.join(without)})" if without else ""),
+                 fontsize=9)
+    legend_outside(ax)
+    return fig
 
 
 def overlay_plots(results: dict[str, RunResult], out_dir: Path) -> list[str]:
-    """z1 with the envelope, u, and ||s|| for every controller, one colour each."""
+    """Write overlay_z1.png, overlay_u.png and overlay_s.png; return the names written."""
     if not results:
         return []
-    _per_joint_overlay(results, "z1", "z1{} (rad)", out_dir / "overlay_z1.png", envelope=True)
-    _per_joint_overlay(results, "u", "u{} (N m)", out_dir / "overlay_u.png")
-    fig, ax = plt.subplots(figsize=(9, 3.5))
-    for k, (name, res) in enumerate(results.items()):
-        ax.semilogy(res.t, np.linalg.norm(res.signals["s"], axis=1) + 1e-12,
-                    color=f"C{k % 10}", lw=0.8, label=name)
-    ax.set_ylabel("||s|| (own surface, or e_dot + 5 e)")
-    ax.set_xlabel("t (s)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    try:
-        write_figure(out_dir / "overlay_s.png", fig)
-    finally:
-        plt.close(fig)
-    return ["overlay_z1.png", "overlay_u.png", "overlay_s.png"]
+    figs = {"overlay_z1.png": overlay_z1_figure(results),
+            "overlay_u.png": overlay_u_figure(results),
+            "overlay_s.png": overlay_s_figure(results)}
+    written = []
+    for name, fig in figs.items():
+        if fig is not None:
+            write_bytes(Path(out_dir) / name, render_png(fig))
+            written.append(name)
+    return written
 
 
 def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Comparison",
