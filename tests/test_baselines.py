@@ -164,6 +164,19 @@ def test_ablated_reference_diagram_drops_its_systems(short_cfg):
     assert "auxiliary_system" not in names and "hbar_zero" in names and loop.auxiliary is None
 
 
+def _v_from_the_math(res, rows, *, hbar=None, theta_hat=None, tau_hat=None):
+    """v (41) at the logged ``rows``, from the logged state and the given (or logged) internals."""
+    sg, P = res.signals, res.config.controller.params()
+    out = []
+    for k in rows:
+        hb = sg["hbar"][k] if hbar is None else hbar
+        th = sg["theta_hat"][k] if theta_hat is None else theta_hat
+        ta = sg["tau_hat"][k] if tau_hat is None else tau_hat
+        out.append(controller_signals(res.t[k], sg["q"][k], sg["qdot"][k], sg["q_des"][k],
+                                      sg["qdot_des"][k], sg["qddot_des"][k], hb, th, ta, P).v)
+    return np.array(out)
+
+
 @pytest.mark.parametrize("implementation", ["fused", "compiled", "reference"])
 def test_ablations_switch_their_part_off(short_cfg, implementation):
     def run(name):
@@ -171,15 +184,32 @@ def test_ablations_switch_their_part_off(short_cfg, implementation):
         cfg.controller.implementation = implementation
         return simulate(cfg)
 
-    res = run("paper_no_auxiliary")
-    assert np.all(res.signals["hbar"] == 0.0)
+    rows = range(10, 50, 7)
     res_full = run("paper")
-    assert np.abs(res_full.signals["hbar"]).max() > 0.1
+    assert np.abs(res_full.signals["hbar"]).max() > 0.1 and res_full.signals["theta_hat"][-1] > 0
+    # The full controller's v is the math with its own hbar, theta_hat, tau_hat, and not
+    # with those set to zero: the checks below can tell a part that is on from one that is off.
+    np.testing.assert_allclose(res_full.signals["v"][rows], _v_from_the_math(res_full, rows),
+                               rtol=1e-9, atol=1e-9)
+    assert not np.allclose(res_full.signals["v"][rows], _v_from_the_math(res_full, rows,
+                                                                         hbar=np.zeros(2)))
+    assert not np.allclose(res_full.signals["v"][rows], _v_from_the_math(
+        res_full, rows, theta_hat=0.0, tau_hat=0.0))
+
+    res = run("paper_no_auxiliary")
+    assert "hbar" not in res.signals and "hbar" not in res.arrays()  # absent, not zeros
+    # the controller's own output is (41) with hbar = 0 all along
+    np.testing.assert_allclose(res.signals["v"][rows],
+                               _v_from_the_math(res, rows, hbar=np.zeros(2)), rtol=1e-9,
+                               atol=1e-9)
     # without the auxiliary system v is not corrected for the saturation defect
     assert not np.allclose(res.signals["v"][10:50], res_full.signals["v"][10:50])
+
     res = run("paper_no_adaptation")
-    assert np.all(res.signals["theta_hat"] == 0.0) and np.all(res.signals["tau_hat"] == 0.0)
-    assert res_full.signals["theta_hat"][-1] > 0
+    assert not {"theta_hat", "tau_hat"} & set(res.signals)
+    np.testing.assert_allclose(res.signals["v"][rows],
+                               _v_from_the_math(res, rows, theta_hat=0.0, tau_hat=0.0),
+                               rtol=1e-9, atol=1e-9)
 
 
 def test_unknown_controller_name(short_cfg):
