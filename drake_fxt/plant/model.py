@@ -18,6 +18,7 @@ This module has no ``from __future__ import annotations``: pydrake's
 """
 
 import dataclasses as dc
+import functools
 import hashlib
 import logging
 import math
@@ -234,6 +235,8 @@ class Arm:
 KNOWN_PARSER_WARNINGS = (
     (re.compile(r"The tag '([^']+)' found as a child of '([^']+)' is currently unsupported"),
      "<{0}> in <{1}>"),
+    (re.compile(r"The attribute '([^']+)' found in a '([^']+)' tag is currently unsupported"),
+     "{0}= on <{1}>"),
 )
 _SUMMARISED: set[str] = set()
 
@@ -329,6 +332,32 @@ def _trim(text: str, limit: int = 400) -> str:
     """Drake's message on one line, at most ``limit`` characters."""
     flat = " ".join(str(text).split())
     return flat if len(flat) <= limit else flat[: limit - 3] + "..."
+
+
+@functools.cache
+def _distribution_share(distribution: str, package: str) -> tuple[list[Path], list[str]]:
+    """The folders of ``package`` among the files of an installed ``distribution``.
+
+    Returns the folders ``.../share/<package>`` (or, when there is none, the folders
+    of the ``package.xml`` files that declare ``<name>package</name>``), and every
+    ``.../share/<name>`` folder of the distribution, for an error message.  Cached:
+    an installed distribution's file list does not change while a process runs.
+    """
+    dist = metadata.distribution(distribution)
+    shares, declared = set(), {}
+    for file in dist.files or ():
+        parts = file.parts
+        if "share" in parts[:-1]:
+            i = parts.index("share")
+            if i + 2 < len(parts):
+                shares.add(parts[: i + 2])
+        if file.name == "package.xml":
+            match = re.search(r"<name>\s*([^<\s]+)\s*</name>", file.read_text() or "")
+            if match:
+                declared.setdefault(match.group(1), []).append(parts[:-1])
+    candidates = sorted(p for p in shares if p[-1] == package) or declared.get(package, [])
+    folders = [Path(str(dist.locate_file(Path(*p)))).resolve() for p in candidates]
+    return folders, sorted("/".join(p) for p in shares)
 
 
 def _names(items) -> str:
@@ -430,35 +459,17 @@ class _Loader:
         if folder.is_dir():
             return folder
         try:
-            dist = metadata.distribution(value)
-        except (metadata.PackageNotFoundError, ValueError):
+            folders, shares = _distribution_share(value, name)
+        except metadata.PackageNotFoundError:
             hint = INSTALL_HINTS.get(value)
             install = f"; install it with: {hint}" if hint else ""
             raise self.error(key, f"'{value}' is neither a folder ({folder} does not exist) nor "
                              f"an installed Python distribution{install}") from None
-        return self._distribution_share(dist, name, key)
-
-    def _distribution_share(self, dist: metadata.Distribution, name: str, key: str) -> Path:
-        shares, declared = set(), {}
-        for file in dist.files or ():
-            parts = file.parts
-            if "share" in parts[:-1]:
-                i = parts.index("share")
-                if i + 2 < len(parts):
-                    shares.add(parts[: i + 2])
-            if file.name == "package.xml":
-                match = re.search(r"<name>\s*([^<\s]+)\s*</name>", file.read_text() or "")
-                if match:
-                    declared[match.group(1)] = parts[:-1]
-        candidates = sorted(p for p in shares if p[-1] == name)
-        if not candidates and name in declared:
-            candidates = [declared[name]]
-        if len(candidates) != 1:
-            found = sorted({"/".join(p) for p in shares})
-            raise self.error(key, f"the distribution {dist.metadata['Name']} installs "
-                             f"{len(candidates)} folders share/{name}; its share folders: "
-                             f"{_names(found)}; map '{name}' to a folder instead")
-        return Path(str(dist.locate_file(Path(*candidates[0])))).resolve()
+        if len(folders) != 1:
+            raise self.error(key, f"the distribution {value} installs {len(folders)} folders "
+                             f"share/{name}; its share folders: {_names(shares)}; map "
+                             f"'{name}' to a folder instead")
+        return folders[0]
 
     def _resolve_file(self, parser: Parser) -> Path:
         file = self.model.file
@@ -517,7 +528,7 @@ class _Loader:
         if self.kind == "xml":
             raise self.error("collision", "false is supported for URDF and SDF models; in an "
                              "MJCF file give the geoms contype=\"0\" conaffinity=\"0\"")
-        dom = self.dom.cloneNode(deep=True)
+        dom = self.dom  # edited in place: the effort limits and mimic joints stay as read
         for element in list(dom.getElementsByTagName("collision")):
             if element.parentNode.nodeName == "link":
                 element.parentNode.removeChild(element)
@@ -603,10 +614,14 @@ class _Loader:
                     raise self.error(key, f"joint '{name}' is also in "
                                      f"{self.field}.fixed_joints; a joint is either "
                                      f"controlled or fixed")
-                if names[name].type_name() != "revolute":
-                    raise self.error(key, f"joint '{name}' is {names[name].type_name()}; only "
-                                     f"revolute joints can be controlled (the envelope's units "
-                                     f"are radians); fix it in {self.field}.fixed_joints")
+                kind = names[name].type_name()
+                if kind == "weld":
+                    raise self.error(key, f"joint '{name}' is a weld, which does not move; the "
+                                     f"movable joints: {self._movable_names()}")
+                if kind != "revolute":
+                    raise self.error(key, f"joint '{name}' is {kind}; only revolute joints can "
+                                     f"be controlled (the envelope's units are radians); fix it "
+                                     f"in {self.field}.fixed_joints")
             return list(self.model.joints)
         actuated = [plant.get_joint_actuator(a).joint().name()
                     for a in plant.GetJointActuatorIndices()
@@ -689,7 +704,7 @@ class _Loader:
                                  f"joints can be fixed")
             position = float(value)
             low, high = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
-            if not low <= position <= high:
+            if not math.isfinite(position) or not low <= position <= high:
                 raise self.error(key, f"{position:g} is outside the joint's position limits "
                                  f"[{low:g}, {high:g}]")
             for a in plant.GetJointActuatorIndices():
