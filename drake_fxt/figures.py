@@ -33,6 +33,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from .diagram import controller_label
 from .io import write_bytes
 from .math.envelope import envelope_bounds
 from .run import DENSE_START, RunResult
@@ -101,26 +102,8 @@ def minmax_decimate(x: np.ndarray, y: np.ndarray, buckets: int = DECIMATE_BUCKET
 
 
 def _line(ax: Axes, x: np.ndarray, y: np.ndarray, *args, **kwargs) -> None:
-    """``ax.plot`` of the decimated series (:func:`minmax_decimate`)."""
-    ax.plot(*minmax_decimate(x, y), *args, **kwargs)
-
-
-def controller_label(res: RunResult) -> str:
-    """Which controller ran, in words ('' for the paper's complete controller)."""
-    c = res.config.controller
-    if c.kind == "paper":
-        off = [text for flag, text in (
-            (c.ablation.auxiliary, "no auxiliary system (24)"),
-            (c.ablation.prescribed_performance, "no prescribed performance (20)"),
-            (c.ablation.adaptation, "no adaptation (42)-(43)"),
-            (c.ablation.fixed_time_surface, "linear surface")) if not flag]
-        return "paper, " + ", ".join(off) if off else ""
-    if c.kind in ("computed_torque", "computed_torque_mismatched"):
-        scale = getattr(c, c.kind).model_mass_scale
-        return "computed torque" + ("" if scale == 1 else f", model masses x{scale:g}")
-    return {"pd_gravity": "PD + gravity",
-            "smc_boundary_layer": "sliding mode with a boundary layer",
-            "rbf_smc": "adaptive RBF sliding mode (full weights)"}[c.kind]
+    """``ax.plot`` of the series decimated to :data:`DECIMATE_BUCKETS` buckets."""
+    ax.plot(*minmax_decimate(x, y, DECIMATE_BUCKETS), *args, **kwargs)
 
 
 def _is_paper(res: RunResult) -> bool:
@@ -133,7 +116,7 @@ def _eq(res: RunResult, text: str) -> str:
 
 
 def _title(res: RunResult, text: str) -> str:
-    who = controller_label(res)
+    who = controller_label(res.config)
     return f"{text}\n[{who}]" if who else text
 
 
@@ -141,7 +124,7 @@ def _figure(res: RunResult, title: str, ylabels: Sequence[str], legend: bool = T
             ) -> tuple[Figure, list[Axes]]:
     """A figure with one axes per y label, stacked, sharing t; fixed margins (inches)."""
     rows = len(ylabels)
-    top = TOP + (0.2 if controller_label(res) else 0.0)
+    top = TOP + (0.2 if controller_label(res.config) else 0.0)
     right = RIGHT_LEGEND if legend else RIGHT_PLAIN
     height = top + BOTTOM + ROW * rows
     fig = Figure(figsize=(WIDTH, height))
