@@ -12,7 +12,8 @@ import pytest
 from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
 
 LAYOUT_CHECK = Path(__file__).resolve().parents[2] / "shared" / "checks" / "check_run_layout.py"
-FILES = ["trajectory.npz", "metrics.json", "config.yaml", "manifest.json", "diagram.svg"]
+FILES = ["trajectory.npz", "metrics.json", "config.yaml", "manifest.json", "diagram.svg",
+         "block_diagram.svg"]
 
 
 @pytest.fixture(scope="module")
