@@ -243,7 +243,7 @@ def test_verify_into_an_earlier_report_is_refused(verified_run, capsys):
 
 
 def _fake_verify(written, interrupt=False):
-    def verify(res, out, n_samples, sweep_points):
+    def verify(res, out, **options):
         for name in written:
             (Path(out) / name).write_text(name)
         if interrupt:
