@@ -8,6 +8,7 @@ would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
 
 import dataclasses as dc
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -268,74 +269,128 @@ class Config:
 # ----------------------------------------------------------------------------
 # Loading and dumping
 
-def _fields_of(schema: type) -> dict:
+#: Errors ``yaml_load_typed`` raises for data that does not fit the schema.
+_DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
+#: List fields that also take one number, meaning the same value on every joint.
+_ONE_OR_PER_JOINT = frozenset({"scenario.u_max"})
+
+
+def _fields_of(schema: type) -> dict[str, type]:
+    """Field name -> type of a dataclass or of a Drake ``__fields__`` struct, in order."""
     if dc.is_dataclass(schema):
         hints = typing.get_type_hints(schema)
         return {f.name: hints[f.name] for f in dc.fields(schema)}
     return {f.name: f.type for f in schema.__fields__}
 
 
+def _is_struct(tp: object) -> bool:
+    return isinstance(tp, type) and (dc.is_dataclass(tp) or hasattr(tp, "__fields__"))
+
+
+def _is_list(tp: object) -> bool:
+    return typing.get_origin(tp) is list
+
+
 def _type_name(tp: type) -> str:
-    origin = typing.get_origin(tp)
-    if origin in (list, list):
-        return f"a list of {_type_name(typing.get_args(tp)[0])}s"
-    return {float: "number", int: "integer", str: "string", bool: "boolean"}.get(
-        tp, getattr(tp, "__name__", str(tp)))
+    if _is_list(tp):
+        return f"a list of {_type_name(typing.get_args(tp)[0])[2:]}s"
+    return {float: "a number", int: "an integer", str: "a string",
+            bool: "true or false"}.get(tp, getattr(tp, "__name__", str(tp)))
 
 
-def _check_raw(raw: object, schema: type, path: str) -> None:
-    """Check unknown keys and value types of raw YAML data against a schema."""
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{path or 'config'}: expected a mapping of fields, got {raw!r}")
+def _drake_rejects(schema: type, defaults: object, key: str, value: object) -> bool:
+    """Whether ``yaml_load_typed`` rejects ``{key: value}`` for ``schema``."""
+    try:
+        yaml_load_typed(schema=schema, data=yaml.safe_dump({key: value}), defaults=defaults)
+    except _DRAKE_ERRORS:
+        return True
+    return False
+
+
+def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> object:
+    """``yaml_load_typed`` of one mapping, its errors named by the dotted field.
+
+    Drake's loader converts the types and rejects unknown keys, but its
+    messages do not say where the value is.  This layer loads the nested
+    sections one by one; when a load fails, it finds the key (and list
+    entry) that Drake rejects by loading it alone.  It adds one rule Drake
+    lacks: a list field must get a YAML list (Drake would split a string).
+    """
     fields = _fields_of(schema)
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path or 'config'}: expected a mapping with the keys "
+                          f"{', '.join(fields)}; got {raw!r}")
+    leaves, wrapped = {}, set()
     for key, val in raw.items():
         where = f"{path}.{key}" if path else str(key)
         if key not in fields:
-            raise ConfigError(f"{where}: unknown key; valid keys here are "
-                              f"{', '.join(sorted(fields))}")
+            raise ConfigError(f"{where}: unknown key; valid keys here are {', '.join(fields)}")
         tp = fields[key]
-        if dc.is_dataclass(tp) or hasattr(tp, "__fields__"):
-            _check_raw(val, tp, where)
-        elif typing.get_origin(tp) in (list, list):
-            item = typing.get_args(tp)[0]
-            if not isinstance(val, list) or not val:
-                raise ConfigError(f"{where}: expected a non-empty list of numbers, got {val!r}")
-            for i, x in enumerate(val):
-                _check_scalar(x, item, f"{where}[{i}]")
-        else:
-            _check_scalar(val, tp, where)
+        if _is_struct(tp):
+            continue
+        if where in _ONE_OR_PER_JOINT and not isinstance(val, (list, dict)):
+            val = [val]
+            wrapped.add(key)
+        if _is_list(tp) and not isinstance(val, list):
+            what = "a number or " if where in _ONE_OR_PER_JOINT else ""
+            raise ConfigError(f"{where}: expected {what}{_type_name(tp)} (one per joint), "
+                              f"got {val!r}")
+        leaves[key] = val
+    try:
+        result = yaml_load_typed(schema=schema, data=yaml.safe_dump(leaves), defaults=defaults)
+    except _DRAKE_ERRORS as e:
+        for key, val in leaves.items():
+            tp, where = fields[key], f"{path}.{key}" if path else str(key)
+            if key in wrapped:
+                if _drake_rejects(schema, defaults, key, val):
+                    raise ConfigError(f"{where}: expected a number or a list of numbers "
+                                      f"(one per joint), got {val[0]!r}") from None
+            elif _is_list(tp):
+                for i, x in enumerate(val):
+                    if _drake_rejects(schema, defaults, key, [x]):
+                        raise ConfigError(f"{where}[{i}]: expected "
+                                          f"{_type_name(typing.get_args(tp)[0])}, got {x!r}"
+                                          ) from None
+            elif _drake_rejects(schema, defaults, key, val):
+                raise ConfigError(f"{where}: expected {_type_name(tp)}, got {val!r}") from None
+        raise ConfigError(f"{path or 'config'}: {e}") from None  # not traced to one key
+    for key, val in raw.items():
+        if _is_struct(fields[key]):
+            where = f"{path}.{key}" if path else str(key)
+            setattr(result, key, _load_mapping(val, fields[key], getattr(defaults, key), where))
+    return result
 
 
-def _check_scalar(val: object, tp: type, where: str) -> None:
-    ok = {
-        float: isinstance(val, (int, float)) and not isinstance(val, bool),
-        int: isinstance(val, int) and not isinstance(val, bool),
-        bool: isinstance(val, bool),
-        str: isinstance(val, str),
-    }.get(tp, True)
-    if not ok:
-        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {val!r}")
+def _yaml_error_message(e: yaml.YAMLError, source: str) -> str:
+    """A YAML syntax error as ``<source>, line L, column C: ...`` (1-based)."""
+    if isinstance(e, yaml.reader.ReaderError):
+        return (f"{source}, character {e.position + 1}: not valid YAML: {e.reason} "
+                f"(#x{ord(e.character) if isinstance(e.character, str) else e.character:04x})")
+    mark = getattr(e, "problem_mark", None)
+    if mark is None:
+        return f"{source}: not valid YAML: {e}"
+    msg = f"{source}, line {mark.line + 1}, column {mark.column + 1}: not valid YAML: {e.problem}"
+    ctx = getattr(e, "context_mark", None)
+    if e.context and ctx is not None:
+        msg += f" ({e.context} at line {ctx.line + 1}, column {ctx.column + 1})"
+    return msg
 
 
-def config_from_yaml_text(text: str) -> Config:
+def config_from_yaml_text(text: str, source: str = "config text") -> Config:
     """Parse, type-check and validate a config given as YAML text.
 
-    Keys that are absent take the paper's defaults.  A scalar
-    ``scenario.u_max`` means the same bound on every joint.
+    Keys that are absent take the paper's defaults; the text must give at
+    least one.  A single number for ``scenario.u_max`` means the same bound
+    on every joint.  ``source`` names the text in error messages.
     """
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as e:
-        raise ConfigError(f"config is not valid YAML: {e}") from None
-    raw = {} if raw is None else raw
-    scen = raw.get("scenario") if isinstance(raw, dict) else None
-    if isinstance(scen, dict) and "u_max" in scen and not isinstance(scen["u_max"], list):
-        scen["u_max"] = [scen["u_max"]]
-    _check_raw(raw, Config, "")
-    try:
-        cfg = yaml_load_typed(schema=Config, data=yaml.safe_dump(raw), defaults=Config())
-    except (RuntimeError, ValueError) as e:  # not expected after _check_raw
-        raise ConfigError(f"config: {e}") from None
+        raise ConfigError(_yaml_error_message(e, source)) from None
+    if raw is None:
+        raise ConfigError(f"{source} is empty; give at least one key, or omit --config for "
+                          f"the defaults")
+    cfg = _load_mapping(raw, Config, Config(), "")
     validate(cfg)
     return cfg
 
@@ -347,12 +402,19 @@ def load_config(path: str | Path | None = None) -> Config:
         text = p.read_text()
     except OSError as e:
         raise ConfigError(f"cannot read config file {str(p)!r}: {e.strerror}") from None
-    return config_from_yaml_text(text)
+    return config_from_yaml_text(text, source=f"config file {str(p)!r}")
 
 
 def dump_config(cfg: Config) -> str:
-    """The config as YAML text; loading it back gives an equal config."""
-    return yaml_dump_typed(cfg)
+    """The config as YAML text; loading it back gives an equal config.
+
+    Drake's ``yaml_dump_typed`` writes the fields; a ``scenario.u_max`` with
+    one value is written as that number, as the shipped file has it.
+    """
+    text = yaml_dump_typed(cfg)
+    if len(cfg.scenario.u_max) == 1:  # Drake writes a list of scalars on one line
+        text = re.sub(r"^(  u_max: )\[([^,\]]+)\]$", r"\1\2", text, count=1, flags=re.M)
+    return text
 
 
 # ----------------------------------------------------------------------------
@@ -379,6 +441,13 @@ def _vector(cfg_section: object, section: str, name: str, n: int, *, positive: b
     return val
 
 
+def _number(val: float, field: str, *, minimum: float = 0.0, strict: bool = True) -> None:
+    """Require a finite number ``> minimum`` (``>= minimum`` if not ``strict``)."""
+    ok = math.isfinite(val) and (val > minimum if strict else val >= minimum)
+    _require(ok, field, f"must be a finite number {'>' if strict else '>='} {minimum:g}, "
+             f"got {val}")
+
+
 def _odd(x: int) -> bool:
     return x % 2 == 1
 
@@ -387,14 +456,13 @@ def validate(cfg: Config) -> None:
     """Check ranges, shapes and the paper's conditions; raise :class:`ConfigError`."""
     sc, c, o, sim = cfg.scenario, cfg.controller, cfg.output, cfg.simulator
     n = len(sc.q0)
-    _require(n >= 1, "scenario.q0", "expected one value per joint")
-    _require(sc.t_final > 0 and math.isfinite(sc.t_final), "scenario.t_final",
-             f"must be a finite number > 0, got {sc.t_final}")
+    _require(n >= 1, "scenario.q0", "expected a non-empty list (one value per joint), got []")
+    _number(sc.t_final, "scenario.t_final")
     q0 = _vector(sc, "scenario", "q0", n, positive=False)
     _vector(sc, "scenario", "qdot0", n, positive=False)
     _vector(sc, "scenario", "u_max", n, allow_one=True)
     _require(math.isfinite(sc.disturbance_amplitude), "scenario.disturbance_amplitude",
-             "must be finite")
+             f"must be a finite number, got {sc.disturbance_amplitude}")
     for name in ("offset", "cos_amplitude", "sin_amplitude"):
         _vector(sc.q_desired, "scenario.q_desired", name, n, positive=False)
     _vector(sc.q_desired, "scenario.q_desired", "frequency", n, positive=False)
@@ -417,49 +485,41 @@ def validate(cfg: Config) -> None:
         _require(p < q, f"controller.p{k}", f"must be less than q{k} (Lemma 1: p < q), "
                  f"got p{k}={p}, q{k}={q}")
     for name in ("mu", "kN", "kd", "r1", "r2", "r3", "r4"):
-        val = getattr(c, name)
-        _require(val > 0 and math.isfinite(val), f"controller.{name}",
-                 f"must be a finite number > 0, got {val}")
+        _number(getattr(c, name), f"controller.{name}")
     for name in ("U", "sign_width"):
-        val = getattr(c, name)
-        _require(val >= 0 and math.isfinite(val), f"controller.{name}",
-                 f"must be a finite number >= 0, got {val}")
+        _number(getattr(c, name), f"controller.{name}", strict=False)
     _require(c.kind in KINDS, "controller.kind",
              f"must be one of {', '.join(KINDS)}; got {c.kind!r}")
     _require(c.implementation in IMPLEMENTATIONS, "controller.implementation",
              f"must be one of {', '.join(IMPLEMENTATIONS)}; got {c.implementation!r}")
     pm = sc.plant_mismatch
     _vector(pm, "scenario.plant_mismatch", "link_mass_scale", 2)
-    _require(pm.payload_mass >= 0 and math.isfinite(pm.payload_mass),
-             "scenario.plant_mismatch.payload_mass",
-             f"must be a finite number >= 0 (kg), got {pm.payload_mass}")
+    _number(pm.payload_mass, "scenario.plant_mismatch.payload_mass", strict=False)
     for block in ("computed_torque", "computed_torque_mismatched"):
         b = getattr(c, block)
         for name in ("kp", "kd"):
             _vector(b, f"controller.{block}", name, n)
-        _require(b.model_mass_scale > 0 and math.isfinite(b.model_mass_scale),
-                 f"controller.{block}.model_mass_scale",
-                 f"must be a finite number > 0, got {b.model_mass_scale}")
+        _number(b.model_mass_scale, f"controller.{block}.model_mass_scale")
     for name in ("kp", "kd"):
         _vector(c.pd_gravity, "controller.pd_gravity", name, n)
     for name in ("Lambda", "K", "KD"):
         _vector(c.smc_boundary_layer, "controller.smc_boundary_layer", name, n)
-    _require(c.smc_boundary_layer.boundary_layer > 0, "controller.smc_boundary_layer."
-             "boundary_layer", f"must be > 0, got {c.smc_boundary_layer.boundary_layer}")
+    _number(c.smc_boundary_layer.boundary_layer, "controller.smc_boundary_layer.boundary_layer")
     for name in ("Lambda", "Kv"):
         _vector(c.rbf_smc, "controller.rbf_smc", name, n)
     for name in ("Gamma", "kappa"):
-        val = getattr(c.rbf_smc, name)
-        _require(val > 0 and math.isfinite(val), f"controller.rbf_smc.{name}",
-                 f"must be a finite number > 0, got {val}")
-    _require(o.log_period > 0 and math.isfinite(o.log_period), "output.log_period",
-             f"must be a finite number > 0, got {o.log_period}")
+        _number(getattr(c.rbf_smc, name), f"controller.rbf_smc.{name}")
+    _number(o.log_period, "output.log_period")
     schemes = GetIntegrationSchemes()
     _require(sim.integration_scheme in schemes, "simulator.integration_scheme",
              f"must be one of {', '.join(schemes)}; got {sim.integration_scheme!r}")
-    _require(sim.max_step_size > 0, "simulator.max_step_size",
-             f"must be > 0, got {sim.max_step_size}")
-    _require(sim.accuracy > 0, "simulator.accuracy", f"must be > 0, got {sim.accuracy}")
+    _require(not (sim.integration_scheme == "cenic" and c.kind == "paper"
+                  and c.implementation == "fused"), "simulator.integration_scheme",
+             "cenic needs the diagram's MultibodyPlant, which the fused loop does not have; "
+             "choose another scheme, or controller.implementation: compiled or reference")
+    _number(sim.max_step_size, "simulator.max_step_size")
+    _number(sim.accuracy, "simulator.accuracy")
+    _number(sim.target_realtime_rate, "simulator.target_realtime_rate", strict=False)
     _require(sim.start_time == 0.0, "simulator.start_time",
              f"must be 0 (the paper's initial conditions are given at t = 0), "
              f"got {sim.start_time}")

@@ -43,9 +43,30 @@ def test_simulator_section_is_drakes_simulator_config():
 @pytest.mark.parametrize("text, field, hint", [
     ("scenario:\n  tfinal: 3\n", "scenario.tfinal", "valid keys"),
     ("bogus: 1\n", "bogus", "valid keys"),
-    ("controller:\n  mu: fast\n", "controller.mu", "expected number"),
-    ("controller:\n  m1: 21.5\n", "controller.m1", "expected integer"),
-    ("scenario:\n  q0: [1.4, x]\n", "scenario.q0[1]", "expected number"),
+    ("scenario:\n  q_desired:\n    offst: [1]\n", "scenario.q_desired.offst", "offset"),
+    ("simulator:\n  acuracy: 1\n", "simulator.acuracy", "accuracy"),
+    ("controller:\n  mu: fast\n", "controller.mu", "expected a number"),
+    ("controller:\n  mu: null\n", "controller.mu", "expected a number"),
+    ("controller:\n  m1: 21.5\n", "controller.m1", "expected an integer"),
+    ("controller:\n  kind: 3\n", "controller.kind", "expected a string"),
+    ("controller:\n  ablation:\n    adaptation: 3\n", "controller.ablation.adaptation",
+     "true or false"),
+    ("simulator:\n  use_error_control: 3\n", "simulator.use_error_control", "true or false"),
+    ("simulator:\n  accuracy: fine\n", "simulator.accuracy", "expected a number"),
+    ("scenario:\n  q0: [1.4, x]\n", "scenario.q0[1]", "expected a number"),
+    ("controller:\n  computed_torque:\n    kp: [1, null]\n", "controller.computed_torque.kp[1]",
+     "expected a number"),
+    # a list where a scalar belongs, and a scalar (or a string Drake would split) for a list
+    ("scenario:\n  t_final: [1.0]\n", "scenario.t_final", "expected a number"),
+    ("simulator:\n  max_step_size: [0.01]\n", "simulator.max_step_size", "expected a number"),
+    ("controller:\n  rbf_smc:\n    Gamma: [1]\n", "controller.rbf_smc.Gamma", "expected a number"),
+    ("scenario:\n  q0: '14'\n", "scenario.q0", "a list of numbers"),
+    ("scenario:\n  q_desired:\n    offset: 0.6\n", "scenario.q_desired.offset",
+     "a list of numbers"),
+    ("controller:\n  K1: {a: 1}\n", "controller.K1", "a list of numbers"),
+    ("scenario:\n  u_max: x\n", "scenario.u_max", "a number or a list of numbers"),
+    ("scenario:\n  u_max: [30, x]\n", "scenario.u_max[1]", "expected a number"),
+    ("scenario:\n  q0: []\n", "scenario.q0", "non-empty list"),
     ("scenario:\n  q0: [1.4, 0.8, 0.1]\n", "scenario.qdot0", "3 values"),
     ("controller:\n  K1: [8, 8, 8]\n", "controller.K1", "2 values"),
     ("controller:\n  K1: [8, 0]\n", "controller.K1", "> 0"),
@@ -62,15 +83,73 @@ def test_simulator_section_is_drakes_simulator_config():
     ("scenario:\n  q0: [1.4, -1.0]\n", "scenario.q0[1]", "envelope"),
     ("simulator:\n  integration_scheme: rk4\n", "simulator.integration_scheme", "runge_kutta3"),
     ("simulator:\n  max_step_size: -1\n", "simulator.max_step_size", "> 0"),
-    ("scenario: [1, 2]\n", "scenario", "mapping"),
-    ("scenario: {q0: [1, 2}\n", "config is not valid YAML", ""),
+    ("simulator:\n  integration_scheme: cenic\n", "simulator.integration_scheme",
+     "controller.implementation: compiled or reference"),
+    # fields that once skipped the finiteness check
+    ("controller:\n  smc_boundary_layer:\n    boundary_layer: .inf\n",
+     "controller.smc_boundary_layer.boundary_layer", "finite number > 0"),
+    ("simulator:\n  max_step_size: .nan\n", "simulator.max_step_size", "finite number > 0"),
+    ("simulator:\n  accuracy: .inf\n", "simulator.accuracy", "finite number > 0"),
+    ("simulator:\n  target_realtime_rate: -1\n", "simulator.target_realtime_rate",
+     "finite number >= 0"),
+    ("simulator:\n  target_realtime_rate: .inf\n", "simulator.target_realtime_rate",
+     "finite number >= 0"),
+    ("scenario:\n  disturbance_amplitude: .nan\n", "scenario.disturbance_amplitude", "finite"),
+    ("scenario: [1, 2]\n", "scenario", "mapping with the keys t_final"),
+    ("scenario:\n", "scenario", "mapping"),
+    ("controller:\n  ablation: 3\n", "controller.ablation", "mapping with the keys auxiliary"),
+    ("42\n", "config", "mapping with the keys scenario"),
+    ("scenario: {q0: [1, 2}\n", "config text, line 1, column 21", "not valid YAML"),
 ])
 def test_bad_input_names_the_field(text, field, hint):
     with pytest.raises(ConfigError) as e:
         config_from_yaml_text(text)
     msg = str(e.value)
-    assert msg.startswith(field), msg
-    assert hint in msg
+    assert msg.startswith(field + ":"), msg
+    assert hint in msg, msg
+
+
+def test_unknown_key_lists_the_valid_keys():
+    with pytest.raises(ConfigError) as e:
+        config_from_yaml_text("simulator:\n  acuracy: 1\n")
+    keys = str(e.value).split("valid keys here are ")[1].split(", ")
+    assert keys == ["integration_scheme", "max_step_size", "accuracy", "use_error_control",
+                    "start_time", "target_realtime_rate", "publish_every_time_step"]
+
+
+@pytest.mark.parametrize("text", ["", "\n", "# only a comment\n"])
+def test_empty_config_file_is_an_error_naming_the_file(tmp_path, text):
+    path = tmp_path / "blank.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(path)
+    assert str(e.value) == (f"config file {str(path)!r} is empty; give at least one key, "
+                            "or omit --config for the defaults")
+
+
+def test_yaml_syntax_error_names_the_file_line_and_column(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("scenario:\n  t_final: 2.0\n  q0: [1.4, 0.8\ncontroller:\n  mu: 0.1\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(path)
+    msg = str(e.value)
+    assert msg.startswith(f"config file {str(path)!r}, line 4, column 11: not valid YAML: "), msg
+    assert "<unicode string>" not in msg and "line 3, column 7" in msg  # where the list opened
+
+
+def test_u_max_one_value_dumps_as_a_scalar_and_round_trips():
+    from drake_fxt.config import paper_config_path
+
+    assert "\n  u_max: 50.0 " in paper_config_path().read_text()  # what `drake-fxt config` prints
+    assert "\n  u_max: 50.0\n" in dump_config(load_config())
+    for text, want in (("scenario:\n  u_max: 30\n", [30.0]),
+                       ("scenario:\n  u_max: [30]\n", [30.0]),
+                       ("scenario:\n  u_max: [30, 60]\n", [30.0, 60.0])):
+        cfg = config_from_yaml_text(text)
+        assert cfg.scenario.u_max == want
+        again = config_from_yaml_text(dump_config(cfg))
+        assert again.scenario.u_max == want and dump_config(again) == dump_config(cfg)
+    assert "\n  u_max: [30.0, 60.0]\n" in dump_config(cfg)
 
 
 def test_missing_file_is_a_config_error(tmp_path):

@@ -7,7 +7,7 @@ scenario:
   t_final: 20.0                 # simulated time (s)
   q0: [1.4, 0.8]                # initial joint angles (rad); q1 from the horizontal
   qdot0: [0.0, 0.0]             # initial joint velocities (rad/s)
-  u_max: [50.0]                 # saturation bound of (2) (N m): one value, or one per joint
+  u_max: 50.0                   # saturation bound of (2) (N m): one value, or one per joint
   disturbance_amplitude: 0.3    # tau_d = a sin(t) on every joint (N m)
   q_desired:                    # q_d = offset + cos_amplitude cos(w t) + sin_amplitude sin(w t)
     offset: [0.6, 0.3]
