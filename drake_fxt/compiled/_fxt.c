@@ -248,6 +248,7 @@ static int closed_loop(const Params *P, const double *plant, double t, const dou
     const int n = P->n;
     const int code = evaluate(P, t, X, X + 2 * n, NULL, plant + 7, out);
     double tau[2];
+    /* tau_d = a sin(t): drake_fxt.math.disturbance (tested against it) */
     for (int i = 0; i < 2; ++i) tau[i] = out[O_U * n + i] + plant[6] * sin(t);
     for (int i = 0; i < n; ++i) Xdot[i] = X[n + i];
     arm_forward_dynamics(plant, plant[5], X, X + n, tau, Xdot + n);
@@ -479,7 +480,6 @@ PyMODINIT_FUNC PyInit__fxt(void) {
     PyModule_AddIntConstant(m, "OK", FXT_OK);
     PyModule_AddIntConstant(m, "NONFINITE", FXT_NONFINITE);
     PyModule_AddIntConstant(m, "DIVERGED", FXT_DIVERGED);
-    PyModule_AddIntConstant(m, "PLANT_SIZE_2", PLANT_SIZE(2));
     PyModule_AddObject(m, "LIMIT", PyFloat_FromDouble(FXT_LIMIT));
     return m;
 }

@@ -124,18 +124,6 @@ class CompiledFixedTimeController(LeafSystem):
         buf = self._evaluate(context, self.u_port.Eval(context))
         derivatives.SetFromVector(buf[self._xdot])
 
-    def evaluate(self, context: Context, with_derivatives: bool = False):
-        """Every signal of the chain at ``context``, by name.
-
-        See :func:`drake_fxt.compiled.evaluate`; ``with_derivatives`` reads the
-        ``applied_torque`` input and fills in the state derivatives too.
-        """
-        from ..compiled import evaluate
-
-        u = self.u_port.Eval(context) if with_derivatives else None
-        return evaluate(self.params, context.get_time(), self.state_port.Eval(context),
-                        context.get_continuous_state_vector().CopyToVector(), u)
-
 
 #: The fused loop's ``signals`` output: these blocks of n values, in this order.
 FUSED_SIGNALS = ("v", "u", "s", "q_d", "q_d_dot", "q_d_ddot")
