@@ -50,6 +50,7 @@ from pydrake.systems.primitives import (
 
 from .compiled import pack_plant
 from .config import Config
+from .math import disturbance as disturbance_rule
 from .math.control import ControlParams
 from .math.plant_model import PAPER_P
 from .plant.arm import add_arm, lumped_parameters, make_arm_plant, set_arm_parameters
@@ -411,8 +412,8 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
         qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency))
     block = CONTROLLERS[config.controller.kind](builder, config, plant, desired)
     saturation = builder.AddNamedSystem("saturation", Saturation(-u_max, u_max))
-    disturbance = builder.AddNamedSystem("disturbance",
-                                         Sine(sc.disturbance_amplitude, 1.0, 0.0, n))
+    disturbance = builder.AddNamedSystem("disturbance", Sine(  # math.disturbance's tau_d
+        sc.disturbance_amplitude, disturbance_rule.FREQUENCY, disturbance_rule.PHASE, n))
     adder = builder.AddNamedSystem("torque_adder", Adder(2, n))
     builder.Connect(block.v, saturation.GetInputPort("u0"))
     if block.u_input is not None:

@@ -18,6 +18,7 @@ from .config import Config
 from .math.adaptation import tau_hat_dot, theta_hat_dot
 from .math.auxiliary import hbar_dot
 from .math.control import controller_signals
+from .math.disturbance import disturbance
 from .math.plant_model import forward_dynamics
 from .math.trajectory import sinusoidal_reference
 
@@ -43,7 +44,7 @@ def closed_loop_rhs(cfg: Config) -> Callable[[float, np.ndarray], np.ndarray]:
         ref = sinusoidal_reference(t, *ref_args)
         sg = controller_signals(t, q, qdot, *ref, hbar, theta, tau, P)
         u = np.clip(sg.v, -u_max, u_max)
-        qddot = forward_dynamics(q, qdot, u + a * np.sin(t))
+        qddot = forward_dynamics(q, qdot, u + disturbance(t, a))
         return np.concatenate([
             qdot, qddot,
             hbar_dot(hbar, u, sg.v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U, P.sign_width),

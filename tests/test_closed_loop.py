@@ -100,15 +100,54 @@ def test_leaving_the_envelope_stops_the_run_incomplete(simulator, implementation
     assert len(res.t) > 0 and res.t[-1] <= res.t_end
 
 
-def test_integrator_failure_is_reported_failed(paper_config):
-    cfg = dataclasses.replace(paper_config)
-    cfg.simulator = type(paper_config.simulator)(
-        integration_scheme="runge_kutta3", max_step_size=0.05, use_error_control=False)
-    cfg.scenario = dataclasses.replace(paper_config.scenario, t_final=1.0)
+def test_integrator_failure_is_reported_failed():
+    # At accuracy 1e-16 (below double rounding) error control cannot step past the
+    # switch of sign(s) near t = 0.045 s: Drake's integrator raises, inside the envelope.
+    cfg = config_from_yaml_text("scenario:\n  t_final: 0.1\n"
+                                "simulator:\n  integration_scheme: runge_kutta5\n"
+                                "  accuracy: 1.0e-16\n")
     res = simulate(cfg)
-    # A 50 ms explicit step blows the loop up: the monitor or the integrator stops it.
-    assert res.status in ("incomplete", "failed")
-    assert res.t_end < 1.0
+    assert res.status == "failed", res.reason
+    assert res.reason.startswith("integration failed at t = ")
+    assert "Error control wants to select step smaller than minimum allowed" in res.reason
+    assert 0.0 < res.t_end < 0.1
+    assert len(res.t) > 0 and res.t[-1] <= res.t_end  # the samples up to the failure are kept
+
+
+def test_diverging_fixed_step_run_is_stopped_incomplete():
+    # A fixed explicit step far too large for (41) blows the loop up; the divergence
+    # check stops it before the integrator sees non-finite numbers.
+    cfg = config_from_yaml_text("scenario:\n  t_final: 1.0\n"
+                                "simulator:\n  use_error_control: false\n  max_step_size: 0.05\n")
+    res = simulate(cfg)
+    assert res.status == "incomplete", res.reason
+    assert "diverged" in res.reason and res.t_end < 1.0
+
+
+def test_disturbance_block_is_the_math_disturbance(paper_config):
+    """The diagram's Sine block draws tau_d of :func:`drake_fxt.math.disturbance.disturbance`."""
+    from drake_fxt.math.disturbance import disturbance
+
+    cfg = dataclasses.replace(with_implementation(paper_config, "reference"),
+                              scenario=dataclasses.replace(paper_config.scenario,
+                                                           disturbance_amplitude=0.7))
+    block = make_closed_loop(cfg, log=False).parts["disturbance"]
+    ctx = block.CreateDefaultContext()
+    for t in (0.0, 0.4, 2.0, 5.5):
+        ctx.SetTime(t)
+        np.testing.assert_allclose(block.get_output_port(0).Eval(ctx),
+                                   np.full(2, disturbance(t, 0.7)), rtol=1e-15, atol=1e-15)
+    assert disturbance(np.pi / 2, 0.7) == pytest.approx(0.7)  # a sin t, t in s
+
+
+def test_arm_gravity_is_the_papers(paper_config):
+    from drake_fxt.math.plant_model import PAPER_G
+    from drake_fxt.plant.arm import make_arm_plant
+
+    np.testing.assert_array_equal(make_arm_plant().gravity_field().gravity_vector(),
+                                  [0.0, 0.0, -PAPER_G])
+    loop = make_closed_loop(with_implementation(paper_config, "compiled"), log=False)
+    assert loop.plant.gravity_field().gravity_vector()[2] == -PAPER_G
 
 
 def _state_parts(loop, implementation):

@@ -10,6 +10,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
+from ..math.plant_model import PAPER_G
+
 ARM_MODEL = Path(str(resources.files("drake_fxt.plant") / "models" / "two_link_arm.sdf"))
 
 
@@ -21,7 +23,7 @@ def add_arm(builder: DiagramBuilder, model_file: Path = ARM_MODEL) -> MultibodyP
     """
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     Parser(plant).AddModels(str(model_file))
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -9.8])
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -PAPER_G])
     plant.Finalize()
     return plant
 
@@ -30,7 +32,7 @@ def make_arm_plant(model_file: Path = ARM_MODEL) -> MultibodyPlant:
     """A stand-alone finalized plant with the arm (for tests and analysis)."""
     plant = MultibodyPlant(time_step=0.0)
     Parser(plant).AddModels(str(model_file))
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -9.8])
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -PAPER_G])
     plant.Finalize()
     return plant
 

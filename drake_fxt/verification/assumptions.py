@@ -13,6 +13,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from ..math.disturbance import disturbance
 from ..math.rbf import rbf_basis, rbf_grid
 from ..run import RunResult
 from .trajectory import Derivatives
@@ -34,7 +35,7 @@ def lumped_uncertainty(res: RunResult, d: Derivatives) -> tuple[np.ndarray, np.n
     P = cfg.controller.params()
     n = P.n
     qddot = d.xdot[:, n:2 * n]
-    tau_d = cfg.scenario.disturbance_amplitude * np.sin(res.t)[:, None]
+    tau_d = disturbance(res.t, cfg.scenario.disturbance_amplitude)[:, None]
     f = P.M0 * qddot - res.signals["u"] - tau_d
     return d.x[:, :2 * n], f
 
