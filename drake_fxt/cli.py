@@ -103,7 +103,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="number of sampled states per check (default: 100000)")
     v.add_argument("--sweep-points", metavar="K", type=int, default=2,
                    help="initial conditions per decade in the fixed-time sweeps (default: 2)")
-    v.add_argument("--quiet", action="store_true", help="no progress bar")
+    v.add_argument("--quiet", action="store_true",
+                   help="no progress lines and no summary of the verdicts")
 
     c = sub.add_parser("compare", help="run every controller on equal terms",
                        description="Run the paper's controller, its ablations and the "
@@ -216,7 +217,6 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .config import ConfigError, load_config
     from .io import FolderError, check_folder, new_folder
     from .outputs import BuildError, read_run, run_and_write
-    from .verification.report import check_verifiable
 
     if args.samples < 100:
         return _error(f"--samples: must be at least 100, got {args.samples}")
@@ -226,7 +226,6 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.run is not None:
         try:
             res = read_run(args.run)
-            check_verifiable(res.config)
         except (FileNotFoundError, ConfigError, ValueError) as e:
             return _error(f"--run: {e}")
         run_dir = args.run
@@ -241,7 +240,6 @@ def cmd_verify(args: argparse.Namespace) -> int:
     else:
         try:
             cfg = load_config(args.config)
-            check_verifiable(cfg)
         except (ConfigError, ValueError) as e:
             return _error(str(e))
         if args.out is not None:
@@ -268,7 +266,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"drake-fxt: warning: the run is {res.status} ({res.reason}); checking the "
               f"{len(res.t)} samples it has", file=sys.stderr)
     try:
-        _verify_into(res, run_dir, out, args)
+        report = _verify_into(res, run_dir, out, args)
     except FolderError as e:
         return _error(f"{opt}: {e}")
     except KeyboardInterrupt:
@@ -276,11 +274,16 @@ def cmd_verify(args: argparse.Namespace) -> int:
         return EXIT_INCOMPLETE
     except OSError as e:
         return _error(f"{opt}: cannot write {out}: {e}")
+    if not args.quiet:
+        from .verification.report import summary_lines
+
+        print("\n".join(summary_lines(report)))
     print(f"verification: {out}/verification.md")
     return EXIT_OK
 
 
-def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namespace) -> None:
+def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namespace
+                 ) -> dict:
     """Run :func:`~drake_fxt.verification.report.verify` into ``out`` under the folder rule.
 
     ``out`` gets a manifest (content ``verification``) listing what verify
@@ -307,7 +310,8 @@ def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namesp
 
     manifest("incomplete", "started; the verification has not finished")
     try:
-        report = verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points)
+        report = verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points,
+                        progress=not args.quiet)
     except KeyboardInterrupt:
         manifest("incomplete", "interrupted by the user")
         raise
@@ -316,6 +320,7 @@ def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namesp
         raise
     manifest("complete", None, ("verification.json", "verification.md",
                                 *report.get("figures", [])))
+    return report
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

@@ -1,14 +1,19 @@
 """The verifier: closed forms, hand values, synthetic data, and deliberately broken systems."""
 
+import contextlib
 import dataclasses
+import io
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 
 from drake_fxt.config import config_from_yaml_text
-from drake_fxt.run import simulate
+from drake_fxt.math.lyapunov import v1_decrease, v3_decrease
+from drake_fxt.run import RunResult, simulate
+from drake_fxt.verification.applicability import THEOREM1, THEOREM2, THEOREM3, why_not
 from drake_fxt.verification.bounds import (
     Rates,
     aux_rates,
@@ -22,6 +27,14 @@ from drake_fxt.verification.bounds import (
     tight_settling_time,
     tight_settling_time_quad,
 )
+from drake_fxt.verification.report import (
+    RULES,
+    decrease_figure,
+    measured_times,
+    render_markdown,
+    summary_lines,
+    verify,
+)
 from drake_fxt.verification.sampled import (
     aux_pointwise,
     fit_rates,
@@ -34,7 +47,14 @@ from drake_fxt.verification.sweeps import (
     aux_settling_time_exact,
     surface_settling_time,
 )
-from drake_fxt.verification.trajectory import DecreaseCheck, check_v1, check_v2, derivatives
+from drake_fxt.verification.trajectory import (
+    DecreaseCheck,
+    check_v1,
+    check_v2,
+    check_v3,
+    derivatives,
+    fd_relative_error,
+)
 
 
 # ---------------------------------------------------------------- bounds
@@ -157,10 +177,31 @@ def short():
 
 def test_v1_violations_are_attributed_to_saturation(short):
     res, d = short
-    s = check_v1(res, d).summary()
+    s = check_v1(res).summary()
     assert s["violation_fraction"] > 0
     assert s["attribution"]["|u - v| > U (saturated)"] == pytest.approx(1.0)
     assert s["fd_relative_error"] < 0.05
+
+
+def test_every_check_along_the_run_tests_every_sample(short):
+    # V1 used to test only the samples with V1 > 1e-14 (679 of 20001 on the paper run)
+    res, d = short
+    hbar = np.linalg.norm(res.signals["hbar"], axis=1)
+    assert np.any(0.5 * hbar ** 2 <= 1e-14)  # the run has settled samples
+    for c in (check_v1(res), check_v2(res), check_v3(res, d, 1e8, 0.42, 300.0)):
+        s = c.summary()
+        assert s["samples_tested"] == len(res.t)
+        assert s["violations"] == int(round(s["violation_fraction"] * len(res.t)))
+
+
+def test_v1_uses_the_logged_u_and_v(short):
+    # (24) at the logged hbar, u, v: the closed-loop rhs gives the same hbar_dot
+    res, d = short
+    n = res.config.n
+    V, Vdot = v1_decrease(res.signals["hbar"], d.xdot[:, 2 * n:3 * n])
+    c = check_v1(res)
+    np.testing.assert_allclose(c.V, V)
+    np.testing.assert_allclose(c.Vdot, Vdot, rtol=1e-6, atol=1e-9 * np.abs(Vdot).max())
 
 
 def test_v2_violations_are_attributed(short):
@@ -173,21 +214,66 @@ def test_v2_violations_are_attributed(short):
 
 def test_derivative_cross_check_catches_a_wrong_derivative(short):
     res, d = short
-    good = check_v1(res, d)
-    flipped = dataclasses.replace(d, xdot=-d.xdot)
-    bad = check_v1(res, flipped)
-    assert good.fd_rel_error < 0.05 < 1.0 < bad.fd_rel_error
+    good = check_v1(res)
+    assert good.fd_rel_error < 0.05 < 1.0 < fd_relative_error(good.t, good.V, -good.Vdot)
+    v3 = check_v3(res, d, 1e8, 0.42, 300.0)
+    flipped = check_v3(res, dataclasses.replace(d, xdot=-d.xdot, s_dot=-d.s_dot), 1e8, 0.42,
+                       300.0)
+    assert v3.fd_rel_error < 0.05 < 1.0 < flipped.fd_rel_error
 
 
 def test_decrease_check_counts_violations():
     t = np.linspace(0, 1, 5)
     c = DecreaseCheck("x", t, V=np.ones(5), Vdot=np.array([-2, -1, 0, -3, 1.0]),
-                      rhs=-np.ones(5), active=np.ones(5, bool),
+                      rhs=-np.ones(5),
                       causes={"odd": np.array([False, False, True, False, False])})
     s = c.summary()
-    assert s["violation_fraction"] == pytest.approx(0.4)
+    assert s["violation_fraction"] == pytest.approx(0.4) and s["violations"] == 2
     assert s["worst_margin"] == pytest.approx(2.0) and s["worst_margin_time"] == 1.0
     assert s["attribution"] == {"odd": 0.5, "unexplained": 0.5}
+
+
+def test_v3_by_hand():
+    s, s_dot = np.array([[1.0, -2.0]]), np.array([[0.5, 1.0]])
+    V, Vdot = v3_decrease(s, s_dot, theta_hat=[1.0], theta_hat_dot=[2.0], tau_hat=[0.5],
+                          tau_hat_dot=[3.0], theta_star=4.0, tau_star=2.5,
+                          M0=np.array([2.0, 4.0]), kd=5.0)
+    # V3 = (2*1 + 4*4)/2 + 3^2/2 + 2^2/(2*5); V3_dot = (2*0.5 - 4*2*1) - 3*2 - 2*3/5
+    assert V[0] == pytest.approx(9.0 + 4.5 + 0.4)
+    assert Vdot[0] == pytest.approx(-7.0 - 6.0 - 1.2)
+
+
+def test_v3_derivative_is_the_derivative_of_v3(rng):
+    # along a smooth synthetic path, V3_dot integrates to the change of V3
+    t = np.linspace(0.0, 1.0, 2001)
+    s = np.column_stack([np.sin(3 * t), np.cos(2 * t)])
+    s_dot = np.column_stack([3 * np.cos(3 * t), -2 * np.sin(2 * t)])
+    th, th_dot = t ** 2, 2 * t
+    ta, ta_dot = np.exp(-t), -np.exp(-t)
+    V, Vdot = v3_decrease(s, s_dot, th, th_dot, ta, ta_dot, 3.0, 0.4, np.array([2.0, 4.0]),
+                          15.0)
+    assert fd_relative_error(t, V, Vdot) < 1e-5
+
+
+def test_measured_T1_uses_the_metrics_settling_rule(paper_config):
+    # one rule, drake_fxt.metrics.settling_time: |x| strictly below the threshold
+    from drake_fxt.metrics import settling_time
+
+    t = np.linspace(0.0, 1.0, 11)
+    hbar = np.zeros((11, 2))
+    hbar[:, 0] = [5, 4, 3, 2, 1e-6, 1e-6, 1e-7, 1e-8, 0, 0, 0]
+    u = np.zeros((11, 2))
+    v = u.copy()
+    v[:3, 0] = 60.0  # saturated until t = 0.2
+    res = RunResult(config=paper_config, t=t, signals={"u": u, "v": v, "hbar": hbar},
+                    status="complete", reason=None, t_end=1.0, wall_time=0.0)
+    m = measured_times(res, None, {})
+    assert m["last_saturated_time"] == pytest.approx(0.2)
+    after = t >= 0.2
+    expected = settling_time(t[after], np.linalg.norm(hbar[after], axis=1), 1e-6) - 0.2
+    # |hbar| = 1e-6 exactly at t = 0.4, 0.5 is not below 1e-6: settled from t = 0.6
+    assert m["T1_hbar_below_1e-6_after_last_saturation"] == pytest.approx(expected)
+    assert expected == pytest.approx(0.4)
 
 
 # ---------------------------------------------------------------- sweeps
@@ -213,19 +299,183 @@ def test_aux_without_fast_term_is_not_fixed_time(P):
 
 
 # ---------------------------------------------------------------- report
-def test_verify_cli_on_a_short_run(tmp_path, short):
+_EQ_REF = re.compile(r"\(\d+\)|\(\d+\)[–-]\(\d+\)|\(\d+[–-]\d+\)")
+_NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?:e[+-]?\d+)?(?![\w.])")
+
+
+def _numbers(text: str) -> set[str]:
+    """The numbers of a text, equation references such as (25) or (29)-(30) left out."""
+    return set(_NUMBER.findall(_EQ_REF.sub(" ", text)))
+
+
+def unquoted_verdict_numbers(md: str) -> dict[str, set[str]]:
+    """For each verdict line of verification.md, the numbers it quotes that no table of its
+    section holds (tables: every line starting with '|')."""
+    missing: dict[str, set[str]] = {}
+    for section in md.split("\n## ")[1:]:
+        lines = section.splitlines()
+        table = set().union(*(_numbers(x) for x in lines if x.startswith("|")))
+        for x in lines:
+            if x.startswith("**Verdict"):
+                lost = _numbers(x) - table
+                if lost:
+                    missing[x[:60]] = lost
+    return missing
+
+
+@pytest.fixture(scope="module")
+def short_report(short, tmp_path_factory):
+    res, _ = short
+    out = tmp_path_factory.mktemp("ver")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rep = verify(res, out, n_samples=2000, sweep_points=1, progress=True)
+    return res, rep, out, err.getvalue()
+
+
+def test_every_number_a_verdict_quotes_is_in_its_sections_table(short_report):
+    _, rep, out, _ = short_report
+    md = (out / "verification.md").read_text()
+    n_verdicts = md.count("**Verdict")
+    assert n_verdicts == len(rep["verdicts"]) == len(RULES)
+    for sec in range(1, 6):  # every section has a verdict, and a rule with it
+        body = md.split(f"\n## {sec}. ")[1].split("\n## ")[0]
+        assert "**Verdict" in body and "Rule: " in body
+    assert unquoted_verdict_numbers(md) == {}
+    # the checker finds a quoted number that is not in the table: the old T3 verdict
+    bad = md.replace("**Verdict T3 (55): pass.**",
+                     "**Verdict T3 (55): pass.** the smallest T3 over δ is 47.03 s;")
+    assert list(unquoted_verdict_numbers(bad).values()) == [{"47.03"}]
+
+
+def test_T3_infimum_is_the_limit_at_delta_one_and_in_the_table(short_report):
+    _, rep, out, _ = short_report
+    t3 = rep["bounds"]["T3"]
+    inf = t3["infimum_over_delta"]
+    # T3 is proportional to 1/delta: the infimum over (0, 1) is delta * T3(delta), not attained
+    for dl, row in t3["by_delta"].items():
+        assert row["bound"] == pytest.approx(inf / float(dl))
+        assert row["bound"] > inf
+    md = (out / "verification.md").read_text()
+    row = next(x for x in md.splitlines() if x.startswith("| δ → 1"))
+    assert "not attained" in row and f"| {inf:.4g} |" in row and "| ∞ |" in row
+    verdict = next(x for x in md.splitlines() if x.startswith("**Verdict T3"))
+    assert f"{inf:.4g} s" in verdict and "not attained" in verdict
+
+
+def test_verdicts_follow_their_rules(short_report):
+    res, rep, _, _ = short_report
+    v = {x["check"]: x for x in rep["verdicts"]}
+    assert {x["status"] for x in rep["verdicts"]} <= {"pass", "fail", "not applicable"}
+    # U = 0 and the run saturates: the assumption |u - v| <= U fails
+    assert v["|u − v| ≤ U (2)"]["status"] == "fail"
+    # (37) with phi fails on samples inside |S1| <= mu; with the proof's Sig it holds
+    assert v["V2 (37) on samples, φ (29)-(30)"]["status"] == "fail"
+    assert v["V2 (37) on samples, Sig (34)"]["status"] == "pass"
+    b = rep["bounds"]["T1"]
+    sup = max(rep["sweep"]["aux"]["drake"])
+    assert (v["T1 (25)"]["status"] == "pass") == (sup <= min(b["printed"], b["corrected"],
+                                                             b["tight"]))
+    traj = rep["decrease_trajectory"][0]
+    assert v["V1 (28) along the run"]["status"] == (
+        "pass" if traj["attribution"].get("unexplained", 0) == 0 else "fail")
+
+
+def test_summary_has_one_line_per_check(short_report):
+    _, rep, _, _ = short_report
+    lines = summary_lines(rep)
+    assert len(lines) == 1 + len(rep["verdicts"])
+    n_fail = sum(x["status"] == "fail" for x in rep["verdicts"])
+    assert f"{n_fail} fail" in lines[0]
+    for line, x in zip(lines[1:], rep["verdicts"], strict=True):
+        assert x["check"] in line and f"  {x['status']}  " in line and x["key"] in line
+
+
+def _drawn(ax):
+    out = {}
+    for ln in ax.get_lines():
+        y = np.asarray(ln.get_ydata(), float)
+        if not ln.get_label().startswith("_"):
+            out[ln.get_label()] = y[np.isfinite(y)]
+    return out
+
+
+def test_decrease_figures_draw_every_legend_entry_inside_the_frame(short):
+    res, d = short
+    # V3 with a large theta*: V3 ~ 1e16 and the rhs > 0 everywhere (F dominates), the case
+    # where the old figure showed no curve and a legend entry without a line
+    checks = (check_v1(res), check_v2(res), check_v3(res, d, 1.4e8, 0.42, 270.0))
+    assert np.all(checks[2].rhs > 0) and checks[2].V.max() > 1e15
+    for c in checks:
+        fig = decrease_figure(c)
+        for ax in fig.axes:
+            drawn = _drawn(ax)
+            legend = ax.get_legend()
+            assert legend is not None
+            assert [t.get_text() for t in legend.get_texts()] == list(drawn)
+            lo, hi = ax.get_ylim()
+            for label, y in drawn.items():
+                assert y.size > 0, label
+                assert lo <= y.min() and y.max() <= hi, label
+        # V is not on the frame: its extremes stay inside the axes in display coordinates
+        a0 = fig.axes[0]
+        y = _drawn(a0)["V"]
+        frac = a0.transAxes.inverted().transform(
+            a0.transData.transform(np.column_stack([[c.t[0], c.t[0]], [y.min(), y.max()]])))
+        assert np.all((frac[:, 1] > 0.02) & (frac[:, 1] < 0.98))
+        assert "symlog" in fig.axes[1].get_ylabel() and fig.axes[1].get_yscale() == "symlog"
+
+
+def test_verify_progress_lines_on_stderr(short_report):
+    _, rep, _, err = short_report
+    lines = err.strip().splitlines()
+    assert len(lines) == 8 == len(rep["durations_s"])
+    for k, (line, label) in enumerate(zip(lines, rep["durations_s"], strict=True), 1):
+        assert line.startswith(f"verify [{k}/8] {label} ... ")
+        assert re.search(r"\.\.\. \d+\.\d s$", line), line
+
+
+def _without(res, *names):
+    return dataclasses.replace(res, signals={k: v for k, v in res.signals.items()
+                                             if k not in names})
+
+
+def test_verify_reports_absent_signals_as_not_applicable(short):
+    res, _ = short
+    rep = verify(_without(res, "hbar", "theta_hat", "tau_hat"), n_samples=200, sweep_points=1)
+    v = {x["check"]: x for x in rep["verdicts"]}
+    assert v["V1 (28) along the run"]["status"] == "not applicable"
+    assert v["V1 (28) along the run"]["key"] == "hbar absent"
+    for check in ("V3 (52) along the run", "T3 (55)", "RBF fit: θ*, ε* (14)"):
+        assert v[check]["status"] == "not applicable"
+        assert v[check]["key"] == "hbar, theta_hat, tau_hat absent"
+    # V2 reads no hbar except as a cause of violations, which then is not listed
+    assert v["V2 (37) along the run"]["status"] == "pass"
+    assert "hbar != 0" not in rep["decrease_trajectory"][1]["attribution"]
+    assert "T1_hbar_below_1e-6_after_last_saturation" not in rep["measured"]
+    md = render_markdown(rep)
+    assert "not applicable: hbar absent" in md
+    assert unquoted_verdict_numbers(md) == {}
+
+
+def test_verify_cli_on_a_short_run(tmp_path, capsys):
     from drake_fxt.cli import main
 
     run = tmp_path / "run"
     cfg = tmp_path / "short.yaml"
     cfg.write_text("scenario:\n  t_final: 1.0\n")
     assert main(["simulate", "--config", str(cfg), "--out", str(run), "--quiet"]) == 0
+    capsys.readouterr()
     out = tmp_path / "ver"
     assert main(["verify", "--run", str(run), "--out", str(out), "--samples", "2000",
                  "--sweep-points", "1"]) == 0
+    std = capsys.readouterr()
+    assert "verify [8/8] figures and report" in std.err
+    assert std.out.startswith(f"verify: {len(RULES)} checks: ")
+    assert all(f"{k}. {check}" in std.out for check, (k, _) in RULES.items())
     rep = json.loads((out / "verification.json").read_text())
     assert set(rep) >= {"bounds", "decrease_trajectory", "decrease_sampled", "lp",
-                        "assumptions", "sweep", "measured"}
+                        "assumptions", "sweep", "measured", "verdicts"}
     assert rep["bounds"]["T1"]["corrected"] == pytest.approx(0.7452, abs=1e-4)
     assert rep["assumptions"]["rbf_fit"]["theta_star"] > 0
     md = (out / "verification.md").read_text()
@@ -256,13 +506,52 @@ def test_full_sweeps_level_off_below_the_tight_bounds(P):
     assert surf[-1] - surf[-5] < 0.05 * surf[-1]
 
 
-def test_verify_refuses_baselines_ablations_and_mismatch(tmp_path, capsys):
+def test_verify_runs_on_a_baseline(tmp_path, capsys):
     from drake_fxt.cli import main
 
-    for text, what in [("controller:\n  kind: pd_gravity\n", "controller.kind"),
-                       ("controller:\n  ablation: {adaptation: false}\n", "adaptation"),
-                       ("scenario:\n  plant_mismatch: {payload_mass: 1.0}\n", "plant_mismatch")]:
-        cfg = tmp_path / "c.yaml"
-        cfg.write_text(text)
-        assert main(["verify", "--config", str(cfg)]) == 2
-        assert what in capsys.readouterr().err
+    run, out = tmp_path / "run", tmp_path / "ver"
+    cfg = tmp_path / "ct.yaml"
+    cfg.write_text("controller:\n  kind: computed_torque\nscenario:\n  t_final: 0.2\n")
+    assert main(["simulate", "--config", str(cfg), "--out", str(run), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["verify", "--run", str(run), "--out", str(out), "--samples", "200",
+                 "--sweep-points", "1", "--quiet"]) == 0
+    std = capsys.readouterr()  # --quiet: no progress, no summary
+    assert std.err == "" and std.out.strip() == f"verification: {out}/verification.md"
+    rep = json.loads((out / "verification.json").read_text())
+    v = {x["check"]: x for x in rep["verdicts"]}
+    expected = {"V1 (28) along the run": "hbar absent", "V2 (37) along the run": "S1, s absent",
+                "V3 (52) along the run": "hbar, theta_hat, tau_hat absent",
+                "T3 (55)": "hbar, theta_hat, tau_hat absent",
+                "RBF fit: θ*, ε* (14)": "hbar, theta_hat, tau_hat absent"}
+    for check, reason in expected.items():
+        assert v[check]["status"] == "not applicable" and v[check]["key"] == reason, check
+    # the checks of the paper controller's gains, which read no run, still apply
+    for check in ("T1 (25)", "V1 (28) on samples, u = v", "fixed time: auxiliary (24)",
+                  "|u − v| ≤ U (2)"):
+        assert v[check]["status"] in ("pass", "fail"), check
+    md = (out / "verification.md").read_text()
+    assert md.count("**Verdict") == len(RULES)
+    assert "not applicable: hbar absent" in md
+    assert unquoted_verdict_numbers(md) == {}
+    assert [f for f in rep["figures"] if f.startswith("fig_decrease")] == []
+
+
+@pytest.mark.parametrize("text, kwargs, reason", [
+    ("controller:\n  ablation: {adaptation: false}\n", {"ablations": THEOREM3},
+     "controller.ablation.adaptation off"),
+    ("controller:\n  ablation: {fixed_time_surface: false}\n", {"ablations": THEOREM2},
+     "controller.ablation.fixed_time_surface off"),
+    ("controller:\n  ablation: {fixed_time_surface: false}\n", {"ablations": THEOREM1}, None),
+    ("controller:\n  kind: pd_gravity\n", {"paper_run": True},
+     "controller.kind is 'pd_gravity', not the paper controller"),
+    ("scenario:\n  plant_mismatch: {payload_mass: 0.1}\n", {"nominal_arm": True},
+     "scenario.plant_mismatch is set, and the check uses the nominal arm's closed form"),
+    ("scenario:\n  plant_mismatch: {payload_mass: 0.1}\n", {"paper_run": True}, None),
+])
+def test_why_a_check_does_not_apply(text, kwargs, reason):
+    cfg = config_from_yaml_text(text)
+    assert why_not(cfg, **kwargs) == reason
+    # absent signals come first
+    assert why_not(cfg, {"u", "v"}, ("hbar", "u", "theta_hat"), **kwargs) == (
+        "hbar, theta_hat absent")

@@ -23,6 +23,14 @@ from scipy.integrate import quad
 
 from ..math.control import ControlParams
 
+#: Violations smaller than this (relative to |V_dot| + |rhs|) are rounding.
+REL_TOL = 1e-9
+
+
+def violates(Vdot: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Mask of ``V_dot > rhs`` beyond rounding (:data:`REL_TOL`): the inequality fails there."""
+    return Vdot - rhs > REL_TOL * (np.abs(Vdot) + np.abs(rhs)) + 1e-300
+
 
 def _check_exponents(a: float, b: float) -> None:
     if not (a > 1.0 > b > 0.0):
@@ -172,6 +180,11 @@ class Theorem3Constants:
     def _three(self) -> float:
         return 3.0 ** (1.0 - self.a)
 
+    def rhs(self, V: np.ndarray) -> np.ndarray:
+        """The right-hand side of (52): ``-alpha V3^a - D V3^b + F``."""
+        V = np.maximum(np.asarray(V, float), 0.0)
+        return -self.alpha * V ** self.a - self.D * V ** self.b + self.F
+
 
 def theorem3_constants(P: ControlParams, theta_star: float, tau_star: float,
                        eps_star: float, n_networks: int = 1) -> Theorem3Constants:
@@ -212,6 +225,19 @@ def theorem3_bound(k: Theorem3Constants, delta: float) -> float:
     return lemma1_bound(k.alpha * delta, k.D * delta, k.a, k.b)
 
 
+def theorem3_infimum(k: Theorem3Constants) -> float:
+    """``inf`` of T3 (55) over ``delta`` in (0, 1): its limit as ``delta -> 1``.
+
+    T3 is proportional to ``1/delta``, so the infimum is the bound at
+    ``delta = 1``; it is not attained, because the residual set (54) grows
+    without bound as ``delta -> 1`` (:func:`theorem3_residual`).  Infinite if
+    C or D <= 0.
+    """
+    if k.C <= 0 or k.D <= 0:
+        return math.inf
+    return lemma1_bound(k.alpha, k.D, k.a, k.b)
+
+
 def theorem3_residual(k: Theorem3Constants, delta: float) -> float:
     """The residual set (54).
 
@@ -223,14 +249,21 @@ def theorem3_residual(k: Theorem3Constants, delta: float) -> float:
                (k.F / (k.D * (1 - delta))) ** (1 / k.b))
 
 
-def theorem_bounds(P: ControlParams) -> dict[str, dict[str, float]]:
-    """T1 (25) and T2 (31): printed, corrected (Lemma 1) and tight, in seconds."""
+def t1_bounds(P: ControlParams) -> dict[str, float | dict[str, float]]:
+    """T1 (25): printed, corrected (Lemma 1) and tight, in seconds, and the rates of (28)."""
+    r1p, r1 = aux_rates(P, printed=True), aux_rates(P)
+    return {"printed": r1p.lemma1, "corrected": r1.lemma1, "tight": r1.tight, "rates": asdict(r1)}
+
+
+def t2_bounds(P: ControlParams) -> dict[str, float | dict[str, float] | list[float]]:
+    """T2 (31) = T1 + the surface part: printed, corrected and tight, and the rates of (37)."""
     r1p, r1 = aux_rates(P, printed=True), aux_rates(P)
     r2p, r2 = surface_rates(P, printed=True), surface_rates(P)
-    return {
-        "T1": {"printed": r1p.lemma1, "corrected": r1.lemma1, "tight": r1.tight,
-               "rates": asdict(r1)},
-        "T2": {"printed": r1p.lemma1 + r2p.lemma1, "corrected": r1.lemma1 + r2.lemma1,
-               "tight": r1.tight + r2.tight, "rates": asdict(r2),
-               "h_lower_bound": h_lower_bound(P).tolist()},
-    }
+    return {"printed": r1p.lemma1 + r2p.lemma1, "corrected": r1.lemma1 + r2.lemma1,
+            "tight": r1.tight + r2.tight, "rates": asdict(r2),
+            "h_lower_bound": h_lower_bound(P).tolist()}
+
+
+def theorem_bounds(P: ControlParams) -> dict[str, dict]:
+    """T1 (25) and T2 (31): :func:`t1_bounds` and :func:`t2_bounds`."""
+    return {"T1": t1_bounds(P), "T2": t2_bounds(P)}

@@ -1,358 +1,847 @@
-"""``verify(run) -> report``: every check of the verification, written as json, md and plots."""
+"""``verify(run) -> report``: every check of the verification, written as json, md and plots.
+
+Every check ends in a verdict: ``pass`` or ``fail`` by the rule printed with
+it, or ``not applicable`` with the reason (:mod:`.applicability`), for
+example a signal the run's controller does not have.  :func:`summary_lines`
+gives one line per verdict; every number a verdict quotes is in the table of
+its section of ``verification.md``.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import fields
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..io import write_figure, write_json, write_text  # noqa: E402
-from ..run import RunResult  # noqa: E402
-from .assumptions import estimate_constants, saturation_defect  # noqa: E402
-from .bounds import (  # noqa: E402
+from ..io import write_figure, write_json, write_text
+from ..metrics import settling_time
+from ..run import RunResult
+from .applicability import THEOREM1, THEOREM2, THEOREM3, why_not
+from .assumptions import estimate_constants, saturation_defect
+from .bounds import (
+    Rates,
     aux_rates,
+    surface_rates,
+    t1_bounds,
+    t2_bounds,
     theorem3_bound,
     theorem3_constants,
+    theorem3_infimum,
     theorem3_residual,
-    theorem_bounds,
 )
-from .sampled import (  # noqa: E402
+from .sampled import (
+    PointwiseCheck,
     aux_pointwise,
     fit_rates,
     sample_hbar,
     surface_pointwise,
     surface_samples,
 )
-from .sweeps import sweep  # noqa: E402
-from .trajectory import DecreaseCheck, check_v1, check_v2, check_v3, derivatives  # noqa: E402
+from .sweeps import aux_sweep, surface_sweep
+from .trajectory import (
+    STATE_SIGNALS,
+    V1_SIGNALS,
+    V2_SIGNALS,
+    DecreaseCheck,
+    check_v1,
+    check_v2,
+    check_v3,
+    derivatives,
+)
 
+#: The values of delta of the T3 table.
 DELTAS = (0.1, 0.3, 0.5, 0.7, 0.9)
+#: Above this FD error (:func:`~.trajectory.fd_relative_error`) a V_dot is not
+#: the derivative of V, and the decrease check along the run fails.
+FD_LIMIT = 0.05
+#: The RBF fit identifies theta* and eps* when each varies across the fitting
+#: sets by at most this factor.
+FIT_SPREAD = 2.0
+#: ||hbar|| below this counts as settled for the T1 measured on the run.
+HBAR_SETTLED = 1e-6
+#: Largest |u - v| that counts as "not saturated".
+SAT_TOL = 1e-12
+PASS, FAIL, NA = "pass", "fail", "not applicable"
+_NA = "not_applicable"
+
+#: The checks and their rules, in report order: (section, check, rule).
+RULES: dict[str, tuple[int, str]] = {
+    "T1 (25)": (1, "pass when every measured settling time is at most each bound of the row "
+                   "(printed, corrected, tight)"),
+    "T2 (31)": (1, "pass when the measured settling time is at most each bound of the row"),
+    "T3 (55)": (1, "pass when, for every δ of the table, V3 stays in the residual set (54) "
+                   "from a time no later than T3(δ), or the run ends before T3(δ)"),
+    "V1 (28) along the run": (2, "pass when every violation has a listed cause (an "
+                                 f"assumption of the inequality fails there) and the FD error "
+                                 f"is below {FD_LIMIT:g}"),
+    "V2 (37) along the run": (2, "the same rule"),
+    "V3 (52) along the run": (2, "the same rule; (52) lists no cause, so every violation "
+                                 "fails it"),
+    "V1 (28) on samples, u = v": (3, "pass when no sample violates the inequality"),
+    "V2 (37) on samples, φ (29)-(30)": (3, "the same rule"),
+    "V2 (37) on samples, Sig (34)": (3, "the same rule"),
+    "|u − v| ≤ U (2)": (4, "pass when no sample has ‖u − v‖ > U"),
+    "RBF fit: θ*, ε* (14)": (4, f"pass when θ* and ε* each vary by at most a factor "
+                                f"{FIT_SPREAD:g} across the fitting sets (one run identifies "
+                                "them)"),
+    "fixed time: auxiliary (24)": (5, "pass when the largest settling time of the sweep is "
+                                      "at most the tight T1"),
+    "fixed time: surface (29)": (5, "pass when the largest settling time of the sweep, with φ "
+                                    "and with Sig, is at most the tight surface part of T2"),
+}
 
 
-def settle_time(t: np.ndarray, x: np.ndarray, tol: float, after: float = 0.0) -> float | None:
-    """First time >= ``after`` from which ``x <= tol`` holds to the end, else None."""
-    ok = (x <= tol) | (t < after)
-    if not ok[-1]:
-        return None
-    bad = np.flatnonzero(~ok)
-    return float(max(t[bad[-1] + 1], after)) if bad.size else float(max(t[0], after))
-
-
-def measured_times(res: RunResult, v3: DecreaseCheck, residuals: dict[float, float]
-                   ) -> dict[str, Any]:
-    """Settling times read off the run for T1, T2 and T3."""
-    sg = res.signals
-    t = res.t
-    sat = np.any(np.abs(sg["u"] - sg["v"]) > 1e-12, axis=1)
-    t_sat_end = float(t[np.flatnonzero(sat)[-1]]) if sat.any() else 0.0
-    hb = np.linalg.norm(sg["hbar"], axis=1)
-    t1 = settle_time(t, hb, 1e-6, after=t_sat_end)
-    S1 = np.linalg.norm(sg["S1"], axis=1)
-    return {
-        "last_saturated_time": t_sat_end,
-        "T1_hbar_below_1e-6_after_last_saturation": None if t1 is None else t1 - t_sat_end,
-        "S1_norm_below_0.05": settle_time(t, S1, 0.05),
-        "S1_norm_min_after_5s": float(S1[t >= 5].min()) if np.any(t >= 5) else None,
-        "T3_V3_in_residual_set": {str(dl): settle_time(t, v3.V, r) for dl, r in
-                                  residuals.items()},
-    }
-
-
-def _plot_decrease(check: DecreaseCheck, path: Path) -> None:
-    fig, (a0, a1) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    a0.semilogy(check.t, np.maximum(check.V, 1e-300), "C0")
-    a0.set_ylabel("V")
-    a0.set_title(f"{check.name}: V, -V_dot and -rhs")
-    a0.set_ylim(bottom=max(np.nanmax(check.V) * 1e-16, 1e-300) if np.any(check.V > 0) else None)
-    pos = np.where(check.active, -check.Vdot, np.nan)
-    a1.semilogy(check.t, np.where(pos > 0, pos, np.nan), "C0", lw=1, label="-V_dot (where > 0)")
-    a1.semilogy(check.t, np.where(-check.rhs > 0, -check.rhs, np.nan), "k--", lw=1,
-                label="-rhs (where > 0)")
-    bad = check.violated
-    if bad.any():
-        a1.plot(check.t[bad], np.maximum(np.abs(check.Vdot[bad]), 1e-300), "r.", ms=2,
-                label="violation")
-    a1.set_xlabel("t (s)")
-    a1.legend(loc="upper right", fontsize=8)
-    for ax in (a0, a1):
-        ax.grid(True, alpha=0.3)
-    try:
-        write_figure(path, fig)
-    finally:
-        plt.close(fig)
-
-
-def _plot_sweep(sw: dict[str, Any], bounds: dict[str, Any], path: Path) -> None:
-    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4))
-    a = sw["aux"]
-    a0.semilogx(a["x0"], a["drake"], "o-", label="measured (Drake)")
-    a0.semilogx(a["x0"], a["exact"], "x", label="exact (quadrature)")
-    for key, style in (("printed", "r--"), ("corrected", "m-."), ("tight", "g:")):
-        a0.axhline(bounds["T1"][key], ls=style[1:], color=style[0], label=f"T1 {key}")
-    a0.set_xlabel("|hbar(0)|")
-    a0.set_ylabel(f"time to |hbar_i| <= {a['tol']:g} |d_i| (s)")
-    a0.set_title("Auxiliary system (24), u = v")
-    s = sw["surface"]
-    a1.semilogx(s["x0"], s["phi"], "o-", label="measured, phi (29)-(30)")
-    a1.semilogx(s["x0"], s["sig"], "s-", label="measured, Sig (34)")
-    t2 = bounds["T2"]
-    for key, style in (("printed", "r--"), ("corrected", "m-."), ("tight", "g:")):
-        a1.axhline(t2[key] - bounds["T1"][key], ls=style[1:], color=style[0],
-                   label=f"T2 - T1 {key}")
-    a1.set_xlabel("|S1(0)|")
-    a1.set_ylabel(f"time to ||S1|| <= {s['tol']:g} (s)")
-    a1.set_title("S1 on the surface s = 0, hbar = 0")
-    for ax in (a0, a1):
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    try:
-        write_figure(path, fig)
-    finally:
-        plt.close(fig)
-
-
-def _plot_t3(deltas: np.ndarray, T3: np.ndarray, horizon: float, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.semilogy(deltas, T3, "C0")
-    ax.axhline(horizon, color="r", ls="--", label=f"horizon {horizon:g} s")
-    ax.set_xlabel("delta")
-    ax.set_ylabel("T3 bound (55) (s)")
-    ax.set_title("T3 as a function of delta, with estimated theta*, eps*")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    try:
-        write_figure(path, fig)
-    finally:
-        plt.close(fig)
-
-
-def check_verifiable(cfg: Any) -> None:
-    """Raise ValueError unless the run is the paper controller, whole, on the nominal arm.
-
-    The checks rebuild derivatives from the paper's equations and the paper's
-    closed-form plant (:mod:`drake_fxt.reference`), so they do not apply to
-    baselines, ablations or a mismatched plant.
-    """
-    c, pm = cfg.controller, cfg.scenario.plant_mismatch
-    if c.kind != "paper":
-        raise ValueError(f"controller.kind is {c.kind!r}: verify checks the paper controller's "
-                         "theorems and needs kind 'paper'")
-    off = [f.name for f in fields(c.ablation) if not getattr(c.ablation, f.name)]
-    if off:
-        raise ValueError(f"controller.ablation has {', '.join(off)} switched off: verify needs "
-                         "the whole paper controller")
-    if list(pm.link_mass_scale) != [1.0, 1.0] or pm.payload_mass != 0.0:
-        raise ValueError("scenario.plant_mismatch is set: verify needs the nominal arm, whose "
-                         "closed form its derivatives use")
-
-
-def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_000,
-           sweep_points: int = 2, fit_stride: int = 10, seed: int = 0) -> dict[str, Any]:
-    """Run every check on ``res``; write the report into ``out_dir`` if given."""
-    check_verifiable(res.config)
-    cfg = res.config
-    P = cfg.controller.params()
-    rng = np.random.default_rng(seed)
-    d = derivatives(res)
-
-    # 4. assumptions first: theta*, eps* feed T3 and V3
-    est = estimate_constants(res, d, stride=fit_stride)
-    tau_star = float(abs(cfg.scenario.disturbance_amplitude) * math.sqrt(P.n))
-    k3 = theorem3_constants(P, est["theta_star"], tau_star, est["eps_star"], n_networks=P.n)
-
-    # 1. bounds
-    bounds = theorem_bounds(P)
-    deltas = np.linspace(0.02, 0.98, 49)
-    T3 = np.array([theorem3_bound(k3, dl) for dl in deltas])
-    residuals = {dl: theorem3_residual(k3, dl) for dl in DELTAS}
-    bounds["T3"] = {"C": k3.C, "D": k3.D, "F": k3.F, "alpha": k3.alpha,
-                    "by_delta": {str(dl): {"bound": theorem3_bound(k3, dl),
-                                           "residual_V3": residuals[dl]} for dl in DELTAS},
-                    "min_over_delta": float(np.min(T3)),
-                    "tau_star": tau_star, "theta_star": est["theta_star"],
-                    "eps_star": est["eps_star"]}
-
-    # 2. decrease along the trajectory
-    c1, c2 = check_v1(res, d), check_v2(res)
-    c3 = check_v3(res, d, est["theta_star"], tau_star, est["eps_star"])
-    measured = measured_times(res, c3, residuals)
-
-    # 3. sampled states and the LP
-    hb = sample_hbar(rng, n_samples, P.n, box=10.0)
-    p1 = aux_pointwise(P, hb)
-    ts, S1s = surface_samples(P, rng, n_samples, t_max=cfg.scenario.t_final)
-    p2_phi, p2_sig = surface_pointwise(P, ts, S1s), surface_pointwise(P, ts, S1s, proof_form=True)
-    r1 = aux_rates(P)
-    lp1 = fit_rates(p1.V, p1.Vdot, r1.a, r1.b, ref=(r1.alpha, r1.beta))
-    a2 = (P.m2 + P.n2) / (2 * P.n2)
-    b2 = (P.p2 + P.q2) / (2 * P.q2)
-    lp2_phi = fit_rates(p2_phi.V, p2_phi.Vdot, a2, b2, ref=(bounds["T2"]["rates"]["alpha"],
-                                                             bounds["T2"]["rates"]["beta"]))
-    lp2_sig = fit_rates(p2_sig.V, p2_sig.Vdot, a2, b2, ref=(bounds["T2"]["rates"]["alpha"],
-                                                             bounds["T2"]["rates"]["beta"]))
-
-    # 5. fixed time, shown
-    sw = sweep(P, points_per_decade=sweep_points)
-
-    report = {
-        "run": {"status": res.status, "t_end": res.t_end, "samples": int(len(res.t))},
-        "bounds": bounds, "measured": measured,
-        "decrease_trajectory": [c.summary() for c in (c1, c2, c3)],
-        "decrease_sampled": {"V1": p1.summary(), "V2_phi": p2_phi.summary(),
-                             "V2_sig": p2_sig.summary(),
-                             "sample_set": {"n": n_samples, "hbar_box": 10.0,
-                                            "S1_magnitudes": [1e-6, 5.0],
-                                            "t": [0.0, cfg.scenario.t_final]}},
-        "lp": {"V1": {**lp1, "paper_alpha": r1.alpha, "paper_beta": r1.beta,
-                      "paper_tight_bound": r1.tight},
-               "V2_phi": lp2_phi, "V2_sig": lp2_sig},
-        "assumptions": {"saturation": saturation_defect(res), "rbf_fit": est},
-        "sweep": sw,
-    }
-    if out_dir is not None:
-        out = Path(out_dir)
-        files = []
-        for c in (c1, c2, c3):
-            name = f"fig_decrease_{c.name.split(':')[0]}.png"
-            _plot_decrease(c, out / name)
-            files.append(name)
-        _plot_sweep(sw, bounds, out / "fig_fixed_time_sweep.png")
-        _plot_t3(deltas, T3, cfg.scenario.t_final, out / "fig_T3_delta.png")
-        files += ["fig_fixed_time_sweep.png", "fig_T3_delta.png"]
-        report["figures"] = files
-        write_json(out / "verification.json", report)
-        write_text(out / "verification.md", render_markdown(report))
-    return report
-
-
+# ---------------------------------------------------------------- formatting
 def _f(x: Any, nd: int = 4) -> str:
+    """A number as every table and verdict prints it (4 significant digits)."""
     if x is None:
         return "—"
     if isinstance(x, float):
+        if math.isnan(x):
+            return "—"
         if math.isinf(x):
-            return "∞"
+            return "∞" if x > 0 else "−∞"
         return f"{x:.{nd}g}"
     return str(x)
 
 
-def render_markdown(r: dict[str, Any]) -> str:
-    """A readable report: tables and a plain verdict per check."""
-    b, m = r["bounds"], r["measured"]
-    sw = r["sweep"]
-    aux_sup = max(sw["aux"]["drake"])
-    surf_sup = max(sw["surface"]["phi"])
-    lines = ["# Verification of the paper's Lyapunov inequalities and settling-time bounds", "",
-             f"Run: status `{r['run']['status']}`, {r['run']['samples']} samples to "
-             f"t = {r['run']['t_end']:g} s. Every number below is computed by "
-             "`drake_fxt.verification`.", "",
-             "## 1. Settling-time bounds (s)", "",
-             "| bound | printed | corrected | tight | measured |", "|---|---|---|---|---|",
-             f"| T1 (25) | {_f(b['T1']['printed'])} | {_f(b['T1']['corrected'])} | "
-             f"{_f(b['T1']['tight'])} | {_f(aux_sup)} (sweep sup); "
-             f"{_f(m['T1_hbar_below_1e-6_after_last_saturation'])} after the last saturation |",
-             f"| T2 (31) | {_f(b['T2']['printed'])} | {_f(b['T2']['corrected'])} | "
-             f"{_f(b['T2']['tight'])} | {_f(aux_sup + surf_sup)} (T1 + surface sweep sup) |"]
+def _pct(frac: float) -> str:
+    return f"{100 * frac:.2f}"
+
+
+def _count(k: int, frac: float) -> str:
+    return f"{k} ({_pct(frac)} %)"
+
+
+def _verdict(check: str, status: str, key: str, detail: str) -> dict[str, Any]:
+    section, rule = RULES[check]
+    return {"section": section, "check": check, "status": status, "key": key,
+            "detail": detail, "rule": rule}
+
+
+def _not_applicable(check: str, reason: str) -> dict[str, Any]:
+    return _verdict(check, NA, reason, reason)
+
+
+# ---------------------------------------------------------------- progress
+class _Progress:
+    """One line per step on stderr: its number, what it does, and how long it took."""
+
+    def __init__(self, enabled: bool, total: int) -> None:
+        self.enabled, self.total, self.k = enabled, total, 0
+        self.durations: dict[str, float] = {}
+
+    @contextmanager
+    def step(self, label: str, skip: str | None = None) -> Iterator[None]:
+        """Time the body; with ``skip`` print the reason instead (the body should do nothing)."""
+        self.k += 1
+        if self.enabled:
+            print(f"verify [{self.k}/{self.total}] {label} ...", end="", file=sys.stderr,
+                  flush=True)
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            dt = time.perf_counter() - t0
+            self.durations[label] = dt
+            if self.enabled:
+                print(f" not applicable: {skip}" if skip else f" {dt:.1f} s", file=sys.stderr,
+                      flush=True)
+
+
+# ---------------------------------------------------------------- measured times
+def measured_times(res: RunResult, v3: DecreaseCheck | None,
+                   residuals: dict[float, float]) -> dict[str, Any]:
+    """Settling times read off the run, by :func:`drake_fxt.metrics.settling_time`.
+
+    T1: from the last saturated sample, the time until ``||hbar||`` stays below
+    :data:`HBAR_SETTLED` (only then does (24) run with u = v, as (28) assumes).
+    T3: for each delta, the time from which V3 stays in the residual set (54).
+    A key is absent when the run lacks the signal it needs.
+    """
+    sg, t = res.signals, res.t
+    sat = np.any(np.abs(sg["u"] - sg["v"]) > SAT_TOL, axis=1)
+    t_sat_end = float(t[np.flatnonzero(sat)[-1]]) if sat.any() else float(t[0])
+    out: dict[str, Any] = {"last_saturated_time": t_sat_end}
+    if "hbar" in sg:
+        after = t >= t_sat_end
+        t1 = settling_time(t[after], np.linalg.norm(sg["hbar"][after], axis=1), HBAR_SETTLED)
+        out["T1_hbar_below_1e-6_after_last_saturation"] = None if t1 is None else t1 - t_sat_end
+    if "S1" in sg:
+        S1 = np.linalg.norm(sg["S1"], axis=1)
+        out["S1_norm_below_0.05"] = settling_time(t, S1, 0.05)
+        out["S1_norm_min_after_5s"] = float(S1[t >= 5].min()) if np.any(t >= 5) else None
+    if v3 is not None:
+        out["T3_V3_in_residual_set"] = {str(dl): settling_time(t, v3.V, r)
+                                        for dl, r in residuals.items()}
+    return out
+
+
+# ---------------------------------------------------------------- figures
+def decrease_figure(check: DecreaseCheck) -> Any:
+    """V (log) above, V_dot and the rhs (symlog) below, violations marked; a Figure.
+
+    The log axis of V is limited to the data, so a nearly constant V is a line
+    inside the frame; the symlog axis shows both signs of V_dot and the rhs over
+    every decade, linear within ``±linthresh`` (in its label).  The legend lists
+    only lines that have data.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 6))
+    a0, a1 = fig.subplots(2, 1, sharex=True)
+    eq = check.name.split(":")[1].strip()
+    V = np.asarray(check.V, float)
+    pos = np.isfinite(V) & (V > 0)
+    a0.set_yscale("log")
+    if pos.any():
+        a0.plot(check.t, np.where(pos, V, np.nan), "C0", lw=1, label="V")
+        lo, hi = float(V[pos].min()), float(V[pos].max())
+        a0.set_ylim(lo / 3, hi * 3)
+    a0.set_ylabel("V (log scale)")
+    a0.set_title(f"{check.name}: V, its derivative and the right-hand side of {eq}")
+    curves = [(check.Vdot, "C0", "-", r"$\dot V$"), (check.rhs, "k", "--", f"rhs of {eq}")]
+    mags = [np.abs(y[np.isfinite(y) & (y != 0)]) for y, *_ in curves]
+    meds = [float(np.median(m)) for m in mags if m.size]
+    linthresh = 10.0 ** (math.floor(math.log10(min(meds))) - 2) if meds else 1.0
+    a1.set_yscale("symlog", linthresh=linthresh)
+    for y, color, ls, label in curves:
+        if np.any(np.isfinite(y)):
+            a1.plot(check.t, y, color=color, ls=ls, lw=1, label=label)
+    bad = check.violated
+    if bad.any():
+        a1.plot(check.t[bad], check.Vdot[bad], "r.", ms=3, label=r"violation: $\dot V$ > rhs")
+    a1.set_ylabel(f"$\\dot V$ and rhs (symlog, linear within ±{linthresh:.0e})")
+    a1.set_xlabel("t (s)")
+    for ax in (a0, a1):
+        _plain_ticks(ax)
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def _plain_ticks(ax: Any) -> None:
+    """Tick labels of a log or symlog y axis as plain text (``1e+04``), not mathtext.
+
+    Many decades give many labels, and mathtext parses each one at every draw;
+    at most about 9 decades are labelled.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, SymmetricalLogLocator
+
+    loc = ax.yaxis.get_major_locator()
+    if isinstance(loc, (LogLocator, SymmetricalLogLocator)):
+        loc.set_params(numticks=9)
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:.0e}" if y else "0"))
+
+
+def sweep_figure(sw: dict[str, Any]) -> Any:
+    """Settling time against the initial condition, with the bounds drawn in; a Figure."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4), layout="constrained")
+    a0, a1 = fig.subplots(1, 2)
+    styles = (("printed", "r", "--"), ("corrected", "m", "-."), ("tight", "g", ":"))
+    a = sw["aux"]
+    if _NA in a:
+        a0.text(0.5, 0.5, f"not applicable: {a[_NA]}", ha="center", transform=a0.transAxes)
+    else:
+        a0.semilogx(a["x0"], a["drake"], "o-", label="measured (Drake)")
+        a0.semilogx(a["x0"], a["exact"], "x", label="exact (quadrature)")
+        for key, color, ls in styles:
+            a0.axhline(a["bounds"][key], ls=ls, color=color, label=f"T1 (25) {key}")
+        a0.set_ylabel(f"time to $|\\bar h_i| \\leq$ {a['tol']:g} $|d_i|$ (s)")
+        a0.legend(fontsize=7)
+    a0.set_xlabel(r"$|\bar h(0)|$")
+    a0.set_title(r"Auxiliary system (24), $u = v$")
+    s = sw["surface"]
+    if _NA in s:
+        a1.text(0.5, 0.5, f"not applicable: {s[_NA]}", ha="center", transform=a1.transAxes)
+    else:
+        a1.semilogx(s["x0"], s["phi"], "o-", label=r"measured, $\phi$ (29)-(30)")
+        a1.semilogx(s["x0"], s["sig"], "s-", label="measured, Sig (34)")
+        for key, color, ls in styles:
+            a1.axhline(s["bounds"][key], ls=ls, color=color, label=f"T2 − T1 (31) {key}")
+        a1.set_ylabel(f"time to $\\|S_1\\| \\leq$ {s['tol']:g} (s)")
+        a1.legend(fontsize=7)
+    a1.set_xlabel(r"$|S_1(0)|$")
+    a1.set_title(r"$S_1$ on the surface $s = 0$, $\bar h = 0$")
+    for ax in (a0, a1):
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def t3_figure(deltas: np.ndarray, T3: np.ndarray, infimum: float, horizon: float) -> Any:
+    """T3 (55) against delta, with its infimum (delta -> 1) and the run's horizon; a Figure."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.5), layout="constrained")
+    ax = fig.subplots()
+    ax.semilogy(deltas, T3, "C0", label="T3 (55)")
+    ax.axhline(infimum, color="C0", ls=":",
+               label=f"infimum {_f(infimum)} s (δ → 1, not attained)")
+    ax.axhline(horizon, color="r", ls="--", label=f"run horizon {horizon:g} s")
+    ax.set_xlabel("δ")
+    ax.set_ylabel("T3 bound (55) (s, log scale)")
+    ax.set_title("T3 as a function of δ, with the estimated θ*, ε*")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+# ---------------------------------------------------------------- verdicts
+def _bound_verdict(check: str, b: dict[str, Any], measured: list[tuple[float, str]]
+                   ) -> dict[str, Any]:
+    if _NA in b:
+        return _not_applicable(check, b[_NA])
+    bounds = {k: float(b[k]) for k in ("printed", "corrected", "tight")}
+    kmin = min(bounds, key=bounds.__getitem__)
+    worst = max(m for m, _ in measured)
+    ok = worst <= bounds[kmin]
+    what = " and ".join(f"{_f(m)} s ({label})" for m, label in measured)
+    rel = "at most" if ok else "above"
+    return _verdict(check, PASS if ok else FAIL,
+                    f"measured {_f(worst)} s {'<=' if ok else '>'} {kmin} bound "
+                    f"{_f(bounds[kmin])} s",
+                    f"measured {what}, {rel} the smallest bound, {kmin} {_f(bounds[kmin])} s.")
+
+
+def _t3_verdict(t3: dict[str, Any], measured: dict[str, Any], horizon: float,
+                v3max: float | None) -> dict[str, Any]:
+    check = "T3 (55)"
+    if _NA in t3:
+        return _not_applicable(check, t3[_NA])
+    entry = measured["T3_V3_in_residual_set"]
+    bad = []
+    for dl, row in t3["by_delta"].items():
+        e = entry[dl]
+        if (e is not None and e > row["bound"]) or (e is None and horizon >= row["bound"]):
+            bad.append(dl)
+    times = [e for e in entry.values() if e is not None]
+    never = [dl for dl, e in entry.items() if e is None]
+    if not times:
+        when = "V3 does not stay in the residual set (54) within the run for any δ"
+    elif len(set(times)) == 1:
+        when = f"V3 stays in the residual set (54) from t = {_f(times[0])} s"
+    else:
+        when = (f"V3 stays in the residual set (54) from t = {_f(min(times))} … "
+                f"{_f(max(times))} s, depending on δ")
+    if times:
+        when += (f", and not within the run for δ = {', '.join(never)}" if never
+                 else " for every δ")
+    vac = [dl for dl, row in t3["by_delta"].items()
+           if v3max is not None and row["residual_V3"] >= v3max]
+    if vac and len(vac) == len(t3["by_delta"]):
+        vac_text = (f"; the set contains every state of the run (max V3 {_f(v3max)}) for every "
+                    "δ, so (52) and (54) hold vacuously")
+    elif vac:
+        vac_text = (f"; for δ = {', '.join(vac)} the set contains every state of the run "
+                    f"(max V3 {_f(v3max)})")
+    else:
+        vac_text = ""
+    inf = t3["infimum_over_delta"]
+    inf_text = (f". T3 > {_f(inf)} s for every δ (the infimum, as δ → 1, is not attained)"
+                + (f", beyond the run's {_f(horizon)} s: the bound's time is not reached "
+                   "within the run" if inf > horizon else ""))
+    if bad:
+        return _verdict(check, FAIL, f"V3 not in (54) by T3(delta) for delta = {', '.join(bad)}",
+                        f"{when}, later than T3(δ) for δ = {', '.join(bad)}{vac_text}{inf_text}.")
+    key = ("V3 in (54) in time for every delta" + (" (vacuous)" if len(vac) == len(entry)
+                                                   else "")
+           + f"; inf T3 {_f(inf)} s")
+    return _verdict(check, PASS, key, f"{when}, within T3(δ){vac_text}{inf_text}.")
+
+
+def _decrease_verdict(check: str, s: dict[str, Any]) -> dict[str, Any]:
+    if _NA in s:
+        return _not_applicable(check, s[_NA])
+    n, k = s["samples_tested"], s["violations"]
+    unexplained = s["attribution"].get("unexplained", 0.0) if k else 0.0
+    fd = s["fd_relative_error"]
+    fd_ok = fd is None or not math.isfinite(fd) or fd < FD_LIMIT
+    fd_text = (f"FD error {_f(fd)}" if fd is not None and math.isfinite(fd)
+               else "FD error not measurable (V does not change)")
+    what = f"{k} of {n} samples violate ({_pct(s['violation_fraction'])} %)"
+    if k:
+        what += (", none unexplained" if unexplained == 0
+                 else f", unexplained: {100 * unexplained:.1f} % of them")
+    ok = unexplained == 0 and fd_ok
+    key = f"{k} of {n} violate, {'none' if unexplained == 0 else 'some'} unexplained; {fd_text}"
+    return _verdict(check, PASS if ok else FAIL, key, f"{what}; {fd_text}.")
+
+
+def _sampled_verdict(check: str, s: dict[str, Any], lp: dict[str, Any]) -> dict[str, Any]:
+    if _NA in s:
+        return _not_applicable(check, s[_NA])
+    k, n = s["violations"], s["samples"]
+    return _verdict(check, PASS if k == 0 else FAIL,
+                    f"{k} of {n} violate; LP scale {_f(lp['scale'])}",
+                    f"{k} of {n} samples violate ({_pct(s['violation_fraction'])} %); the "
+                    f"LP's largest constants along the paper's direction are "
+                    f"{_f(lp['scale'])} × the paper's (α, β).")
+
+
+def _saturation_verdict(sat: dict[str, Any]) -> dict[str, Any]:
+    check = "|u − v| ≤ U (2)"
+    k, n = sat["samples_exceeding_U"], sat["samples"]
+    worst = max(sat["max_abs_u_minus_v"])
+    return _verdict(check, PASS if k == 0 else FAIL,
+                    f"||u - v|| > U on {k} of {n} samples",
+                    f"‖u − v‖ > U on {k} of {n} samples ({_pct(sat['fraction_exceeding_U'])} %); "
+                    f"max |u − v| = {_f(worst)} N m against U = {_f(sat['U'])} N m.")
+
+
+def _spread(lo: float, hi: float) -> float:
+    if hi == lo:
+        return 1.0
+    return hi / lo if lo > 0 else math.inf
+
+
+def _fit_verdict(fit: dict[str, Any]) -> dict[str, Any]:
+    check = "RBF fit: θ*, ε* (14)"
+    if _NA in fit:
+        return _not_applicable(check, fit[_NA])
+    (t0, t1), (e0, e1) = fit["theta_star_range"], fit["eps_star_range"]
+    ok = _spread(t0, t1) <= FIT_SPREAD and _spread(e0, e1) <= FIT_SPREAD
+    return _verdict(check, PASS if ok else FAIL,
+                    f"theta* {_f(t0)} .. {_f(t1)}, eps* {_f(e0)} .. {_f(e1)}",
+                    f"θ* ranges over {_f(t0)} … {_f(t1)} and ε* over {_f(e0)} … {_f(e1)} "
+                    "across the fitting sets" + ("." if ok else
+                                                 ": the run does not identify them, and F of "
+                                                 "(51), so T3's residual set (54), rests on θ*."))
+
+
+def _sweep_verdicts(sw: dict[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    a, s = sw["aux"], sw["surface"]
+    check = "fixed time: auxiliary (24)"
+    if _NA in a:
+        out.append(_not_applicable(check, a[_NA]))
+    else:
+        sup, tight = max(a["drake"]), a["bounds"]["tight"]
+        ok = sup <= tight
+        out.append(_verdict(check, PASS if ok else FAIL,
+                            f"largest {_f(sup)} s {'<=' if ok else '>'} tight T1 {_f(tight)} s",
+                            f"the settling time over the sweep is at most {_f(sup)} s "
+                            f"(quadrature: {_f(max(a['exact']))} s), "
+                            f"{'below' if ok else 'above'} the tight T1 {_f(tight)} s."))
+    check = "fixed time: surface (29)"
+    if _NA in s:
+        out.append(_not_applicable(check, s[_NA]))
+    else:
+        sup_phi, sup_sig = max(s["phi"]), max(s["sig"])
+        tight = s["bounds"]["tight"]
+        ok = max(sup_phi, sup_sig) <= tight
+        out.append(_verdict(check, PASS if ok else FAIL,
+                            f"largest {_f(sup_phi)} s (phi), {_f(sup_sig)} s (Sig) "
+                            f"{'<=' if ok else '>'} {_f(tight)} s",
+                            f"the settling time over the sweep is at most {_f(sup_phi)} s with "
+                            f"φ and {_f(sup_sig)} s with Sig, {'below' if ok else 'above'} the "
+                            f"tight surface part of T2, {_f(tight)} s."))
+    return out
+
+
+def summary_lines(report: dict[str, Any]) -> list[str]:
+    """One line per check: its verdict and the key number, after a count of the verdicts."""
+    vs = report["verdicts"]
+    counts = {st: sum(v["status"] == st for v in vs) for st in (PASS, FAIL, NA)}
+    width = max(len(v["check"]) for v in vs)
+    lines = [f"verify: {len(vs)} checks: {counts[PASS]} pass, {counts[FAIL]} fail, "
+             f"{counts[NA]} not applicable"]
+    lines += [f"  {v['section']}. {v['check']:<{width}}  {v['status']:<14}  {v['key']}"
+              for v in vs]
+    return lines
+
+
+# ---------------------------------------------------------------- verify
+def _rate_bounds(printed: Rates, corrected: Rates) -> dict[str, float]:
+    """Printed, corrected (Lemma 1) and tight settling-time bounds of one inequality."""
+    return {"printed": printed.lemma1, "corrected": corrected.lemma1, "tight": corrected.tight}
+
+
+def _lp(p: PointwiseCheck, rates: Rates) -> dict[str, Any]:
+    """:func:`~.sampled.fit_rates` along the paper's ``rates``, with the paper's constants."""
+    return {**fit_rates(p.V, p.Vdot, rates.a, rates.b, ref=(rates.alpha, rates.beta)),
+            "paper_alpha": rates.alpha, "paper_beta": rates.beta,
+            "paper_tight_bound": rates.tight}
+
+
+def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_000,
+           sweep_points: int = 2, fit_stride: int = 10, seed: int = 0,
+           progress: bool = False) -> dict[str, Any]:
+    """Run every check on ``res``; write the report into ``out_dir`` if given.
+
+    Parameters
+    ----------
+    res : RunResult
+        The run to check.  Any run: a check that needs a signal the run lacks,
+        or a part of the paper controller it does not have, is reported as not
+        applicable with the reason.
+    out_dir : Path, optional
+        Where to write ``verification.json``, ``verification.md`` and the figures.
+    n_samples : int
+        Sampled states per check of section 3.
+    sweep_points : int
+        Initial conditions per decade in the fixed-time sweeps.
+    fit_stride : int
+        Every ``fit_stride``-th sample enters the RBF fit.
+    seed : int
+        Seed of the sampled states.
+    progress : bool
+        Print one line per step, with its duration, to stderr.
+
+    Returns
+    -------
+    dict
+        The report (as ``verification.json``); ``report["verdicts"]`` holds one
+        verdict per check and :func:`summary_lines` prints them.
+    """
+    cfg = res.config
+    P = cfg.controller.params()
+    present = set(res.signals)
+    rng = np.random.default_rng(seed)
+    prog = _Progress(progress, total=8 if out_dir is not None else 7)
+    na_loop = why_not(cfg, present, STATE_SIGNALS, ablations=THEOREM3, paper_run=True,
+                      nominal_arm=True)
+    na_t1 = why_not(cfg, ablations=THEOREM1)
+    na_t2 = why_not(cfg, ablations=THEOREM1 + THEOREM2)
+    na_s2 = why_not(cfg, ablations=THEOREM2)
+
+    d = est = None
+    with prog.step("closed-loop derivatives along the run", skip=na_loop):
+        if na_loop is None:
+            d = derivatives(res)
+    with prog.step("RBF fit of f(Z): theta*, eps* (14)-(15)", skip=na_loop):
+        if d is not None:
+            est = estimate_constants(res, d, stride=fit_stride)
+
+    # 1. bounds
+    with prog.step("settling-time bounds T1 (25), T2 (31), T3 (55)"):
+        bounds: dict[str, Any] = {"T1": t1_bounds(P) if na_t1 is None else {_NA: na_t1},
+                                  "T2": t2_bounds(P) if na_t2 is None else {_NA: na_t2}}
+        residuals: dict[float, float] = {}
+        deltas = np.linspace(0.02, 0.98, 49)
+        T3 = np.zeros(0)
+        if est is not None:
+            tau_star = float(abs(cfg.scenario.disturbance_amplitude) * math.sqrt(P.n))
+            k3 = theorem3_constants(P, est["theta_star"], tau_star, est["eps_star"],
+                                    n_networks=P.n)
+            T3 = np.array([theorem3_bound(k3, dl) for dl in deltas])
+            residuals = {dl: theorem3_residual(k3, dl) for dl in DELTAS}
+            bounds["T3"] = {"C": k3.C, "D": k3.D, "F": k3.F, "alpha": k3.alpha,
+                            "by_delta": {str(dl): {"bound": theorem3_bound(k3, dl),
+                                                   "residual_V3": residuals[dl]}
+                                         for dl in DELTAS},
+                            "infimum_over_delta": theorem3_infimum(k3),
+                            "infimum_note": "the limit as delta -> 1; not attained: the "
+                                            "residual set (54) grows without bound",
+                            "tau_star": tau_star, "theta_star": est["theta_star"],
+                            "eps_star": est["eps_star"]}
+        else:
+            bounds["T3"] = {_NA: na_loop}
+
+    # 2. decrease along the trajectory
+    with prog.step("Lyapunov decrease along the run (28), (37), (52)"):
+        na_v1 = why_not(cfg, present, V1_SIGNALS)
+        na_v2 = why_not(cfg, present, V2_SIGNALS, ablations=THEOREM2, paper_run=True)
+        c1 = check_v1(res) if na_v1 is None else None
+        c2 = check_v2(res) if na_v2 is None else None
+        c3 = (check_v3(res, d, est["theta_star"], bounds["T3"]["tau_star"], est["eps_star"])
+              if d is not None and est is not None else None)
+        trajectory = [c.summary() if c is not None else {"inequality": name, _NA: reason}
+                      for c, name, reason in ((c1, "V1: (28)", na_v1), (c2, "V2: (37)", na_v2),
+                                              (c3, "V3: (52)", na_loop))]
+        measured = measured_times(res, c3, residuals)
+
+    # 3. sampled states and the LP
+    with prog.step(f"decrease on {n_samples} sampled states (28), (37)"):
+        p1 = p2_phi = p2_sig = None
+        if na_t1 is None:
+            p1 = aux_pointwise(P, sample_hbar(rng, n_samples, P.n, box=10.0))
+        if na_s2 is None:
+            ts, S1s = surface_samples(P, rng, n_samples, t_max=cfg.scenario.t_final)
+            p2_phi = surface_pointwise(P, ts, S1s)
+            p2_sig = surface_pointwise(P, ts, S1s, proof_form=True)
+    with prog.step("LP for the best constants (cvxpy)"):
+        lp = {"V1": _lp(p1, aux_rates(P)) if p1 is not None else {_NA: na_t1}}
+        for key, p in (("V2_phi", p2_phi), ("V2_sig", p2_sig)):
+            lp[key] = _lp(p, surface_rates(P)) if p is not None else {_NA: na_s2}
+
+    # 5. fixed time, shown
+    with prog.step("fixed-time sweeps over 8 decades"):
+        sw = {"aux": {**aux_sweep(P, points_per_decade=sweep_points),
+                      "bounds": _rate_bounds(aux_rates(P, printed=True), aux_rates(P))}
+              if na_t1 is None else {_NA: na_t1},
+              "surface": {**surface_sweep(P, points_per_decade=sweep_points),
+                          "bounds": _rate_bounds(surface_rates(P, printed=True),
+                                                 surface_rates(P))}
+              if na_s2 is None else {_NA: na_s2}}
+
+    def pointwise(p: Any, reason: str | None) -> dict[str, Any]:
+        return p.summary() if p is not None else {_NA: reason}
+
+    report: dict[str, Any] = {
+        "run": {"status": res.status, "t_end": res.t_end, "samples": int(len(res.t)),
+                "controller": cfg.controller.kind, "signals": sorted(present)},
+        "bounds": bounds, "measured": measured,
+        "decrease_trajectory": trajectory,
+        "decrease_sampled": {"V1": pointwise(p1, na_t1), "V2_phi": pointwise(p2_phi, na_s2),
+                             "V2_sig": pointwise(p2_sig, na_s2),
+                             "sample_set": {"n": n_samples, "hbar_box": 10.0,
+                                            "S1_magnitudes": [1e-6, 5.0],
+                                            "t": [0.0, cfg.scenario.t_final]}},
+        "lp": lp,
+        "assumptions": {"saturation": saturation_defect(res),
+                        "rbf_fit": est if est is not None else {_NA: na_loop}},
+        "sweep": sw,
+    }
+    report["verdicts"] = verdicts(report)
+    if out_dir is not None:
+        with prog.step("figures and report"):
+            out = Path(out_dir)
+            files = []
+            for c in (c1, c2, c3):
+                if c is not None:
+                    name = f"fig_decrease_{c.name.split(':')[0]}.png"
+                    write_figure(out / name, decrease_figure(c))
+                    files.append(name)
+            if _NA not in sw["aux"] or _NA not in sw["surface"]:
+                write_figure(out / "fig_fixed_time_sweep.png", sweep_figure(sw))
+                files.append("fig_fixed_time_sweep.png")
+            if len(T3):
+                write_figure(out / "fig_T3_delta.png",
+                             t3_figure(deltas, T3, bounds["T3"]["infimum_over_delta"],
+                                       cfg.scenario.t_final))
+                files.append("fig_T3_delta.png")
+            report["figures"] = files
+            report["durations_s"] = prog.durations
+            write_json(out / "verification.json", report)
+            write_text(out / "verification.md", render_markdown(report))
+    report["durations_s"] = prog.durations
+    return report
+
+
+def verdicts(r: dict[str, Any]) -> list[dict[str, Any]]:
+    """One verdict per check of :data:`RULES`, from the report's results."""
+    b, m, sw = r["bounds"], r["measured"], r["sweep"]
+    t1_measured = []
+    if _NA not in sw["aux"]:
+        t1_measured.append((max(sw["aux"]["drake"]), "sweep sup"))
+    t1_run = m.get("T1_hbar_below_1e-6_after_last_saturation")
+    if t1_run is not None:
+        t1_measured.append((t1_run, "run, after the last saturation"))
+    t2_measured = ([(max(sw["aux"]["drake"]) + max(sw["surface"]["phi"]),
+                     "T1 + surface sweep sup")]
+                   if _NA not in sw["aux"] and _NA not in sw["surface"] else [])
+    v3 = r["decrease_trajectory"][2]
+    out = [_bound_verdict("T1 (25)", b["T1"], t1_measured),
+           _bound_verdict("T2 (31)", b["T2"], t2_measured),
+           _t3_verdict(b["T3"], m, r["run"]["t_end"], v3.get("max_V"))]
+    out += [_decrease_verdict(check, s) for check, s in
+            zip(("V1 (28) along the run", "V2 (37) along the run", "V3 (52) along the run"),
+                r["decrease_trajectory"], strict=True)]
+    ds, lp = r["decrease_sampled"], r["lp"]
+    out += [_sampled_verdict("V1 (28) on samples, u = v", ds["V1"], lp["V1"]),
+            _sampled_verdict("V2 (37) on samples, φ (29)-(30)", ds["V2_phi"], lp["V2_phi"]),
+            _sampled_verdict("V2 (37) on samples, Sig (34)", ds["V2_sig"], lp["V2_sig"])]
+    out += [_saturation_verdict(r["assumptions"]["saturation"]),
+            _fit_verdict(r["assumptions"]["rbf_fit"])]
+    out += _sweep_verdicts(sw)
+    return out
+
+
+# ---------------------------------------------------------------- markdown
+def _verdict_lines(r: dict[str, Any], section: int) -> list[str]:
+    lines = []
+    for v in r["verdicts"]:
+        if v["section"] == section:
+            body = "" if v["status"] == NA else f" {v['detail']}"
+            head = f"{v['status']}: {v['key']}" if v["status"] == NA else v["status"]
+            lines += [f"**Verdict {v['check']}: {head}.**{body}", "", f"Rule: {v['rule']}.", ""]
+    return lines
+
+
+def _na_row(label: str, reason: str, cols: int) -> str:
+    return f"| {label} | not applicable: {reason} |" + " |" * (cols - 2)
+
+
+def _section_bounds(r: dict[str, Any]) -> list[str]:
+    b, m, sw = r["bounds"], r["measured"], r["sweep"]
+    lines = ["## 1. Settling-time bounds (s)", "",
+             "| bound | printed | corrected | tight | measured |", "|---|---|---|---|---|"]
+    if _NA in b["T1"]:
+        lines.append(_na_row("T1 (25)", b["T1"][_NA], 5))
+    else:
+        t1_run = m.get("T1_hbar_below_1e-6_after_last_saturation")
+        run_text = ("hbar absent from the run" if "T1_hbar_below_1e-6_after_last_saturation"
+                    not in m else f"{_f(t1_run)} on the run, after the last saturation "
+                    f"(t = {_f(m['last_saturated_time'])} s)")
+        lines.append(f"| T1 (25) | {_f(b['T1']['printed'])} | {_f(b['T1']['corrected'])} | "
+                     f"{_f(b['T1']['tight'])} | {_f(max(sw['aux']['drake']))} (sweep sup); "
+                     f"{run_text} |")
+    if _NA in b["T2"]:
+        lines.append(_na_row("T2 (31)", b["T2"][_NA], 5))
+    else:
+        t2m = max(sw["aux"]["drake"]) + max(sw["surface"]["phi"])
+        lines.append(f"| T2 (31) | {_f(b['T2']['printed'])} | {_f(b['T2']['corrected'])} | "
+                     f"{_f(b['T2']['tight'])} | {_f(t2m)} (T1 + surface sweep sup) |")
+        lines += ["", "h lower bound used for T2: h_i ≥ 2/(σ_i(0)(k1i + k2i)) = "
+                  f"{', '.join(_f(x) for x in b['T2']['h_lower_bound'])} "
+                  "(see docs/verification.md)."]
     t3 = b["T3"]
-    by = t3["by_delta"]
-    lines += [f"| T3 (55), δ = 0.5 | {_f(by['0.5']['bound'])} | same (no misprint in (55)) | "
-              "— (no comparison system: F > 0) | "
-              f"{_f(m['T3_V3_in_residual_set']['0.5'])} (V3 enters (54)) |", "",
-              f"h lower bound used for T2: h_i ≥ 2/(σ_i(0)(k1i + k2i)) = "
-              f"{', '.join(_f(x) for x in b['T2']['h_lower_bound'])} (see docs/verification.md).",
-              "", f"T3 uses C = {_f(t3['C'])}, D = {_f(t3['D'])}, F = {_f(t3['F'])} from "
-              f"θ* = {_f(t3['theta_star'])}, τd* = {_f(t3['tau_star'])}, ε* = {_f(t3['eps_star'])}"
-              " (item 4).", "",
-              "| δ | T3 bound (s) | residual set V3 ≤ | measured entry time (s) |",
-              "|---|---|---|---|"]
-    for dl, v in by.items():
-        lines.append(f"| {dl} | {_f(v['bound'])} | {_f(v['residual_V3'])} | "
-                     f"{_f(m['T3_V3_in_residual_set'][dl])} |")
-    horizon = r["run"]["t_end"]
-    verdict = ("says something within the horizon" if t3["min_over_delta"] < horizon
-               else "says nothing within the horizon")
-    v3max = r["decrease_trajectory"][2].get("max_V")
-    vacuous = [dl for dl, v in by.items() if v3max is not None and v["residual_V3"] >= v3max]
-    if vacuous:
-        lines += ["", f"With these estimates the residual set (54) contains every state of the "
-                  f"run for δ = {', '.join(vacuous)} (max V3 along the run = {_f(v3max)}), so "
-                  "(52) and (54) hold there vacuously: F is dominated by θ*, which one "
-                  "trajectory does not identify (item 4)."]
-    lines += ["", f"**Verdict T3:** the smallest T3 over δ is {_f(t3['min_over_delta'])} s, so "
-              "the "
-              f"bound {verdict} of {horizon:g} s.", "",
-              "## 2. Lyapunov decrease along the trajectory", "",
-              "| inequality | samples | violated | worst margin (at t) | relative | FD error | "
-              "attribution |", "|---|---|---|---|---|---|---|"]
+    lines += [""]
+    if _NA in t3:
+        lines += [f"T3 (55): not applicable: {t3[_NA]}.", ""]
+    else:
+        v3max = r["decrease_trajectory"][2].get("max_V")
+        entry = m["T3_V3_in_residual_set"]
+        horizon = r["run"]["t_end"]
+        lines += ["T3 (55) with the constants of (51), (53) from item 4 (τd* = a √n bounds "
+                  "‖τd‖):", "", "| quantity | value |", "|---|---|",
+                  f"| run horizon (s) | {_f(horizon)} |", f"| max V3 along the run | {_f(v3max)} |",
+                  f"| θ* | {_f(t3['theta_star'])} |", f"| τd* | {_f(t3['tau_star'])} |",
+                  f"| ε* | {_f(t3['eps_star'])} |", f"| C (53) | {_f(t3['C'])} |",
+                  f"| D (53) | {_f(t3['D'])} |", f"| F (51) | {_f(t3['F'])} |", "",
+                  "| δ | T3 bound (55) (s) | residual set (54): V3 ≤ | V3 stays in (54) from "
+                  "(s) | T3(δ) within the run |", "|---|---|---|---|---|"]
+        for dl, v in t3["by_delta"].items():
+            lines.append(f"| {dl} | {_f(v['bound'])} | {_f(v['residual_V3'])} | "
+                         f"{_f(entry[dl])} | {'yes' if v['bound'] <= horizon else 'no'} |")
+        inf = t3["infimum_over_delta"]
+        lines += [f"| δ → 1 (infimum; not attained: the residual set (54) grows without bound) "
+                  f"| {_f(inf)} | ∞ | — | {'yes' if inf <= horizon else 'no'} |", "",
+                  "T3(δ) is proportional to 1/δ, so it falls as δ grows, toward the infimum "
+                  "at δ → 1; but the residual set (54) ∝ 1/(1 − δ)^(1/a) grows without bound "
+                  "there, so the infimum is a limit, not a bound attained by any δ.", ""]
+    return lines + _verdict_lines(r, 1)
+
+
+def _section_trajectory(r: dict[str, Any]) -> list[str]:
+    lines = ["## 2. Lyapunov decrease along the trajectory", "",
+             "Every logged sample is tested.", "",
+             "| inequality | samples | violated | worst margin (at t) | relative | FD error | "
+             "attribution |", "|---|---|---|---|---|---|---|"]
     for c in r["decrease_trajectory"]:
+        if _NA in c:
+            lines.append(_na_row(c["inequality"], c[_NA], 7))
+            continue
         att = "; ".join(f"{k}: {100 * v:.1f} %" for k, v in c["attribution"].items()) or "—"
         lines.append(f"| {c['inequality']} | {c['samples_tested']} | "
-                     f"{100 * c['violation_fraction']:.2f} % | {_f(c['worst_margin'])} "
-                     f"({_f(c['worst_margin_time'])}) | {_f(c['worst_relative_margin'])} | "
-                     f"{_f(c['fd_relative_error'])} | {att} |")
+                     f"{_count(c['violations'], c['violation_fraction'])} | "
+                     f"{_f(c['worst_margin'])} ({_f(c['worst_margin_time'])}) | "
+                     f"{_f(c['worst_relative_margin'])} | {_f(c['fd_relative_error'])} | "
+                     f"{att} |")
     lines += ["", "FD error: median of |ΔV − trapezoid(V̇)| / |ΔV| over the logged intervals "
               "whose |ΔV| is at least 0.1 % of the largest: the derivative computed from the "
-              "math functions against the logged V.", "",
-              "## 3. Decrease on sampled states", "",
-              "| inequality | samples | violated | worst relative margin | worst V |",
-              "|---|---|---|---|---|"]
-    for c in r["decrease_sampled"].values():
-        if "inequality" in c:
-            lines.append(f"| {c['inequality']} | {c['samples']} | "
-                         f"{100 * c['violation_fraction']:.2f} % | "
-                         f"{_f(c['worst_relative_margin'])} | {_f(c['worst_V'])} |")
+              "math functions against the logged V.", ""]
+    return lines + _verdict_lines(r, 2)
+
+
+def _section_sampled(r: dict[str, Any]) -> list[str]:
+    lines = ["## 3. Decrease on sampled states", "",
+             "| inequality | samples | violated | worst relative margin | worst V |",
+             "|---|---|---|---|---|"]
+    names = {"V1": "V1: (28), u = v", "V2_phi": "V2: (37), s = 0 with (29)-(30) phi",
+             "V2_sig": "V2: (37), s = 0 with (34) Sig"}
+    for key, name in names.items():
+        c = r["decrease_sampled"][key]
+        if _NA in c:
+            lines.append(_na_row(name, c[_NA], 5))
+            continue
+        lines.append(f"| {c['inequality']} | {c['samples']} | "
+                     f"{_count(c['violations'], c['violation_fraction'])} | "
+                     f"{_f(c['worst_relative_margin'])} | {_f(c['worst_V'])} |")
     lp = r["lp"]
     lines += ["", "Largest constants with V̇ ≤ −αV^a − βV^b on every sample (cvxpy LP), along "
               "the direction of the paper's (α, β); scale > 1 means the samples allow more:", "",
-              "| system | scale | α | β | β max at that α | α max at that β | tight bound (s) |"
-              " paper α, β | paper tight (s) |", "|---|---|---|---|---|---|---|---|---|"]
-    t2_tight = b["T2"]["tight"] - b["T1"]["tight"]
-    refs = {"V1 (28)": ("V1", lp["V1"]["paper_alpha"], lp["V1"]["paper_beta"],
-                        lp["V1"]["paper_tight_bound"]),
-            "V2 (37), φ": ("V2_phi", b["T2"]["rates"]["alpha"], b["T2"]["rates"]["beta"],
-                           t2_tight),
-            "V2 (37), Sig": ("V2_sig", b["T2"]["rates"]["alpha"], b["T2"]["rates"]["beta"],
-                             t2_tight)}
-    for label, (key, pa, pb, pt) in refs.items():
+              "| system | scale | α | β | β max at that α | α max at that β | tight bound (s) "
+              "| paper α, β | paper tight (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    rows = [("V1 (28)", "V1"), ("V2 (37), φ", "V2_phi"), ("V2 (37), Sig", "V2_sig")]
+    for label, key in rows:
         x = lp[key]
+        if _NA in x:
+            lines.append(_na_row(label, x[_NA], 9))
+            continue
+        pa, pb, pt = x["paper_alpha"], x["paper_beta"], x["paper_tight_bound"]
         lines.append(f"| {label} | {_f(x['scale'])} | {_f(x['alpha'])} | {_f(x['beta'])} | "
                      f"{_f(x['beta_max_at_alpha'])} | {_f(x['alpha_max_at_beta'])} | "
                      f"{_f(x['tight_bound'])} | {_f(pa)}, {_f(pb)} | {_f(pt)} |")
-    lines += ["",
-              "## 4. Assumptions", ""]
+    return lines + [""] + _verdict_lines(r, 3)
+
+
+def _section_assumptions(r: dict[str, Any]) -> list[str]:
     sat = r["assumptions"]["saturation"]
-    lines += [f"max |u − v| = {', '.join(_f(x) for x in sat['max_abs_u_minus_v'])} N m against "
-              f"U = {_f(sat['U'])}; ‖u − v‖ > U on {100 * sat['fraction_exceeding_U']:.2f} % of "
-              "samples.", "", "| fitting set | ridge | samples | θ* | ε* | RMS residual |",
-              "|---|---|---|---|---|---|"]
-    for f in r["assumptions"]["rbf_fit"]["fits"]:
-        lines.append(f"| {f['set']} | {f['ridge']:g} | {f['samples']} | {_f(f['theta_star'])} | "
-                     f"{_f(f['eps_star'])} | {_f(f['eps_rms'])} |")
+    lines = ["## 4. Assumptions", "", "| saturation defect | value |", "|---|---|"]
+    lines += [f"| max \\|u − v\\|, joint {i + 1} (N m) | {_f(x)} |"
+              for i, x in enumerate(sat["max_abs_u_minus_v"])]
+    lines += [f"| U (N m) | {_f(sat['U'])} |",
+              f"| samples with ‖u − v‖ > U | {sat['samples_exceeding_U']} of {sat['samples']} "
+              f"({_pct(sat['fraction_exceeding_U'])} %) |", ""]
     fit = r["assumptions"]["rbf_fit"]
-    lines += ["", f"θ* ranges over {_f(fit['theta_star_range'][0])} … "
-              f"{_f(fit['theta_star_range'][1])} and ε* over {_f(fit['eps_star_range'][0])} … "
-              f"{_f(fit['eps_star_range'][1])} across the fitting sets.", "",
-              "## 5. Fixed time, shown", "",
-              "| \\|x0\\| (aux) | measured (s) | exact (s) |", "|---|---|---|"]
-    for x, a, e in zip(sw["aux"]["x0"], sw["aux"]["drake"], sw["aux"]["exact"], strict=True):
-        lines.append(f"| {x:.0e} | {_f(a)} | {_f(e)} |")
-    lines += ["", "| \\|S1(0)\\| | measured, φ (s) | measured, Sig (s) |", "|---|---|---|"]
-    for x, a, e in zip(sw["surface"]["x0"], sw["surface"]["phi"], sw["surface"]["sig"],
-                       strict=True):
-        lines.append(f"| {x:.0e} | {_f(a)} | {_f(e)} |")
-    lev_aux = aux_sup < b["T1"]["tight"]
-    lev_s = surf_sup < b["T2"]["tight"] - b["T1"]["tight"]
-    lines += ["", f"**Verdict:** the auxiliary system's settling time levels off at "
-              f"{_f(aux_sup)} s, {'below' if lev_aux else 'NOT below'} the tight T1 "
-              f"{_f(b['T1']['tight'])} s. On the surface the settling time levels off at "
-              f"{_f(surf_sup)} s, {'below' if lev_s else 'NOT below'} the tight surface part "
-              f"{_f(b['T2']['tight'] - b['T1']['tight'])} s of T2; with φ the last part, inside "
-              "|S1| ≤ μ, is only exponential, so the time grows like log(1/tol) as tol → 0.", ""]
+    if _NA in fit:
+        lines += [f"RBF fit of f(Z): not applicable: {fit[_NA]}.", ""]
+    else:
+        lines += ["| fitting set | ridge | samples | θ* | ε* | RMS residual |",
+                  "|---|---|---|---|---|---|"]
+        for f in fit["fits"]:
+            lines.append(f"| {f['set']} | {f['ridge']:g} | {f['samples']} | "
+                         f"{_f(f['theta_star'])} | {_f(f['eps_star'])} | {_f(f['eps_rms'])} |")
+        lines.append("")
+    return lines + _verdict_lines(r, 4)
+
+
+def _section_sweeps(r: dict[str, Any]) -> list[str]:
+    sw = r["sweep"]
+    lines = ["## 5. Fixed time, shown", ""]
+    a = sw["aux"]
+    if _NA in a:
+        lines += [f"Auxiliary system: not applicable: {a[_NA]}.", ""]
+    else:
+        lines += ["| \\|x0\\| (aux) | measured (s) | exact (s) |", "|---|---|---|"]
+        lines += [f"| {x:.0e} | {_f(m)} | {_f(e)} |"
+                  for x, m, e in zip(a["x0"], a["drake"], a["exact"], strict=True)]
+        lines += [f"| largest | {_f(max(a['drake']))} | {_f(max(a['exact']))} |",
+                  f"| bound: tight T1 (25) | {_f(a['bounds']['tight'])} | "
+                  f"{_f(a['bounds']['tight'])} |",
+                  ""]
+    s = sw["surface"]
+    if _NA in s:
+        lines += [f"Surface: not applicable: {s[_NA]}.", ""]
+    else:
+        tight = s["bounds"]["tight"]
+        lines += ["| \\|S1(0)\\| | measured, φ (s) | measured, Sig (s) |", "|---|---|---|"]
+        lines += [f"| {x:.0e} | {_f(p)} | {_f(g)} |"
+                  for x, p, g in zip(s["x0"], s["phi"], s["sig"], strict=True)]
+        lines += [f"| largest | {_f(max(s['phi']))} | {_f(max(s['sig']))} |",
+                  f"| bound: tight T2 − T1 (31) | {_f(tight)} | {_f(tight)} |", "",
+                  "With φ the last part, inside |S1| ≤ μ, is only exponential, so the time "
+                  "grows like log(1/tol) as tol → 0.", ""]
+    return lines + _verdict_lines(r, 5)
+
+
+def render_markdown(r: dict[str, Any]) -> str:
+    """A readable report: one section per check group, its tables, and a verdict per check."""
+    run = r["run"]
+    lines = ["# Verification of the paper's Lyapunov inequalities and settling-time bounds", "",
+             f"Run: status `{run['status']}`, controller `{run['controller']}`, "
+             f"{run['samples']} samples to t = {run['t_end']:g} s. Every number below is "
+             "computed by `drake_fxt.verification`.", ""]
+    if run["controller"] != "paper":
+        lines += ["The bounds, the sampled states and the sweeps are those of the paper "
+                  "controller with this config's gains; the checks on the run need the paper "
+                  "controller's signals and are not applicable.", ""]
+    vs = r["verdicts"]
+    counts = ", ".join(f"{sum(v['status'] == st for v in vs)} {st}" for st in (PASS, FAIL, NA))
+    lines += [f"{len(vs)} checks: {counts}. Each section ends with a verdict per check and the "
+              "rule it follows.", ""]
+    for part in (_section_bounds, _section_trajectory, _section_sampled, _section_assumptions,
+                 _section_sweeps):
+        lines += part(r)
     lines += ["Figures: " + ", ".join(f"`{f}`" for f in r.get("figures", [])), ""]
     return "\n".join(lines)

@@ -26,9 +26,9 @@ import numpy as np
 from ..math.auxiliary import hbar_dot
 from ..math.control import ControlParams
 from ..math.envelope import performance_function, transform_gain_from_S1
+from ..math.lyapunov import v1_decrease, v2_decrease
 from ..math.surface import phi, sig
-from .bounds import Rates, aux_rates, tight_settling_time
-from .lyapunov import v1_decrease, v2_decrease
+from .bounds import Rates, aux_rates, tight_settling_time, violates
 
 
 def _log_uniform_signed(rng: np.random.Generator, shape: tuple[int, ...], lo: float,
@@ -56,11 +56,10 @@ class PointwiseCheck:
     def summary(self) -> dict[str, Any]:
         """Samples, violation fraction and the worst case found."""
         margin = self.Vdot - self.rhs
-        tol = 1e-9 * (np.abs(self.Vdot) + np.abs(self.rhs))
-        bad = margin > tol
+        bad = violates(self.Vdot, self.rhs)
         k = int(np.argmax(margin / np.maximum(np.abs(self.rhs), 1e-300)))
         return {"inequality": self.name, "samples": int(len(self.V)),
-                "violation_fraction": float(bad.mean()),
+                "violations": int(bad.sum()), "violation_fraction": float(bad.mean()),
                 "worst_relative_margin": float(margin[k] / max(abs(self.rhs[k]), 1e-300)),
                 "worst_V": float(self.V[k]), "worst_Vdot": float(self.Vdot[k]),
                 "worst_rhs": float(self.rhs[k])}

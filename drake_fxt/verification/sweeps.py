@@ -100,21 +100,32 @@ def surface_settling_time(P: ControlParams, x0: float, tol: float = 1e-8,
     return float(sol.t_events[0][0]) if sol.t_events[0].size else float("inf")
 
 
+def _grid(decades: tuple[float, float], points_per_decade: int) -> np.ndarray:
+    k = int(round((decades[1] - decades[0]) * points_per_decade)) + 1
+    return np.logspace(decades[0], decades[1], k)
+
+
+def aux_sweep(P: ControlParams, decades: tuple[float, float] = (-2.0, 6.0),
+              points_per_decade: int = 2, tol: float = 1e-6) -> dict[str, Any]:
+    """Settling times of the auxiliary system over the decades of |x0| (log10 range)."""
+    x = _grid(decades, points_per_decade)
+    return {"x0": x.tolist(), "tol": tol,
+            "drake": [aux_settling_time_drake(P, v, tol) for v in x],
+            "exact": [aux_settling_time_exact(P, v, tol) for v in x]}
+
+
+def surface_sweep(P: ControlParams, decades: tuple[float, float] = (-6.0, 2.0),
+                  points_per_decade: int = 2, tol: float = 1e-8) -> dict[str, Any]:
+    """Settling times of S1 on the surface over the decades of |x0|, with phi and with Sig."""
+    x = _grid(decades, points_per_decade)
+    return {"x0": x.tolist(), "tol": tol,
+            "phi": [surface_settling_time(P, v, tol) for v in x],
+            "sig": [surface_settling_time(P, v, tol, use_phi=False) for v in x]}
+
+
 def sweep(P: ControlParams, decades_aux: tuple[float, float] = (-2.0, 6.0),
           decades_surface: tuple[float, float] = (-6.0, 2.0), points_per_decade: int = 2,
           aux_tol: float = 1e-6, surface_tol: float = 1e-8) -> dict[str, Any]:
-    """Settling times over the given decades of |x0| (log10 range), for both systems."""
-    def grid(r: tuple[float, float]) -> np.ndarray:
-        k = int(round((r[1] - r[0]) * points_per_decade)) + 1
-        return np.logspace(r[0], r[1], k)
-
-    xa, xs = grid(decades_aux), grid(decades_surface)
-    return {
-        "aux": {"x0": xa.tolist(), "tol": aux_tol,
-                "drake": [aux_settling_time_drake(P, x, aux_tol) for x in xa],
-                "exact": [aux_settling_time_exact(P, x, aux_tol) for x in xa]},
-        "surface": {"x0": xs.tolist(), "tol": surface_tol,
-                    "phi": [surface_settling_time(P, x, surface_tol) for x in xs],
-                    "sig": [surface_settling_time(P, x, surface_tol, use_phi=False)
-                            for x in xs]},
-    }
+    """Both sweeps: ``{"aux": aux_sweep(...), "surface": surface_sweep(...)}``."""
+    return {"aux": aux_sweep(P, decades_aux, points_per_decade, aux_tol),
+            "surface": surface_sweep(P, decades_surface, points_per_decade, surface_tol)}
