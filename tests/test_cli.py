@@ -1,9 +1,9 @@
 """The drake-fxt command line, end to end."""
 
 import json
+import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +11,6 @@ import pytest
 
 from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
 
-LAYOUT_CHECK = Path(__file__).resolve().parents[2] / "shared" / "checks" / "check_run_layout.py"
 FILES = ["trajectory.npz", "metrics.json", "config.yaml", "manifest.json", "diagram.svg",
          "block_diagram.svg"]
 
@@ -72,12 +71,44 @@ def test_config_yaml_is_the_config_as_run(short_run_dir):
     assert cfg.scenario.t_final == 1.0
 
 
-@pytest.mark.skipif(not LAYOUT_CHECK.exists(), reason="shared/checks is not beside the project")
-def test_shared_layout_check_passes(short_run_dir):
+def test_run_folder_has_the_readme_layout(short_run_dir):
+    from _layout import run_layout_problems
+
     _, out = short_run_dir
-    r = subprocess.run([sys.executable, str(LAYOUT_CHECK), str(out)], capture_output=True,
-                       text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    assert run_layout_problems(out) == []
+
+
+def test_layout_check_finds_each_departure(short_run_dir, tmp_path):
+    from _layout import run_layout_problems
+
+    _, out = short_run_dir
+
+    def broken(change):
+        run = tmp_path / f"run{len(list(tmp_path.iterdir()))}"
+        shutil.copytree(out, run)
+        change(run)
+        return run_layout_problems(run)
+
+    def rewrite_npz(run, **changes):
+        with np.load(run / "trajectory.npz") as z:
+            d = dict(z)
+        d.update(changes)
+        np.savez(run / "trajectory.npz", **{k: v for k, v in d.items() if v is not None})
+
+    assert broken(lambda r: (r / "diagram.svg").unlink()) == ["missing diagram.svg"]
+    assert broken(lambda r: (r / "fig05_S1_1.png").unlink())[0].startswith(
+        "the paper controller's figures are")
+    assert broken(lambda r: (r / "notes.txt").write_text("mine")) == [
+        "notes.txt is in the folder but not in the manifest"]
+    with np.load(out / "trajectory.npz") as z:
+        d = dict(z)
+    assert broken(lambda r: rewrite_npz(r, hbar=None, hbar_start=None)) == ["npz lacks hbar"]
+    assert broken(lambda r: rewrite_npz(r, z1=d["z1"] + 1e-6)) == [
+        "z1 differs from q - q_des by 1e-06"]
+    assert broken(lambda r: rewrite_npz(r, u=d["v"])) == [
+        "|u| exceeds scenario.u_max", "u differs from clip(v, -u_max, u_max)"]
+    assert broken(lambda r: rewrite_npz(r, sigma=d["sigma_joints"])) == [
+        f"sigma has shape {d['sigma_joints'].shape}, expected {(len(d['t']),)}"]
 
 
 def test_bad_config_exits_nonzero_naming_the_field(tmp_path, capsys):
@@ -133,7 +164,9 @@ def test_console_script_help():
 def test_diagram_subcommand(tmp_path):
     assert main(["diagram", "--out", str(tmp_path)]) == EXIT_OK
     dot = (tmp_path / "paper_closed_loop.dot").read_text()
-    assert "closed_loop" in dot and "plant" not in dot  # the default is the fused loop
+    # the default is the fused loop: one CompiledClosedLoop named closed_loop, no plant
+    assert sorted(re.findall(r"name=(\w+)", dot)) == ["closed_loop", "paper_closed_loop"]
+    assert "CompiledClosedLoop" in dot and "MultibodyPlant" not in dot
     assert (tmp_path / "paper_closed_loop.svg").read_text().lstrip().startswith("<?xml")
     assert main(["diagram", "--out", str(tmp_path), "--implementation", "all"]) == EXIT_OK
     dot = (tmp_path / "paper_closed_loop_reference.dot").read_text()

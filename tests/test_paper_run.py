@@ -1,16 +1,12 @@
 """The complete 20 s paper run (Section 4) through the command line, and per implementation."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from drake_fxt.cli import EXIT_OK, main
-
-LAYOUT_CHECK = Path(__file__).resolve().parents[2] / "shared" / "checks" / "check_run_layout.py"
+from drake_fxt.metrics import T_STEADY
 
 
 @pytest.fixture(scope="module")
@@ -32,12 +28,24 @@ def test_paper_run_completes_inside_the_envelope(paper_run):
 
 @pytest.mark.slow
 def test_paper_run_tracks_within_fixed_time(paper_run):
-    _, _, m = paper_run
+    _, out, m = paper_run
     # Figs. 3-4: the errors settle to a small region of zero within a few seconds.
     assert max(m["max_abs_z1_window"]) < 0.01
-    assert max(m["rms_z1_window"]) < max(m["max_abs_z1_window"])
     assert all(t is not None and t < 5.0 for t in m["settling_time"]["0.05"])
     assert all(t is not None and t < 10.0 for t in m["settling_time"]["0.02"])
+    # The metrics are those of the logged trajectory.
+    with np.load(out / "trajectory.npz") as d:
+        t, z1 = d["t"], d["z1"]
+    win = t >= T_STEADY
+    np.testing.assert_allclose(m["max_abs_z1_window"], np.abs(z1[win]).max(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(m["rms_z1_window"], np.sqrt(np.mean(z1[win] ** 2, axis=0)),
+                               rtol=1e-12)
+    dt = t[1] - t[0]
+    for th, times in m["settling_time"].items():
+        for j, ts in enumerate(times):  # below from ts on, and above just before it
+            err = np.abs(z1[:, j])
+            assert np.all(err[t >= ts + dt / 2] < float(th)), (th, j)
+            assert np.any(err[(t >= ts - 2 * dt) & (t <= ts)] >= float(th)), (th, j)
 
 
 @pytest.mark.slow
@@ -46,23 +54,30 @@ def test_paper_run_saturates_and_adapts(paper_run):
     # Figs. 9-10: v exceeds the limit while u stays within it.
     assert min(m["max_abs_v"]) > 50.0 and max(m["max_abs_u"]) <= 50.0
     assert all(0.0 < f < 0.2 for f in m["saturated_fraction"])
-    d = np.load(out / "trajectory.npz")
+    with np.load(out / "trajectory.npz") as z:
+        d = dict(z)
     np.testing.assert_array_equal(d["u"], np.clip(d["v"], -50, 50))
     # Fig. 11: hbar is driven while saturated and returns to (near) zero.
     assert np.abs(d["hbar"]).max() > 1.0
     assert np.abs(d["hbar"][d["t"] > 5]).max() < 1e-3
-    # Fig. 12: theta_hat grows from 0 and stays bounded.
-    assert 0.0 < m["theta_hat_final"] < np.abs(d["theta_hat"]).max() * 1.0001
-    assert m["tau_hat_final"] > 0.0
+    # Fig. 12: theta_hat grows from 0 during the transient, then stays bounded: from
+    # t = 5 s on it repeats with the reference's period 2 pi and does not drift.
+    t, theta, tau = d["t"], d["theta_hat"], d["tau_hat"]
+    assert theta[0] == 0.0 and tau[0] == 0.0
+    assert t[np.argmax(theta)] < 1.0 and np.all(theta[t > 0.1] > 0) and np.all(tau[t > 0.1] > 0)
+    first, last = (t >= 5) & (t < 5 + 2 * np.pi), t >= 20 - 2 * np.pi
+    for x in (theta, tau):
+        np.testing.assert_allclose([x[last].min(), x[last].max()],
+                                   [x[first].min(), x[first].max()], rtol=0.01)
+    assert m["theta_hat_final"] == theta[-1] and m["tau_hat_final"] == tau[-1]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not LAYOUT_CHECK.exists(), reason="shared/checks is not beside the project")
 def test_paper_run_layout(paper_run):
+    from _layout import run_layout_problems
+
     _, out, _ = paper_run
-    r = subprocess.run([sys.executable, str(LAYOUT_CHECK), str(out)], capture_output=True,
-                       text=True)
-    assert r.returncode == 0, r.stdout
+    assert run_layout_problems(out) == []
 
 
 @pytest.fixture(scope="module")
