@@ -18,25 +18,36 @@ Legends sit outside the axes, and insets where they cover no data, so
 neither hides a curve.
 
 Only :class:`matplotlib.figure.Figure` is used, never ``pyplot``: importing
-or calling this module does not choose or change a backend.
+or calling this module does not choose or change a backend, and importing it
+does not import matplotlib at all.  :class:`FigureWorkers` are forked before a
+run starts, import matplotlib while it runs, and draw its figures in parallel
+once it has ended.
 """
 
 from __future__ import annotations
 
 import io
 import os
+import signal
+import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
 
 from .diagram import controller_label
 from .io import write_bytes
 from .math.envelope import envelope_bounds
-from .run import DENSE_START, RunResult
+from .run import DENSE_START, RunResult, split_arrays
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from .config import Config
 
 #: Buckets of :func:`minmax_decimate`: more than the pixel columns of an axes.
 DECIMATE_BUCKETS = 1000
@@ -49,6 +60,12 @@ WIDTH, LEFT, RIGHT_LEGEND, RIGHT_PLAIN, TOP, BOTTOM, ROW = 8.0, 0.85, 1.95, 0.3,
 #: of preference; :func:`free_box` takes the first that covers no data.
 INSET_BOXES = tuple((x0, y0, 0.44, h) for h in (0.4, 0.3) for x0 in (0.52, 0.28, 0.06)
                     for y0 in (0.9 - h, 0.12))
+#: Title height (axes fraction): fixed, since placing it automatically above the
+#: axes' decorations costs a quarter of the drawing time and there are none above.
+TITLE_Y = 1.0
+#: zlib level of the PNG files: 1 writes them 0.1 s faster than the default 6
+#: for the 12 figures, for 14 % more bytes.
+PNG_COMPRESS_LEVEL = 1
 #: Room (axes fraction) left of, below and above an inset box for its tick
 #: labels and title.
 INSET_PAD = (0.07, 0.1, 0.08)
@@ -127,11 +144,13 @@ def _figure(res: RunResult, title: str, ylabels: Sequence[str], legend: bool = T
     top = TOP + (0.2 if controller_label(res.config) else 0.0)
     right = RIGHT_LEGEND if legend else RIGHT_PLAIN
     height = top + BOTTOM + ROW * rows
+    from matplotlib.figure import Figure  # here: importing this module loads no matplotlib
+
     fig = Figure(figsize=(WIDTH, height))
     fig.subplots_adjust(left=LEFT / WIDTH, right=1 - right / WIDTH, bottom=BOTTOM / height,
                         top=1 - top / height, hspace=0.25)
     axes = list(fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0])
-    axes[0].set_title(_title(res, title), fontsize=10)
+    axes[0].set_title(_title(res, title), fontsize=10, y=TITLE_Y)
     for ax, label in zip(axes, ylabels, strict=True):
         ax.grid(True, alpha=0.3)
         ax.set_ylabel(label)
@@ -192,7 +211,7 @@ def transient_inset(ax: Axes, res: RunResult, key: str, columns: Sequence[int | 
     ins = ax.inset_axes(free_box(ax, drawn))
     for col, style in zip(columns, styles, strict=True):
         _line(ins, t0 * 1e3, y0 if col is None else y0[:, col], style, lw=1)
-    ins.set_title(f"first {t0[-1] * 1e3:.3g} ms ({source})", fontsize=7)
+    ins.set_title(f"first {t0[-1] * 1e3:.3g} ms ({source})", fontsize=7, y=TITLE_Y)
     ins.set_xlabel("$t$ (ms)", fontsize=7, labelpad=1)
     ins.tick_params(labelsize=7)
     ins.grid(True, alpha=0.3)
@@ -228,7 +247,7 @@ def plot_error_envelope(res: RunResult, i: int) -> Figure:
         _line(ins, t[late], z[late], "C0")
         _line(ins, t[late], hi[late], "r--", lw=1)
         _line(ins, t[late], lo[late], "r-.", lw=1)
-        ins.set_title(f"$t \\geq$ {t[late][0]:.3g} s", fontsize=7)
+        ins.set_title(f"$t \\geq$ {t[late][0]:.3g} s", fontsize=7, y=TITLE_Y)
         ins.tick_params(labelsize=7)
         ins.grid(True, alpha=0.3)
     return fig
@@ -356,48 +375,176 @@ def figure_plan(res: RunResult) -> list[tuple[str, Callable[[RunResult], Figure]
 def render_png(fig: Figure) -> bytes:
     """The PNG bytes of ``fig`` at :data:`DPI` (fixed margins, no tight bounding box)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
+    fig.savefig(buf, format="png", dpi=DPI,
+                pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return buf.getvalue()
 
 
-#: The run whose figures the worker processes draw (inherited through fork).
-_RUN: RunResult | None = None
+def _write_all(res: RunResult, out_dir: Path, names: Sequence[str]) -> list[str]:
+    """Draw and write the figures ``names`` of ``res`` here; return the names."""
+    makers = dict(figure_plan(res))
+    for name in names:
+        write_bytes(Path(out_dir) / name, render_png(makers[name](res)))
+    return list(names)
 
 
-def _write_one(out_dir: Path, name: str, make: Callable[[RunResult], Figure] | None = None
-               ) -> str:
-    res = _RUN
-    if make is None:
-        make = dict(figure_plan(res))[name]
-    write_bytes(Path(out_dir) / name, render_png(make(res)))
-    return name
+#: The config the worker processes draw for (inherited through fork, see FigureWorkers).
+_WORKER_CONFIG: Config | None = None
 
 
-def write_figures(res: RunResult, out_dir: Path, *, workers: int | None = None) -> list[str]:
-    """Write every figure of :func:`figure_plan` into ``out_dir``; return the file names.
+def _init_worker(config: Config) -> None:
+    """Worker start: keep the config, ignore Ctrl-C (the parent handles it), warm matplotlib up."""
+    global _WORKER_CONFIG
+    _WORKER_CONFIG = config
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from matplotlib.figure import Figure
 
-    ``workers`` > 1 draws them in that many forked processes (default: one
-    per CPU, at most 2; 1 draws them here).  Each file is written atomically.
-    """
-    global _RUN
-    plan = figure_plan(res)
-    if workers is None:
-        workers = min(2, os.cpu_count() or 1)
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    _RUN = res
-    try:
-        if workers == 1 or len(plan) < 2 or "fork" not in _start_methods():
-            return [_write_one(out_dir, name, make) for name, make in plan]
-        import multiprocessing
-
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as ex:
-            return list(ex.map(_write_one, [out_dir] * len(plan), [n for n, _ in plan]))
-    finally:
-        _RUN = None
+    fig = Figure(figsize=(1, 1))  # loads the fonts, the mathtext parser and Agg once
+    fig.subplots().set_title("$\\hat\\theta_{1}$")
+    render_png(fig)
 
 
-def _start_methods() -> list[str]:
+def _draw_in_worker(arrays: dict[str, np.ndarray], meta: dict[str, Any], out_dir: Path,
+                    names: Sequence[str]) -> list[str]:
+    t, signals, t_start, start = split_arrays(arrays)
+    res = RunResult(config=_WORKER_CONFIG, t=t, signals=signals, t_start=t_start, start=start,
+                    **meta)
+    return _write_all(res, out_dir, names)
+
+
+def _fork_is_safe() -> bool:
+    """Fork only where it exists and no other thread runs (a forked thread could deadlock)."""
     import multiprocessing
 
-    return multiprocessing.get_all_start_methods()
+    return ("fork" in multiprocessing.get_all_start_methods()
+            and threading.active_count() == 1)
+
+
+class PendingFigures:
+    """Figures being drawn by :class:`FigureWorkers`; :meth:`result` waits for them."""
+
+    def __init__(self, future: Future, res: RunResult, out_dir: Path) -> None:
+        self._future, self._res, self._out_dir = future, res, out_dir
+
+    def result(self) -> list[str]:
+        """The file names, in :func:`figure_plan` order, once every figure is written.
+
+        If a worker process died (not a figure's own error, which is raised),
+        the figures are drawn here instead.
+        """
+        try:
+            return self._future.result()
+        except BrokenProcessPool:
+            return _write_all(self._res, self._out_dir, [n for n, _ in figure_plan(self._res)])
+
+
+class FigureWorkers:
+    """Worker processes that draw a run's figures in parallel, started before the run.
+
+    They are forked when created, so they inherit the loaded modules and the
+    config (nothing unpicklable is sent), and each imports matplotlib and
+    draws a throwaway figure while the simulation runs on another core.
+    :meth:`submit` then hands each worker a share of the figures of the
+    finished run.  Workers ignore Ctrl-C; :meth:`close` ends them.
+
+    Parameters
+    ----------
+    config : Config
+        The config of the run whose figures they will draw.
+    workers : int
+        Number of processes (>= 2).
+    """
+
+    def __init__(self, config: Config, workers: int = 2) -> None:
+        import multiprocessing
+
+        if workers < 2:
+            raise ValueError(f"workers must be >= 2 for worker processes, got {workers}")
+        self.config = config
+        self.workers = workers
+        self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                         initializer=_init_worker, initargs=(config,))
+        # With fork the pool starts every process at its first submit: start them now.
+        self._ready = [self._pool.submit(int, 0) for _ in range(workers)]
+
+    @classmethod
+    def start(cls, config: Config, workers: int | None = None) -> FigureWorkers | None:
+        """Workers for ``config``; None where they would not help or fork is unsafe.
+
+        ``workers`` defaults to one per CPU, at most 2; with fewer than 2 the
+        figures are drawn in the calling process.
+        """
+        workers = min(2, os.cpu_count() or 1) if workers is None else workers
+        if workers < 2 or not _fork_is_safe():
+            return None
+        try:
+            return cls(config, workers)
+        except OSError:  # no process could be forked: draw in the calling process
+            return None
+
+    def submit(self, res: RunResult, out_dir: Path) -> PendingFigures:
+        """Start drawing every figure of ``res`` into ``out_dir``.
+
+        The figures are dealt out in turn, so each worker gets a similar share.
+        """
+        if res.config is not self.config:
+            raise ValueError("FigureWorkers.submit: the run is not of the config the workers "
+                             "were started with")
+        names = [n for n, _ in figure_plan(res)]
+        arrays = res.arrays()
+        meta = {"status": res.status, "reason": res.reason, "t_end": res.t_end,
+                "wall_time": res.wall_time}
+        shares = [names[k::self.workers] for k in range(self.workers)]
+        parts = [self._pool.submit(_draw_in_worker, arrays, meta, Path(out_dir), share)
+                 for share in shares if share]
+        done: Future = Future()
+
+        def collect(_: Future) -> None:
+            if all(f.done() for f in parts) and not done.done():
+                errors = [f.exception() for f in parts if f.exception() is not None]
+                if errors:
+                    done.set_exception(errors[0])
+                else:
+                    written = {n for f in parts for n in f.result()}
+                    done.set_result([n for n in names if n in written])
+
+        for f in parts:
+            f.add_done_callback(collect)
+        if not parts:
+            done.set_result([])
+        return PendingFigures(done, res, Path(out_dir))
+
+    def close(self, terminate: bool = False) -> None:
+        """End the worker processes; ``terminate`` kills them without waiting for their figures."""
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=not terminate, cancel_futures=True)
+        if terminate:
+            for proc in procs:
+                proc.terminate()
+                proc.join(5)
+
+    def __enter__(self) -> FigureWorkers:
+        return self
+
+    def __exit__(self, exc_type: type | None, *exc: object) -> None:
+        self.close(terminate=exc_type is not None)
+
+
+def write_figures(res: RunResult, out_dir: Path, *, workers: int | FigureWorkers | None = None
+                  ) -> list[str]:
+    """Write every figure of :func:`figure_plan` into ``out_dir``; return the file names.
+
+    ``workers``: :class:`FigureWorkers` started for this run, or a number of
+    processes to fork now (default: one per CPU, at most 2); 1 draws them in
+    this process.  Each file is written atomically; the files are the same
+    whichever way they are drawn.
+    """
+    if isinstance(workers, FigureWorkers):
+        return workers.submit(res, out_dir).result()
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    pool = FigureWorkers.start(res.config, workers) if len(figure_plan(res)) > 1 else None
+    if pool is None:
+        return _write_all(res, out_dir, [n for n, _ in figure_plan(res)])
+    with pool:
+        return pool.submit(res, out_dir).result()

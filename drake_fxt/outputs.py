@@ -8,6 +8,7 @@ it was and that it did not finish.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import REBUILD_HINT, ExtensionError
 from .config import Config, ConfigError, dump_config
 from .diagram import GraphvizMissingError, write_block_diagram, write_diagram
-from .figures import write_figures
+from .figures import FigureWorkers, write_figures
 from .io import (
     holds_results,
     kept_by_clear,
@@ -80,13 +81,14 @@ def kept_files_warning(folder: Path) -> list[str]:
             f"this run): {', '.join(kept)}"]
 
 
-def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = None
+def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = None,
+              figure_workers: FigureWorkers | None = None
               ) -> tuple[dict[str, Any] | None, list[str]]:
     """Write the result files of ``res`` into ``out_dir``, appending their names to ``files``.
 
     Returns the metrics (None when no sample was logged: then neither
     ``trajectory.npz``, ``metrics.json`` nor the figures are written) and the
-    warnings.
+    warnings.  ``figure_workers`` draw the figures while the rest is written.
     """
     out_dir = Path(out_dir)
     warnings: list[str] = []
@@ -95,12 +97,13 @@ def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = No
         warnings.append("no samples were logged; trajectory.npz, metrics.json and the figures "
                         "were not written")
     else:
+        figures = figure_workers.submit(res, out_dir) if figure_workers is not None else None
         write_npz(out_dir / "trajectory.npz", res.arrays())
         files.append("trajectory.npz")
         metrics = compute_metrics(res)
         write_json(out_dir / "metrics.json", metrics)
         files.append("metrics.json")
-        files.extend(write_figures(res, out_dir))
+        files.extend(figures.result() if figures is not None else write_figures(res, out_dir))
     try:
         if diagram is not None:
             write_diagram(diagram, out_dir / "diagram.svg")
@@ -148,8 +151,11 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
     files = ["config.yaml"]
     write_manifest(out_dir, status="incomplete", reason="started; the run has not finished",
                    config_text=config_text, files=files)
+    workers = None
     try:
         loop = build_closed_loop(config)
+        # Forked now, they load matplotlib while the run uses another core (figures.py).
+        workers = FigureWorkers.start(config)
         res = simulate(config, progress=progress, loop=loop)
     except KeyboardInterrupt:
         write_manifest(out_dir, status="incomplete",
@@ -164,7 +170,15 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
         write_manifest(out_dir, status="failed", reason=f"{type(e).__name__}: {e}",
                        config_text=config_text, files=files)
         raise
-    metrics, warnings = write_run(res, out_dir, files, diagram=loop.diagram)
+    finally:
+        if workers is not None and sys.exc_info()[0] is not None:
+            workers.close(terminate=True)
+    try:
+        metrics, warnings = write_run(res, out_dir, files, diagram=loop.diagram,
+                                      figure_workers=workers)
+    finally:
+        if workers is not None:
+            workers.close(terminate=sys.exc_info()[0] is not None)
     warnings = kept + warnings
     write_manifest(out_dir, status=res.status, reason=res.reason, config_text=config_text,
                    files=files, extra={"t_end": res.t_end, "t_final": config.scenario.t_final,

@@ -4,6 +4,8 @@ import csv
 import io
 import re
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -279,11 +281,26 @@ def test_bad_dense_start_is_refused():
 # --- parallel rendering ------------------------------------------------------------------------
 
 def test_parallel_figures_are_the_same_files(computed_torque, tmp_path):
-    one, two = tmp_path / "one", tmp_path / "two"
+    one, two, early = tmp_path / "one", tmp_path / "two", tmp_path / "early"
     names = fg.write_figures(computed_torque, one, workers=1)
     assert fg.write_figures(computed_torque, two, workers=2) == names
+    # workers forked before the run, as run_and_write does, draw the same files
+    cfg = computed_torque.config
+    with fg.FigureWorkers(cfg, 2) as pool:
+        res = simulate(cfg)
+        assert pool.submit(res, early).result() == names
+        with pytest.raises(ValueError, match="config"):
+            pool.submit(simulate(_cfg(0.05)), tmp_path / "other")
     for name in names:
         assert (one / name).read_bytes() == (two / name).read_bytes(), name
+        assert (one / name).read_bytes() == (early / name).read_bytes(), name
+
+
+def test_importing_the_figures_loads_no_matplotlib():
+    code = "import sys, drake_fxt.figures, drake_fxt.outputs; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "False"
 
 
 # --- block diagram -----------------------------------------------------------------------------
