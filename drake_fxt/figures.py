@@ -393,10 +393,15 @@ _WORKER_CONFIG: Config | None = None
 
 
 def _init_worker(config: Config) -> None:
-    """Worker start: keep the config, ignore Ctrl-C (the parent handles it), warm matplotlib up."""
+    """Worker start: keep the config, leave signals to the parent, warm matplotlib up.
+
+    Ctrl-C is ignored (the parent ends the workers) and SIGTERM ends a worker
+    at once, without the parent's handler that turns it into an interrupt.
+    """
     global _WORKER_CONFIG
     _WORKER_CONFIG = config
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(1, 1))  # loads the fonts, the mathtext parser and Agg once
