@@ -428,19 +428,21 @@ def _fork_is_safe() -> bool:
 class PendingFigures:
     """Figures being drawn by :class:`FigureWorkers`; :meth:`result` waits for them."""
 
-    def __init__(self, future: Future, res: RunResult, out_dir: Path) -> None:
+    def __init__(self, future: Future | None, res: RunResult, out_dir: Path) -> None:
         self._future, self._res, self._out_dir = future, res, out_dir
 
     def result(self) -> list[str]:
         """The file names, in :func:`figure_plan` order, once every figure is written.
 
         If a worker process died (not a figure's own error, which is raised),
-        the figures are drawn here instead.
+        or none could take the figures (``future`` None), they are drawn here.
         """
         try:
-            return self._future.result()
+            if self._future is not None:
+                return self._future.result()
         except BrokenProcessPool:
-            return _write_all(self._res, self._out_dir, [n for n, _ in figure_plan(self._res)])
+            pass
+        return _write_all(self._res, self._out_dir, [n for n, _ in figure_plan(self._res)])
 
 
 class FigureWorkers:
@@ -500,8 +502,11 @@ class FigureWorkers:
         meta = {"status": res.status, "reason": res.reason, "t_end": res.t_end,
                 "wall_time": res.wall_time}
         shares = [names[k::self.workers] for k in range(self.workers)]
-        parts = [self._pool.submit(_draw_in_worker, arrays, meta, Path(out_dir), share)
-                 for share in shares if share]
+        try:
+            parts = [self._pool.submit(_draw_in_worker, arrays, meta, Path(out_dir), share)
+                     for share in shares if share]
+        except BrokenProcessPool:  # a worker was killed (e.g. SIGTERM to the process group)
+            return PendingFigures(None, res, Path(out_dir))
         done: Future = Future()
 
         def collect(_: Future) -> None:

@@ -296,6 +296,18 @@ def test_parallel_figures_are_the_same_files(computed_torque, tmp_path):
         assert (one / name).read_bytes() == (early / name).read_bytes(), name
 
 
+def test_figures_are_drawn_here_when_the_workers_died(computed_torque, tmp_path):
+    cfg = computed_torque.config
+    with fg.FigureWorkers(cfg, 2) as pool:
+        pool._ready[0].result()
+        for proc in list(pool._pool._processes.values()):  # as a SIGTERM to the group would
+            proc.kill()
+            proc.join()
+        names = pool.submit(computed_torque, tmp_path).result()
+    assert names == [n for n, _ in fg.figure_plan(computed_torque)]
+    assert all((tmp_path / n).stat().st_size > 0 for n in names)
+
+
 def test_importing_the_figures_loads_no_matplotlib():
     code = "import sys, drake_fxt.figures, drake_fxt.outputs; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
