@@ -126,6 +126,31 @@ def _parser() -> argparse.ArgumentParser:
     _add_force(c, "--out")
     c.add_argument("--quiet", action="store_true", help="no progress output")
 
+    w = sub.add_parser("sweep", help="run a grid or Monte Carlo study on Dask (resumable)",
+                       description="Run every case of a sweep spec (YAML: base, overrides, "
+                                   "grid, random, save) on Dask workers; write "
+                                   "cases/<case_id>/, sweep.csv (one row per case), plots and "
+                                   "a manifest.json. Rerunning the same command runs only the "
+                                   "missing cases; a raised random.count extends the sweep. "
+                                   "Needs the extra: pip install -e \".[sweep]\".",
+                       epilog="Folders: without --out, runs/sweep/<spec name> (or -2, -3, "
+                              "...: the first that holds this same sweep, else a new one). "
+                              "A folder holding another spec's or command's results is "
+                              "refused unless --force; --force also restarts this sweep.")
+    w.add_argument("spec", metavar="SPEC", type=Path, help="the sweep spec (YAML)")
+    w.add_argument("--out", metavar="DIR", type=Path, default=None,
+                   help="sweep folder (default: runs/sweep/<spec name>)")
+    eng = w.add_mutually_exclusive_group()
+    eng.add_argument("--workers", metavar="N", type=int, default=None,
+                     help="local single-threaded worker processes (default: one per core)")
+    eng.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                     help="use a running Dask scheduler, e.g. tcp://host:8786, instead")
+    _add_force(w, "the sweep folder")
+    w.add_argument("--metrics", metavar="LIST", default=None,
+                   help="comma-separated metrics to plot (default: max_abs_z1_window, "
+                        "settling_time.0.02, saturated_fraction, status)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar and no messages")
+
     sub.add_parser("config", help="print the default (paper) config as YAML",
                    description="Print the shipped paper config, to copy and edit.")
 
@@ -367,6 +392,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_FAILED if any(r["status"] == "failed" for r in rows) else EXIT_OK
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``drake-fxt sweep`` (:func:`drake_fxt.sweep.engine.command`)."""
+    from .sweep.engine import command
+
+    return command(args)
+
+
 def cmd_config(args: argparse.Namespace) -> int:
     """``drake-fxt config``: the shipped YAML file as it is (no config module, no pydrake)."""
     sys.stdout.write(paper_config_path().read_text(encoding="utf-8"))
@@ -420,7 +452,7 @@ def main(argv: list[str] | None = None) -> int:
         # SIGTERM (kill, timeout) ends a run like Ctrl-C: the folder is written, marked incomplete.
         signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     return {"simulate": cmd_simulate, "verify": cmd_verify, "compare": cmd_compare,
-            "config": cmd_config, "diagram": cmd_diagram}[
+            "sweep": cmd_sweep, "config": cmd_config, "diagram": cmd_diagram}[
         args.command](args)
 
 

@@ -1,0 +1,438 @@
+"""The Dask engine of ``drake-fxt sweep``: :func:`run_sweep` and the command's :func:`command`.
+
+Drake's diagrams, plants and contexts do not pickle, nor does
+``SimulatorConfig``, so a task carries a case's complete config as YAML text
+and the worker builds its own closed loop (:func:`run_case`), exactly as
+``drake-fxt simulate`` does: the same :func:`~drake_fxt.outputs.build_closed_loop`,
+:func:`~drake_fxt.run.simulate` and :func:`~drake_fxt.metrics.compute_metrics`,
+so a case's ``metrics.json`` equals simulate's except the wall time and the
+real-time ratio, whatever the number of workers.  Workers return the metrics
+(and the arrays when ``save: trajectories``); the client is the only writer
+of the sweep folder, so remote workers need no shared disk.
+
+By default the engine is a ``LocalCluster`` with one single-threaded worker
+process per core (``workers`` sets how many): a run switches ``gc`` off and
+the Python callbacks of the loop hold the interpreter, both per process.
+``scheduler`` connects to a running cluster instead (its workers should be
+started with ``--nthreads 1``).  Dask is an optional extra, imported only
+when a sweep runs; without it the command exits 2 naming the install line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses as dc
+import json
+import logging
+import os
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..io import FolderError, versions
+from . import results as rs
+from .spec import Case, SpecError, build_cases, load_spec
+
+#: The install line printed when Dask is missing.
+INSTALL_HINT = 'pip install -e ".[sweep]"'
+#: Exit codes, as in :mod:`drake_fxt.cli`.
+EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
+#: Seconds to wait for a ``--scheduler`` to answer.
+CONNECT_TIMEOUT = 20
+
+
+class DaskMissingError(ImportError):
+    """Dask distributed is not installed; the message names the install line."""
+
+
+class EngineError(RuntimeError):
+    """The Dask engine cannot start: a ``--scheduler`` that does not answer."""
+
+
+def import_dask() -> Any:
+    """``dask.distributed``, or :class:`DaskMissingError` naming :data:`INSTALL_HINT`."""
+    try:
+        import distributed  # noqa: F401  (dask.distributed needs it)
+        from dask import distributed as dd
+    except ImportError as e:
+        raise DaskMissingError(f"drake-fxt sweep needs Dask distributed, which is not "
+                               f"installed ({e}); install it with: {INSTALL_HINT}") from None
+    return dd
+
+
+def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, Any]:
+    """The task of one case, run on a worker: build the loop, simulate, compute the metrics.
+
+    Parameters
+    ----------
+    config_text : str
+        The case's complete config (YAML).
+    trajectories : bool
+        Also return the arrays of ``trajectory.npz``.
+    version : str
+        The client's drake-fxt version; a worker with another one refuses.
+
+    Returns
+    -------
+    dict
+        ``status``, ``reason``, ``metrics`` (None if no sample was logged or the
+        loop could not be built), ``num_samples`` and ``arrays`` (or None).
+
+    Raises
+    ------
+    RuntimeError
+        The worker's drake-fxt differs from the client's, or its installation
+        is broken (the C extension): not a result of the case, so the case
+        gets no folder and runs again when the sweep is rerun.
+    """
+    mine = versions()["drake-fxt"]
+    if mine != version:
+        raise RuntimeError(f"this worker has drake-fxt {mine}, the client {version}; install "
+                           f"the same version (with its C extension) on every worker")
+    from ..config import config_from_yaml_text
+    from ..metrics import compute_metrics
+    from ..outputs import BuildError, build_closed_loop
+    from ..run import simulate
+
+    cfg = config_from_yaml_text(config_text, source="the case's config")
+    try:
+        loop = build_closed_loop(cfg)
+    except BuildError as e:
+        if e.internal:
+            raise RuntimeError(str(e)) from None
+        return {"status": "failed", "reason": str(e), "metrics": None, "num_samples": 0,
+                "arrays": None}
+    res = simulate(cfg, loop=loop)
+    logged = len(res.t) > 0
+    return {"status": res.status, "reason": res.reason,
+            "metrics": compute_metrics(res) if logged else None, "num_samples": len(res.t),
+            "arrays": res.arrays() if trajectories and logged else None}
+
+
+@dc.dataclass
+class SweepSummary:
+    """What a sweep did.
+
+    ``counts`` are the rows' statuses (``complete``, ``incomplete``,
+    ``failed``, and ``pending`` for cases not run); ``ran`` the cases run by
+    this call, ``reused`` those found done in the folder; ``errors`` the tasks
+    that raised (their cases have no folder and run again next time).
+    """
+
+    folder: Path
+    cases: int
+    ran: int
+    reused: int
+    counts: dict[str, int]
+    errors: int
+    plots: list[str]
+    interrupted: bool = False
+
+
+def feasibility_rows(cases: list[Case]) -> dict[int, dict[str, Any]]:
+    """The feasibility columns of each case: ``gravity_margin[i]`` and ``gravity_margin_min``.
+
+    :func:`~drake_fxt.sweep.feasibility.gravity_margin` of each case, computed
+    once per distinct scenario and output settings (the controller does not
+    change the plant's gravity).
+    """
+    import yaml
+
+    from .feasibility import gravity_margin
+
+    cache: dict[str, dict[str, Any]] = {}
+    out = {}
+    for case in cases:
+        m = yaml.safe_load(case.config_text)
+        key = json.dumps({"scenario": m["scenario"], "output": m["output"]}, sort_keys=True)
+        if key not in cache:
+            g = gravity_margin(case.config)
+            cache[key] = rs.flatten({"gravity_margin": g.per_joint.tolist(),
+                                     "gravity_margin_min": g.minimum})
+        out[case.index] = cache[key]
+    return out
+
+
+class _Table:
+    """The rows of ``sweep.csv``, rewritten atomically whenever one changes."""
+
+    def __init__(self, folder: Path, cases: list[Case], feasibility: dict[int, dict[str, Any]]):
+        self.path = Path(folder) / rs.CSV
+        self.cases = cases
+        self.feasibility = feasibility
+        self.outcomes: dict[int, dict[str, Any]] = {}
+        swept = rs.merge_columns([rs.flatten(c.values) for c in cases[:1]])
+        self.leading = ["case_id", "index", *swept, "status", "reason",
+                        *rs.merge_columns([feasibility[c.index] for c in cases[:1]])]
+
+    def row(self, case: Case) -> dict[str, Any]:
+        o = self.outcomes.get(case.index)
+        row = {"case_id": case.case_id, "index": case.index, **rs.flatten(case.values),
+               "status": o["status"] if o else rs.PENDING,
+               "reason": (o["reason"] if o else "not run yet") or "",
+               **self.feasibility[case.index]}
+        if o and o["metrics"]:
+            row.update({k: v for k, v in rs.flatten(o["metrics"]).items() if k != "status"})
+        return row
+
+    def rows(self) -> list[dict[str, Any]]:
+        return [self.row(c) for c in self.cases]
+
+    def write(self) -> None:
+        from ..io import write_text
+
+        write_text(self.path, rs.csv_table(self.rows(), self.leading))
+
+    def counts(self) -> dict[str, int]:
+        return dict(Counter(self.row(c)["status"] for c in self.cases))
+
+
+def _connect(dd: Any, workers: int | None, scheduler: str | None) -> tuple[Any, Any, str]:
+    """A client (and the LocalCluster it owns, or None) and a description of the engine."""
+    if scheduler is not None:
+        try:
+            client = dd.Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as e:
+            raise EngineError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
+        return client, None, f"scheduler {scheduler}"
+    n = workers if workers is not None else (os.cpu_count() or 1)
+    cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                              dashboard_address=":0", silence_logs=logging.ERROR)
+    return dd.Client(cluster), cluster, f"LocalCluster, {n} single-threaded worker processes"
+
+
+def has_bokeh() -> bool:
+    """Whether bokeh, which the Dask dashboard needs, is importable here (run on the scheduler)."""
+    import importlib.util
+
+    return importlib.util.find_spec("bokeh") is not None
+
+
+def _dashboard(client: Any) -> str | None:
+    """The dashboard's address, if the scheduler serves one (it needs bokeh there)."""
+    try:
+        return client.dashboard_link if client.run_on_scheduler(has_bokeh) else None
+    except Exception:  # a scheduler that cannot say: report no dashboard
+        return None
+
+
+def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
+               done: Callable[[Case, dict[str, Any] | None, BaseException | None], None]) -> None:
+    """Submit every case of ``todo`` and call ``done`` for each as it finishes."""
+    version = versions()["drake-fxt"]
+    futures = {client.submit(run_case, c.config_text, trajectories, version,
+                             key=f"drake-fxt-case-{c.case_id}", pure=False): c for c in todo}
+    try:
+        for fut in dd.as_completed(list(futures)):
+            case = futures.pop(fut)
+            try:
+                out = fut.result()
+            except Exception as e:  # the task raised, or its worker died: not a result
+                done(case, None, e)
+            else:
+                done(case, out, None)
+            fut.release()
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | None = None,
+              scheduler: str | None = None, client: Any = None, force: bool = False,
+              metrics: list[str] | None = None, progress: bool = True, plots: bool = True,
+              runs_dir: Path = Path("runs"), echo: Callable[[str], None] = print
+              ) -> SweepSummary:
+    """Run (or resume, or extend) the sweep of a spec file.
+
+    Parameters
+    ----------
+    spec_path : path
+        The spec (:mod:`drake_fxt.sweep.spec`).
+    out : Path, optional
+        The sweep folder (default: ``runs_dir/sweep/<spec name>``, see
+        :func:`~drake_fxt.sweep.results.sweep_folder`).
+    workers : int, optional
+        Worker processes of the local cluster (default: one per core).
+    scheduler : str, optional
+        The address of a running Dask scheduler to use instead.
+    client : dask.distributed.Client, optional
+        A client to use instead (the caller keeps it; for tests and benchmarks).
+    force : bool
+        Replace the results the folder holds (another spec's, or this one's).
+    metrics : list of str, optional
+        The metrics to plot (default :data:`~drake_fxt.sweep.plots.DEFAULT_METRICS`).
+    progress : bool
+        Show a progress bar over the cases and the messages.
+    plots : bool
+        Write the plots beside ``sweep.csv``.
+    runs_dir : Path
+        Where default folders go.
+    echo : callable
+        Where messages go.
+
+    Returns
+    -------
+    SweepSummary
+
+    Raises
+    ------
+    DaskMissingError
+        Dask distributed is not installed.
+    SpecError
+        The spec or one of its cases is invalid (nothing has run).
+    FolderError
+        The folder rule refuses the folder.
+    EngineError
+        ``scheduler`` does not answer.
+    KeyboardInterrupt
+        Interrupted: the finished cases are written, the manifest says so.
+    """
+    from .plots import check_metrics, write_plots
+
+    if workers is not None and workers < 1:
+        raise SpecError(f"--workers: must be at least 1, got {workers}")
+    metrics = check_metrics(metrics)
+    dd = import_dask() if client is None else None
+    say = echo if progress else (lambda _msg: None)
+    spec = load_spec(spec_path)
+    cases = build_cases(spec)
+    feasibility = feasibility_rows(cases)
+    identity = spec.identity()
+    folder, resumed = rs.sweep_folder(out, Path(runs_dir) / "sweep" / spec.name, identity,
+                                      force=force)
+    rs.start_folder(folder, spec.text)
+    trajectories = spec.save == "trajectories"
+    table = _Table(folder, cases, feasibility)
+    for case in cases:
+        o = rs.read_case(folder, case.case_id, trajectories)
+        if o is not None:
+            table.outcomes[case.index] = o
+    todo = [c for c in cases if c.index not in table.outcomes]
+    reused = len(cases) - len(todo)
+    extra = {rs.IDENTITY_KEY: identity, "spec": str(spec.path), "cases": len(cases),
+             "count": spec.random.count if spec.random else None, "save": spec.save}
+    say(f"sweep {spec.name}: {len(cases)} cases, {reused} already done, {len(todo)} to run "
+        f"-> {folder}/")
+    table.write()
+    rs.write_sweep_manifest(folder, status="incomplete", reason="started; the sweep has not "
+                            "finished", spec_text=spec.text, files=[], extra=extra)
+    errors, ran, interrupted, crash = 0, 0, False, None
+    own_client = own_cluster = None
+    engine = "none: every case was already done"
+    bar = None
+    try:
+        if todo:
+            if client is None:
+                own_client, own_cluster, engine = _connect(dd, workers, scheduler)
+                client = own_client
+                dd_mod = dd
+            else:
+                import dask.distributed as dd_mod
+                engine = f"client {client.scheduler.address}"
+            say(f"engine: {engine}")
+            link = _dashboard(client)
+            say(f"Dask dashboard: {link}" if link else
+                "no Dask dashboard (the scheduler needs bokeh: pip install bokeh)")
+            if progress:
+                from tqdm import tqdm
+                bar = tqdm(total=len(cases), initial=reused, unit="case", desc="cases",
+                           dynamic_ncols=True)
+                bar.set_postfix_str(_postfix(table.counts(), errors))
+
+            def done(case: Case, res: dict[str, Any] | None, err: BaseException | None) -> None:
+                nonlocal errors, ran
+                if err is not None:
+                    errors += 1
+                    table.outcomes[case.index] = {
+                        "status": "failed", "metrics": None,
+                        "reason": f"the task raised {type(err).__name__}: {err}; the case has "
+                                  f"no folder and runs again when the sweep is rerun"}
+                else:
+                    rs.write_case(folder, case.case_id, case.config_text, res,
+                                  res.pop("arrays"), {"index": case.index,
+                                                      rs.IDENTITY_KEY: identity})
+                    table.outcomes[case.index] = res
+                    ran += 1
+                table.write()
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(_postfix(table.counts(), errors))
+
+            _run_tasks(dd_mod, client, todo, trajectories, done)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    except BaseException as e:
+        crash = f"{type(e).__name__}: {e}"
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        if own_client is not None:
+            own_client.close()
+        if own_cluster is not None:
+            own_cluster.close()
+        counts = table.counts()
+        files: list[str] = []
+        if plots and not interrupted and crash is None:
+            files = write_plots(folder, table.rows(), spec, metrics)
+        extra.update(counts=counts, ran=ran, reused=reused, task_errors=errors, engine=engine)
+        left = counts.get(rs.PENDING, 0) + errors
+        status = "complete" if left == 0 and not interrupted and crash is None else "incomplete"
+        reason = ("interrupted by the user" if interrupted else
+                  f"the sweep stopped: {crash}" if crash is not None else
+                  None if left == 0 else f"{left} cases have no result yet (task errors); "
+                  f"rerun the same command to run them")
+        rs.write_sweep_manifest(folder, status=status, reason=reason, spec_text=spec.text,
+                                files=files, extra=extra)
+    return SweepSummary(folder=folder, cases=len(cases), ran=ran, reused=reused, counts=counts,
+                        errors=errors, plots=files, interrupted=interrupted)
+
+
+def _postfix(counts: dict[str, int], errors: int) -> str:
+    text = f"incomplete {counts.get('incomplete', 0)}, failed {counts.get('failed', 0)}"
+    return text + (f" (task errors {errors})" if errors else "")
+
+
+def command(args: argparse.Namespace) -> int:
+    """``drake-fxt sweep SPEC [--out DIR] [--workers N | --scheduler ADDRESS] [--force]``.
+
+    Exit codes: 0 every case has a result (whatever its status); 2 Dask
+    missing, a bad spec or case, a refused folder or an unreachable
+    scheduler; 3 interrupted; 4 some tasks raised (rerun to retry them).
+    """
+    def error(msg: str) -> int:
+        print(f"drake-fxt: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+
+    names = None
+    if args.metrics is not None:
+        names = [x.strip() for x in args.metrics.split(",") if x.strip()]
+    start = time.perf_counter()
+    try:
+        summary = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                            force=args.force, metrics=names, progress=not args.quiet)
+    except DaskMissingError as e:
+        return error(str(e))
+    except SpecError as e:
+        return error(f"{args.spec}: {e}")
+    except FolderError as e:
+        return error(f"--out: {e}")
+    except EngineError as e:
+        return error(str(e))
+    except KeyboardInterrupt:
+        print("drake-fxt: sweep interrupted; the finished cases are kept: rerun the same "
+              "command to run the others", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
+    print(f"{summary.cases} cases ({counts}); ran {summary.ran}, reused {summary.reused} "
+          f"in {time.perf_counter() - start:.1f} s")
+    print(f"sweep folder: {summary.folder}/ ({rs.CSV})")
+    if summary.errors:
+        print(f"drake-fxt: {summary.errors} tasks raised (see the reason column of "
+              f"{rs.CSV}); rerun the same command to run them again", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
