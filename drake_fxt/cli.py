@@ -72,7 +72,8 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run a scenario and write a run folder",
                        description="Run the scenario with Drake's Simulator and write "
                                    "trajectory.npz, metrics.json, config.yaml, manifest.json, "
-                                   "fig01..fig12 PNGs and diagram.svg to the output folder.",
+                                   "the fig01..fig12 PNGs its controller has, diagram.svg and "
+                                   "block_diagram.svg to the output folder.",
                        epilog=FOLDER_RULE)
     _add_config(s, "YAML config; absent keys take the paper's defaults")
     s.add_argument("--out", metavar="DIR", type=Path, default=None,
