@@ -30,22 +30,58 @@ def _requirements(entries: list[str]) -> dict[str, str]:
 DEPENDENCIES = _requirements(PYPROJECT["project"]["dependencies"])
 
 
-def _third_party_imports() -> set[str]:
-    """Top-level modules the package imports, other than itself and the standard library."""
-    names = set()
+class _Imports(ast.NodeVisitor):
+    """Top-level modules imported by a module: at import time, or inside functions (lazily)."""
+
+    def __init__(self) -> None:
+        self.depth, self.eager, self.lazy = 0, set(), set()
+
+    def visit_FunctionDef(self, node: ast.AST) -> None:
+        self.depth += 1
+        self.generic_visit(node)
+        self.depth -= 1
+
+    visit_AsyncFunctionDef = visit_FunctionDef
+
+    def _add(self, name: str) -> None:
+        (self.lazy if self.depth else self.eager).add(name.split(".")[0])
+
+    def visit_Import(self, node: ast.Import) -> None:
+        for alias in node.names:
+            self._add(alias.name)
+
+    def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
+        if node.level == 0 and node.module:
+            self._add(node.module)
+
+
+def _third_party_imports() -> tuple[set[str], set[str]]:
+    """Distributions the package imports ``(at import time, only inside functions)``."""
+    v = _Imports()
     for path in (ROOT / "drake_fxt").rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                names |= {a.name.split(".")[0] for a in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                names.add(node.module.split(".")[0])
-    return {n for n in names if n not in sys.stdlib_module_names and n != "drake_fxt"}
+        v.visit(ast.parse(path.read_text()))
+
+    def dists(names: set[str]) -> set[str]:
+        return {DISTRIBUTION.get(n, n).replace("_", "-") for n in names
+                if n not in sys.stdlib_module_names and n != "drake_fxt"}
+
+    eager = dists(v.eager)
+    return eager, dists(v.lazy) - eager
 
 
 def test_every_imported_package_is_a_dependency():
-    imported = {DISTRIBUTION.get(n, n) for n in _third_party_imports()}
-    assert "scipy" in imported  # the verifier's quad and solve_ivp
-    assert imported - set(DEPENDENCIES) == set()
+    eager, lazy = _third_party_imports()
+    assert "scipy" in eager  # the verifier's quad and solve_ivp, imported with the module
+    assert eager - set(DEPENDENCIES) == set()
+    # a package imported only inside a function may be an optional extra
+    extras = set()
+    for entries in PYPROJECT["project"]["optional-dependencies"].values():
+        for entry in entries:
+            m = re.match(r"([A-Za-z0-9_.-]+)(?:\[([^\]]*)\])?", entry.strip())
+            extras.add(m.group(1).lower())
+            if m.group(2):  # "dask[distributed]" also installs the distribution it names
+                extras |= {x.strip().lower() for x in m.group(2).split(",")}
+    assert lazy - set(DEPENDENCIES) - extras == set()
 
 
 def test_dependencies_are_bounded_to_the_tested_range():
