@@ -13,9 +13,9 @@ Every line is decimated with :func:`minmax_decimate` (the first, last,
 smallest and largest sample of each of ``DECIMATE_BUCKETS`` runs of samples,
 more buckets than the axes have pixel columns), so chattering and every
 extreme stay visible.  The fast start of s, hbar and theta_hat is drawn in
-an inset from the densely sampled start of the run (``RunResult.t_start``).
-Legends sit outside the axes, and insets where they cover no data, so
-neither hides a curve.
+a zoom from the densely sampled start of the run (``RunResult.t_start``).
+Legends sit outside the axes, and a zoom is an inset where it covers no
+data, else a panel beside the axes, so neither hides a curve.
 
 Only :class:`matplotlib.figure.Figure` is used, never ``pyplot``: importing
 or calling this module does not choose or change a backend, and importing it
@@ -158,18 +158,25 @@ def _figure(res: RunResult, title: str, ylabels: Sequence[str], legend: bool = T
     return fig, axes
 
 
-def legend_outside(ax: Axes) -> None:
-    """The legend of ``ax`` to the right of its axes, where it hides no data."""
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8)
+def legend_outside(ax: Axes, right_of: Axes | None = None) -> None:
+    """The legend of ``ax`` right of ``ax`` (or of ``right_of``), where it hides no data."""
+    anchor = ax if right_of is None else right_of
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), bbox_transform=anchor.transAxes,
+              borderaxespad=0.0, fontsize=8)
+
+
+#: Label of the zoom axes (an inset, or a panel beside the axes), to find them.
+ZOOM_LABEL = "zoom"
+#: Share of the axes' width a zoom panel beside them takes when no inset fits.
+SIDE_ZOOM = 0.3
 
 
 def free_box(ax: Axes, points: Sequence[tuple[np.ndarray, np.ndarray]],
-             boxes: Sequence[Sequence[float]] = INSET_BOXES) -> tuple[float, ...]:
-    """The first of ``boxes`` (axes fractions) that covers none of ``points``.
+             boxes: Sequence[Sequence[float]] = INSET_BOXES) -> tuple[float, ...] | None:
+    """The first of ``boxes`` (axes fractions) that covers none of ``points``, or None.
 
     ``points`` are the (x, y) data of the lines drawn in ``ax``; a box also
-    keeps :data:`INSET_PAD` clear for its tick labels and title.  If every box covers
-    some data, the one that covers the fewest samples.
+    keeps :data:`INSET_PAD` clear for its tick labels and title.
     """
     ax.get_xlim(), ax.get_ylim()  # apply the pending autoscale before reading the limits
     to_axes = ax.transScale + ax.transLimits
@@ -177,14 +184,34 @@ def free_box(ax: Axes, points: Sequence[tuple[np.ndarray, np.ndarray]],
                                                             np.asarray(y, float)]))
                          for x, y in points])
     xy = xy[np.all(np.isfinite(xy), axis=1)]
-    counts = []
     for x0, y0, w, h in boxes:
         inside = ((xy[:, 0] >= x0 - INSET_PAD[0]) & (xy[:, 0] <= x0 + w)
                   & (xy[:, 1] >= y0 - INSET_PAD[1]) & (xy[:, 1] <= y0 + h + INSET_PAD[2]))
-        counts.append(int(inside.sum()))
-        if counts[-1] == 0:
+        if not inside.any():
             return tuple(float(v) for v in (x0, y0, w, h))
-    return tuple(float(v) for v in boxes[int(np.argmin(counts))])
+    return None
+
+
+def zoom_axes(ax: Axes, points: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[Axes, bool]:
+    """Axes for a zoom of ``ax`` that hide none of its ``points``; and whether it is an inset.
+
+    An inset where :func:`free_box` finds room; else ``ax`` is narrowed and the
+    zoom is a panel beside it (:data:`SIDE_ZOOM` of the width).  Either is
+    labelled :data:`ZOOM_LABEL`.
+    """
+    box = free_box(ax, points)
+    if box is not None:
+        zoom = ax.inset_axes(box)
+    else:
+        pos = ax.get_position()
+        gap = 0.08 * pos.width
+        ax.set_position([pos.x0, pos.y0, pos.width * (1 - SIDE_ZOOM) - gap, pos.height])
+        zoom = ax.figure.add_axes([pos.x0 + pos.width * (1 - SIDE_ZOOM), pos.y0,
+                                   pos.width * SIDE_ZOOM, pos.height * 0.9])
+    zoom.set_label(ZOOM_LABEL)
+    zoom.tick_params(labelsize=7)
+    zoom.grid(True, alpha=0.3)
+    return zoom, box is not None
 
 
 def _start_window(res: RunResult, key: str) -> tuple[np.ndarray, np.ndarray, str]:
@@ -199,23 +226,21 @@ def _start_window(res: RunResult, key: str) -> tuple[np.ndarray, np.ndarray, str
     return res.t[sel], res.signals[key][sel], "logged samples"
 
 
-def transient_inset(ax: Axes, res: RunResult, key: str, columns: Sequence[int | None],
-                    styles: Sequence[str], drawn: Sequence[tuple[np.ndarray, np.ndarray]]
-                    ) -> Axes:
-    """An inset of ``ax`` with signal ``key`` over the run's start, in ms.
+def transient_zoom(ax: Axes, res: RunResult, key: str, columns: Sequence[int | None],
+                   styles: Sequence[str], drawn: Sequence[tuple[np.ndarray, np.ndarray]]
+                   ) -> tuple[Axes, bool]:
+    """A zoom of ``ax`` (:func:`zoom_axes`) on signal ``key`` over the run's start, in ms.
 
     ``columns`` are the columns to draw (None for a scalar signal), with
-    ``styles``; ``drawn`` is the data of ``ax`` (for :func:`free_box`).
+    ``styles``; ``drawn`` is the data of ``ax``.
     """
     t0, y0, source = _start_window(res, key)
-    ins = ax.inset_axes(free_box(ax, drawn))
+    zoom, inset = zoom_axes(ax, drawn)
     for col, style in zip(columns, styles, strict=True):
-        _line(ins, t0 * 1e3, y0 if col is None else y0[:, col], style, lw=1)
-    ins.set_title(f"first {t0[-1] * 1e3:.3g} ms ({source})", fontsize=7, y=TITLE_Y)
-    ins.set_xlabel("$t$ (ms)", fontsize=7, labelpad=1)
-    ins.tick_params(labelsize=7)
-    ins.grid(True, alpha=0.3)
-    return ins
+        _line(zoom, t0 * 1e3, y0 if col is None else y0[:, col], style, lw=1)
+    zoom.set_title(f"first {t0[-1] * 1e3:.3g} ms ({source})", fontsize=7, y=TITLE_Y)
+    zoom.set_xlabel("$t$ (ms)", fontsize=7, labelpad=1)
+    return zoom, inset
 
 
 def plot_tracking(res: RunResult, i: int) -> Figure:
@@ -240,16 +265,16 @@ def plot_error_envelope(res: RunResult, i: int) -> Figure:
     _line(ax, t, z, "C0", label=f"$z_{{1,{j}}}$")
     _line(ax, t, hi, "r--", lw=1, label=f"$k_{{2,{j}}}\\,\\sigma_{{{j}}}$")
     _line(ax, t, lo, "r-.", lw=1, label=f"$-k_{{1,{j}}}\\,\\sigma_{{{j}}}$")
-    legend_outside(ax)
     late = t >= 0.25 * t[-1]
+    right_of = None
     if late.sum() > 1:  # zoom on the steady part, where the envelope is narrow
-        ins = ax.inset_axes(free_box(ax, [(t, z), (t, hi), (t, lo)]))
-        _line(ins, t[late], z[late], "C0")
-        _line(ins, t[late], hi[late], "r--", lw=1)
-        _line(ins, t[late], lo[late], "r-.", lw=1)
-        ins.set_title(f"$t \\geq$ {t[late][0]:.3g} s", fontsize=7, y=TITLE_Y)
-        ins.tick_params(labelsize=7)
-        ins.grid(True, alpha=0.3)
+        zoom, inset = zoom_axes(ax, [(t, z), (t, hi), (t, lo)])
+        _line(zoom, t[late], z[late], "C0")
+        _line(zoom, t[late], hi[late], "r--", lw=1)
+        _line(zoom, t[late], lo[late], "r-.", lw=1)
+        zoom.set_title(f"$t \\geq$ {t[late][0]:.3g} s", fontsize=7, y=TITLE_Y)
+        right_of = None if inset else zoom
+    legend_outside(ax, right_of)
     return fig
 
 
@@ -281,7 +306,7 @@ def plot_surface(res: RunResult, i: int) -> Figure:
     fig, (ax,) = _figure(res, _surface_title(res, j), [f"$s_{{{j}}}$"], legend=False)
     s = res.signals["s"][:, i]
     _line(ax, res.t, s, "C0")
-    transient_inset(ax, res, "s", [i], ["C0"], [(res.t, s)])
+    transient_zoom(ax, res, "s", [i], ["C0"], [(res.t, s)])
     return fig
 
 
@@ -321,9 +346,9 @@ def plot_hbar(res: RunResult) -> Figure:
     cols = list(range(hb.shape[1]))
     for k in cols:
         _line(ax, res.t, hb[:, k], f"C{k}", label=f"$\\hbar_{{{k + 1}}}$")
-    legend_outside(ax)
-    transient_inset(ax, res, "hbar", cols, [f"C{k}" for k in cols],
-                    [(res.t, hb[:, k]) for k in cols])
+    zoom, inset = transient_zoom(ax, res, "hbar", cols, [f"C{k}" for k in cols],
+                                 [(res.t, hb[:, k]) for k in cols])
+    legend_outside(ax, None if inset else zoom)
     return fig
 
 
@@ -341,7 +366,7 @@ def plot_theta_hat(res: RunResult) -> Figure:
         ylabel = "$\\|\\hat W\\|_F^2 / k_N$"
     fig, (ax,) = _figure(res, title, [ylabel], legend=False)
     _line(ax, res.t, th, "C0")
-    transient_inset(ax, res, "theta_hat", [None], ["C0"], [(res.t, th)])
+    transient_zoom(ax, res, "theta_hat", [None], ["C0"], [(res.t, th)])
     return fig
 
 

@@ -214,24 +214,56 @@ def test_legends_hide_no_extreme_of_the_data(which, request):
     assert checked > 10
 
 
+def _zooms(fig):
+    return [a for a in _axes(fig) if a.get_label() == fg.ZOOM_LABEL]
+
+
+def _zoom_hides_nothing(fig, ax, zoom, name):
+    fig.draw_without_rendering()
+    box = zoom.get_window_extent()
+    for line in ax.get_lines():
+        pts = ax.transData.transform(np.column_stack([line.get_xdata(), line.get_ydata()]))
+        assert not any(box.contains(px, py) for px, py in pts), name
+    leg = ax.get_legend()
+    if leg is not None:
+        assert not box.overlaps(leg.get_window_extent()), name
+
+
 @pytest.mark.parametrize("name,key", [("fig07_s1.png", "s"), ("fig08_s2.png", "s"),
                                       ("fig11_hbar.png", "hbar"),
                                       ("fig12_theta_hat.png", "theta_hat")])
 def test_fast_start_has_an_inset_from_the_dense_start(paper, name, key):
     fig = _figure(paper, name)
     ax = fig.axes[0]
-    (ins,) = ax.child_axes
+    (ins,) = ax.child_axes  # on the paper run the zoom fits inside, as an inset
+    assert _zooms(fig) == [ins]
     t_ms = np.asarray(ins.get_lines()[0].get_xdata(), float)
     assert t_ms[-1] == pytest.approx(1e3 * paper.t_start[-1])
     # the 3 ms in which s falls: many integrator steps, against 3 logged samples
     assert (t_ms < 3.0).sum() >= 10 > (paper.t < 3e-3).sum()
     assert "ms" in ins.get_xlabel()
-    # the inset covers none of the data of its axes
+    _zoom_hides_nothing(fig, ax, ins, name)
+
+
+@pytest.mark.parametrize("which", ["computed_torque", "rbf"])
+def test_every_zoom_of_a_baseline_hides_no_data(which, request):
+    res = request.getfixturevalue(which)
+    seen = 0
+    for name, make in fg.figure_plan(res):
+        fig = make(res)
+        for zoom in _zooms(fig):
+            _zoom_hides_nothing(fig, fig.axes[0], zoom, name)
+            seen += 1
+    assert seen >= 2
+
+
+def test_a_zoom_that_fits_nowhere_goes_beside_the_axes(rbf):
+    fig = _figure(rbf, "fig07_s1.png")  # s of rbf_smc swings through the whole axes
+    ax = fig.axes[0]
+    (zoom,) = _zooms(fig)
+    assert zoom not in ax.child_axes
     fig.draw_without_rendering()
-    box = ins.get_window_extent()
-    for line in ax.get_lines():
-        pts = ax.transData.transform(np.column_stack([line.get_xdata(), line.get_ydata()]))
-        assert not any(box.contains(px, py) for px, py in pts), name
+    assert zoom.get_window_extent().x0 > ax.get_window_extent().x1
 
 
 # --- the densely sampled start ---------------------------------------------------------------
