@@ -271,6 +271,9 @@ class Config:
 
 #: Errors ``yaml_load_typed`` raises for data that does not fit the schema.
 _DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
+#: libyaml's loader when PyYAML has it (a third of the load time), else the Python one.
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_FAST_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 #: List fields that also take one number, meaning the same value on every joint.
 _ONE_OR_PER_JOINT = frozenset({"scenario.u_max"})
 
@@ -298,10 +301,15 @@ def _type_name(tp: type) -> str:
             bool: "true or false"}.get(tp, getattr(tp, "__name__", str(tp)))
 
 
+def _dump(data: dict) -> str:
+    """Plain YAML data as text, for ``yaml_load_typed``."""
+    return yaml.dump(data, Dumper=_FAST_DUMPER)
+
+
 def _drake_rejects(schema: type, defaults: object, key: str, value: object) -> bool:
     """Whether ``yaml_load_typed`` rejects ``{key: value}`` for ``schema``."""
     try:
-        yaml_load_typed(schema=schema, data=yaml.safe_dump({key: value}), defaults=defaults)
+        yaml_load_typed(schema=schema, data=_dump({key: value}), defaults=defaults)
     except _DRAKE_ERRORS:
         return True
     return False
@@ -337,7 +345,7 @@ def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> obj
                               f"got {val!r}")
         leaves[key] = val
     try:
-        result = yaml_load_typed(schema=schema, data=yaml.safe_dump(leaves), defaults=defaults)
+        result = yaml_load_typed(schema=schema, data=_dump(leaves), defaults=defaults)
     except _DRAKE_ERRORS as e:
         for key, val in leaves.items():
             tp, where = fields[key], f"{path}.{key}" if path else str(key)
@@ -384,9 +392,13 @@ def config_from_yaml_text(text: str, source: str = "config text") -> Config:
     on every joint.  ``source`` names the text in error messages.
     """
     try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ConfigError(_yaml_error_message(e, source)) from None
+        raw = yaml.load(text, Loader=_FAST_LOADER)
+    except yaml.YAMLError:
+        try:  # the pure-Python parser's messages say more (``but got '}'``)
+            yaml.safe_load(text)
+        except yaml.YAMLError as e:
+            raise ConfigError(_yaml_error_message(e, source)) from None
+        raise  # pragma: no cover - the two parsers disagree
     if raw is None:
         raise ConfigError(f"{source} is empty; give at least one key, or omit --config for "
                           f"the defaults")
