@@ -132,12 +132,13 @@ class SweepSummary:
     interrupted: bool = False
 
 
-def feasibility_rows(cases: list[Case]) -> dict[int, dict[str, Any]]:
+def feasibility_rows(cases: list[Case], on_case: Callable[[Case], None] | None = None
+                     ) -> dict[int, dict[str, Any]]:
     """The feasibility columns of each case: ``gravity_margin[i]`` and ``gravity_margin_min``.
 
     :func:`~drake_fxt.sweep.feasibility.gravity_margin` of each case, computed
     once per distinct scenario and output settings (the controller does not
-    change the plant's gravity).
+    change the plant's gravity).  ``on_case`` is called after each case.
     """
     import yaml
 
@@ -153,6 +154,8 @@ def feasibility_rows(cases: list[Case]) -> dict[int, dict[str, Any]]:
             cache[key] = rs.flatten({"gravity_margin": g.per_joint.tolist(),
                                      "gravity_margin_min": g.minimum})
         out[case.index] = cache[key]
+        if on_case is not None:
+            on_case(case)
     return out
 
 
@@ -298,8 +301,7 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     dd = import_dask() if client is None else None
     say = echo if progress else (lambda _msg: None)
     spec = load_spec(spec_path)
-    cases = build_cases(spec)
-    feasibility = feasibility_rows(cases)
+    cases, feasibility = _prepare(spec, progress)
     identity = spec.identity()
     folder, resumed = rs.sweep_folder(out, Path(runs_dir) / "sweep" / spec.name, identity,
                                       force=force)
@@ -390,6 +392,20 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
                                 files=files, extra=extra)
     return SweepSummary(folder=folder, cases=len(cases), ran=ran, reused=reused, counts=counts,
                         errors=errors, plots=files, interrupted=interrupted)
+
+
+def _prepare(spec: Any, progress: bool) -> tuple[list[Case], dict[int, dict[str, Any]]]:
+    """Validate every case, then compute its feasibility columns (with progress bars)."""
+    if not progress:
+        cases = build_cases(spec)
+        return cases, feasibility_rows(cases)
+    from tqdm import tqdm
+
+    with tqdm(total=spec.num_cases, unit="case", desc="validating", leave=False) as bar:
+        cases = build_cases(spec, on_case=lambda _c: bar.update(1))
+    with tqdm(total=len(cases), unit="case", desc="feasibility", leave=False) as bar:
+        feasibility = feasibility_rows(cases, on_case=lambda _c: bar.update(1))
+    return cases, feasibility
 
 
 def _postfix(counts: dict[str, int], errors: int) -> str:

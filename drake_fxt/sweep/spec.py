@@ -43,6 +43,7 @@ import dataclasses as dc
 import hashlib
 import itertools
 import json
+import math
 import re
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -261,6 +262,12 @@ class SweepSpec:
     def name(self) -> str:
         """The spec's name: its file's stem."""
         return self.path.stem
+
+    @property
+    def num_cases(self) -> int:
+        """How many cases the spec has: draws times grid points."""
+        return (self.random.count if self.random else 1) * math.prod(
+            len(v) for v in self.grid.values())
 
     @property
     def swept_keys(self) -> list[str]:
