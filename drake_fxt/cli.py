@@ -81,6 +81,9 @@ def _parser() -> argparse.ArgumentParser:
                         "runs/<config name>-2, -3, ... if that exists)")
     _add_force(s, "--out")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    s.add_argument("--html", action="store_true",
+                   help="also write replay.html into the run folder: the Meshcat replay of "
+                        "'drake-fxt replay'")
 
     v = sub.add_parser("verify", help="check the paper's Lyapunov inequalities and bounds",
                        description="Check the settling-time bounds T1-T3 (printed, corrected, "
@@ -151,6 +154,26 @@ def _parser() -> argparse.ArgumentParser:
                    help="comma-separated metrics to plot (default: max_abs_z1_window, "
                         "settling_time.0.02, saturated_fraction, status)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no messages")
+
+    r = sub.add_parser("replay", help="write a run's Meshcat replay as one HTML file",
+                       description="Write a self-contained HTML file (no server, no network "
+                                   "to open it) that replays the run in 3-D: the arm at q(t), "
+                                   "the desired motion (a translucent ghost arm, or for mesh "
+                                   "models the desired path of the tip frame), and from an "
+                                   "early stop on a red arm. FILE#t=SECONDS opens paused at "
+                                   "that time. The default file replaces the run folder's "
+                                   "earlier replay.html and is added to its manifest.",
+                       epilog="Exit code 2: no run folder, no trajectory.npz, a model that "
+                              "cannot be rebuilt from config.yaml (a plant built in Python: "
+                              "use drake_fxt.replay.write_replay with it), a FILE that is not "
+                              "an earlier replay, or Meshcat cannot start (no free local "
+                              "port, or DRAKE_ALLOW_NETWORK disables it).")
+    r.add_argument("run_dir", metavar="RUN_DIR", type=Path,
+                   help="a folder written by 'drake-fxt simulate'")
+    r.add_argument("--out", metavar="FILE", type=Path, default=None,
+                   help="the HTML file (default: RUN_DIR/replay.html)")
+    r.add_argument("--fps", metavar="N", type=float, default=None,
+                   help="frames per second of the animation (default: 30)")
 
     sub.add_parser("config", help="print the default (paper) config as YAML",
                    description="Print the shipped paper config, to copy and edit.")
@@ -224,13 +247,37 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if not args.quiet and metrics is not None:
         print("\n".join(summary_lines(metrics)))
     print(f"run folder: {out}/ ({res.status})")
+    html_code = _write_replay(out, None, None) if args.html else EXIT_OK
     if res.status == "incomplete":
         print(f"drake-fxt: run incomplete: {res.reason}", file=sys.stderr)
         return EXIT_INCOMPLETE
     if res.status == "failed":
         print(f"drake-fxt: run failed: {res.reason}", file=sys.stderr)
         return EXIT_FAILED
+    return html_code
+
+
+def _write_replay(run_dir: Path, out: Path | None, fps: float | None) -> int:
+    """Write a replay (:func:`drake_fxt.replay.write_replay`); 0, or 2 with the message."""
+    from .replay import DEFAULT_FPS, ReplayError, write_replay
+
+    try:
+        path = write_replay(run_dir, out, fps=DEFAULT_FPS if fps is None else fps)
+    except ReplayError as e:
+        return _error(f"replay: {e}")
+    except OSError as e:
+        return _error(f"replay: cannot write {out or run_dir}: {e}")
+    print(f"replay: {path}")
     return EXIT_OK
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """``drake-fxt replay``."""
+    from .replay import MAX_FPS
+
+    if args.fps is not None and not 0 < args.fps <= MAX_FPS:
+        return _error(f"--fps: must be in (0, {MAX_FPS:g}], got {args.fps:g}")
+    return _write_replay(args.run_dir, args.out, args.fps)
 
 
 def _inside(a: Path, b: Path) -> bool:
@@ -453,7 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         # SIGTERM (kill, timeout) ends a run like Ctrl-C: the folder is written, marked incomplete.
         signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     return {"simulate": cmd_simulate, "verify": cmd_verify, "compare": cmd_compare,
-            "sweep": cmd_sweep, "config": cmd_config, "diagram": cmd_diagram}[
+            "replay": cmd_replay, "sweep": cmd_sweep, "config": cmd_config, "diagram": cmd_diagram}[
         args.command](args)
 
 

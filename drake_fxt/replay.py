@@ -43,6 +43,7 @@ your own.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 from dataclasses import dataclass, replace
@@ -190,6 +191,9 @@ def open_meshcat(port: int | None = None) -> Meshcat:
     port = PORT if port is None else port
     if port is not None:
         params.port = int(port)
+    # Drake logs the server's URL at INFO; nobody is meant to connect to it.
+    drake_logger = logging.getLogger("drake")
+    drake_logger.addFilter(_quiet_listening)
     try:
         return Meshcat(params)
     except RuntimeError as e:
@@ -206,6 +210,13 @@ def open_meshcat(port: int | None = None) -> Meshcat:
             f"Meshcat could not open {where} on localhost ({e}); the replay needs one free "
             f"local TCP port while the file is written: close what uses it, or try "
             f"again") from None
+    finally:
+        drake_logger.removeFilter(_quiet_listening)
+
+
+def _quiet_listening(record: logging.LogRecord) -> bool:
+    """Drop Drake's "Meshcat listening for connections at ..." line (a logging filter)."""
+    return not record.getMessage().startswith("Meshcat listening for connections")
 
 
 # --- the display scene --------------------------------------------------------------
@@ -382,7 +393,7 @@ def _camera(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                     math.radians(60.0))
     direction = np.array([math.cos(elevation) * math.cos(azimuth),
                           math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
-    distance = radius / math.tan(math.radians(_FOV_DEG) / 2)
+    distance = radius / math.sin(math.radians(_FOV_DEG) / 2)  # the sphere fits the view
     return center + distance * direction, center
 
 
@@ -453,7 +464,7 @@ def _record(meshcat: Meshcat, scene: _Scene, motion: Motion, fps: float, style: 
     meshcat.StopRecording()
     if path_context is not None:
         pts = np.array(tip_path[: len(k)]).T
-        radius = 0.015 * max(float(np.ptp(np.array(points), axis=0).max()), 0.1)
+        radius = 0.025 * max(float(np.ptp(np.array(points), axis=0).max()), 0.1)
         meshcat.SetObject("/drake/desired_tip", Sphere(radius), Rgba(*GHOST_COLOR[:3], 0.8))
         meshcat.SetLine("/drake/desired_tip_path", pts, 2.0, Rgba(*GHOST_COLOR[:3], 1.0))
         points.extend(pts.T)

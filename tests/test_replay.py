@@ -1,0 +1,400 @@
+"""The Meshcat replay (drake_fxt.replay, ``drake-fxt replay``, ``simulate --html``).
+
+The browser tests open the files from disk in headless Chromium (Debian's ``chromium``
+package; ``.ci/run`` installs it) with the flags under which WebGL draws (SwiftShader),
+and compare screenshots pixel by pixel.
+"""
+
+import json
+import re
+import shutil
+import socket
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_fxt import replay
+from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
+from drake_fxt.config import config_from_yaml_text, dump_config, load_config
+from drake_fxt.io import read_manifest, write_manifest, write_npz, write_text
+from drake_fxt.outputs import read_run
+from drake_fxt.plant.model import ModelConfig, load_model, paper_model
+from drake_fxt.replay import (
+    GENERATOR_TAG,
+    Motion,
+    ReplayError,
+    desired_style,
+    open_meshcat,
+    replay_html,
+    write_replay,
+)
+from drake_fxt.run import simulate
+
+HERE = Path(__file__).parent
+THREE_LINK = ModelConfig(file="package://drake_fxt/three_link_arm.urdf")
+PANDA = ModelConfig(
+    file="package://example-robot-data/robots/panda_description/urdf/panda.urdf",
+    package_map={"example-robot-data": "example-robot-data"},
+    base_frame="panda_link0",
+    joints=[f"panda_joint{i}" for i in range(1, 8)],
+    fixed_joints={"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
+    add_actuators=True,
+    collision=False,
+)
+
+
+def _installed(name: str) -> bool:
+    from importlib import metadata
+
+    try:
+        metadata.distribution(name)
+    except metadata.PackageNotFoundError:
+        return False
+    return True
+
+
+needs_models = pytest.mark.skipif(not _installed("example-robot-data"),
+                                  reason="needs the models extra: pip install -e '.[models]'")
+CHROMIUM = shutil.which("chromium")
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None, reason="needs headless Chromium: apt-get install -y chromium (Debian's "
+                             "chromium package; .ci/run installs it)")
+
+
+# --- run folders ---------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory) -> Path:
+    """A complete 1 s paper run written by ``drake-fxt simulate --html``."""
+    tmp = tmp_path_factory.mktemp("paper")
+    cfg = tmp / "short.yaml"
+    cfg.write_text("scenario:\n  t_final: 1.0\n")
+    out = tmp / "run"
+    assert main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet",
+                 "--html"]) == EXIT_OK
+    return out
+
+
+def _bare_run_folder(folder: Path, config_text: str, arrays: dict, *, status: str,
+                     reason: str | None, t_end: float) -> Path:
+    """A run folder with only what a replay reads: config.yaml, trajectory.npz, manifest."""
+    folder.mkdir(parents=True)
+    write_text(folder / "config.yaml", config_text)
+    write_npz(folder / "trajectory.npz", arrays)
+    write_manifest(folder, status=status, reason=reason, config_text=config_text,
+                   files=["config.yaml", "trajectory.npz"], extra={"t_end": t_end})
+    return folder
+
+
+@pytest.fixture(scope="module")
+def stopped_run(tmp_path_factory) -> Path:
+    """A real paper run that leaves the envelope at about 0.38 s (u_max 1 N m), no figures."""
+    cfg = config_from_yaml_text("scenario:\n  t_final: 1.0\n  u_max: 1.0\n", source="test")
+    res = simulate(cfg)
+    assert res.status == "incomplete" and res.t_end < 0.6
+    return _bare_run_folder(tmp_path_factory.mktemp("stopped") / "run", dump_config(cfg),
+                            res.arrays(), status=res.status, reason=res.reason,
+                            t_end=res.t_end)
+
+
+def _copy(run: Path, to: Path) -> Path:
+    shutil.copytree(run, to)
+    return to
+
+
+def _display(model: ModelConfig):
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
+    arm = load_model(model, HERE, plant)
+    return builder.Build(), arm
+
+
+def _motion(n: int, t_final: float, q0: np.ndarray, stopped_at: float | None = None) -> Motion:
+    """A smooth motion of n joints that converges onto its desired motion."""
+    t = np.arange(0.0, t_final + 1e-9, 0.01)
+    q_des = q0 + 0.4 * np.sin(np.outer(t, 1.0 + 0.3 * np.arange(n)))
+    q = q_des + 0.3 * np.exp(-3.0 * t)[:, None]
+    return Motion(t, q, q_des, stopped_at=stopped_at,
+                  reason=None if stopped_at is None else "a test stop")
+
+
+# --- the file ------------------------------------------------------------------------
+
+def test_simulate_html_writes_the_replay_into_the_manifest(paper_run):
+    html = (paper_run / "replay.html").read_text()
+    assert GENERATOR_TAG in html
+    assert "replay.html" in read_manifest(paper_run)["files"]
+
+
+def test_replay_needs_no_network(paper_run):
+    html = (paper_run / "replay.html").read_text()
+    tags = re.findall(r"<(?:script|link|img|iframe|source|embed)\b[^>]*>", html, re.I)
+    assert tags and all(not re.search(r"\b(?:src|href)\s*=", tag, re.I) for tag in tags), tags
+    # Meshcat's commands and assets come as data: URLs, never from a server.
+    fetched = re.findall(r"fetch\(\s*([\"'])([^\"']{0,40})", html)
+    assert fetched and all(url.startswith("data:") for _, url in fetched)
+    assert not re.search(r"url\(\s*[\"']?https?:", html)
+
+
+def test_replay_replaces_only_its_own_file(paper_run, tmp_path):
+    run = _copy(paper_run, tmp_path / "run")
+    first = (run / "replay.html").stat().st_size
+    write_replay(run, fps=5)
+    assert (run / "replay.html").stat().st_size < first  # 5 fps: fewer frames than 30
+    assert read_manifest(run)["files"].count("replay.html") == 1
+    foreign = tmp_path / "mine.html"
+    foreign.write_text("<html>my notes</html>")
+    with pytest.raises(ReplayError, match="not a replay that drake-fxt wrote"):
+        write_replay(run, foreign)
+    assert foreign.read_text() == "<html>my notes</html>"
+    with pytest.raises(ReplayError, match="is a folder"):
+        write_replay(run, tmp_path)
+    outside = write_replay(run, tmp_path / "elsewhere.html", fps=5)
+    assert GENERATOR_TAG in outside.read_text()
+    assert "elsewhere.html" not in json.dumps(read_manifest(run))  # outside the folder
+
+
+def test_replay_command_writes_and_registers(paper_run, tmp_path, capsys):
+    run = _copy(paper_run, tmp_path / "run")
+    (run / "replay.html").unlink()
+    man = json.loads((run / "manifest.json").read_text())
+    man["files"].remove("replay.html")
+    (run / "manifest.json").write_text(json.dumps(man))
+    assert main(["replay", str(run), "--fps", "10"]) == EXIT_OK
+    assert f"replay: {run / 'replay.html'}" in capsys.readouterr().out
+    assert "replay.html" in read_manifest(run)["files"]
+
+
+def test_help_gives_the_default_fps(capsys):
+    with pytest.raises(SystemExit):
+        main(["replay", "--help"])
+    assert f"(default: {replay.DEFAULT_FPS:g})" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("case", ["no folder", "no manifest", "no trajectory"])
+def test_replay_errors_exit_2(case, paper_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    if case == "no manifest":
+        run.mkdir()
+        (run / "notes.txt").write_text("mine")
+    elif case == "no trajectory":
+        _copy(paper_run, run)
+        (run / "trajectory.npz").unlink()
+        (run / "replay.html").unlink()
+    assert main(["replay", str(run)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    expected = {"no folder": "no such run folder", "no manifest": "holds no drake-fxt manifest",
+                "no trajectory": "no trajectory.npz"}[case]
+    assert expected in err and "Traceback" not in err
+    assert not (run / "replay.html").exists()
+
+
+def test_bad_fps_exits_2(paper_run, capsys):
+    assert main(["replay", str(paper_run), "--fps", "0"]) == EXIT_USAGE
+    assert "--fps" in capsys.readouterr().err
+    diagram, arm = _display(paper_model())
+    with pytest.raises(ValueError, match="fps"):
+        replay_html(diagram, arm.plant, _motion(2, 0.2, np.zeros(2)), fps=float("nan"))
+
+
+def test_no_free_port_exits_2(paper_run, tmp_path, monkeypatch, capsys):
+    run = _copy(paper_run, tmp_path / "run")
+    before = (run / "replay.html").read_bytes()
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        monkeypatch.setattr(replay, "PORT", port)
+        assert main(["replay", str(run)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert f"port {port}" in err and "free local TCP port" in err
+    assert (run / "replay.html").read_bytes() == before
+
+
+def test_meshcat_disabled_by_drake_allow_network_exits_2(paper_run, tmp_path, monkeypatch,
+                                                          capsys):
+    run = _copy(paper_run, tmp_path / "run")
+    monkeypatch.setenv("DRAKE_ALLOW_NETWORK", "none")
+    assert main(["replay", str(run)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "DRAKE_ALLOW_NETWORK='none'" in err and "unset" in err
+
+
+def test_a_model_that_cannot_be_rebuilt_names_the_python_function(paper_run, tmp_path,
+                                                                  monkeypatch):
+    run = _copy(paper_run, tmp_path / "run")
+    monkeypatch.setattr(replay, "_model_of", lambda config: ModelConfig(file="gone.urdf"))
+    with pytest.raises(ReplayError, match=r"cannot be rebuilt.*write_replay\(run_dir, "
+                                          r"diagram=\.\.\., plant=\.\.\.\)"):
+        write_replay(run)
+
+
+def test_model_of_a_config_without_a_model_block_is_the_paper_arm(paper_config):
+    model = replay._model_of(paper_config)
+    assert model == paper_model()
+
+
+# --- your own plant ------------------------------------------------------------------
+
+def test_your_own_plant_replays_a_run_the_config_cannot_rebuild(tmp_path):
+    """A 3-link run folder (synthetic q(t): the config has no model block yet)."""
+    diagram, arm = _display(THREE_LINK)
+    motion = _motion(3, 0.5, np.array([0.6, 0.3, 0.2]))
+    text = dump_config(load_config())
+    run = _bare_run_folder(tmp_path / "run", text, {"t": motion.t, "q": motion.q,
+                                                    "q_des": motion.q_des},
+                           status="complete", reason=None, t_end=0.5)
+    with pytest.raises(ReplayError, match=r"q for 3 joint\(s\), but the model "
+                                          r"two_link_arm.sdf has 2"):
+        write_replay(run)
+    path = write_replay(run, diagram=diagram, plant=arm.plant, fps=10)
+    assert GENERATOR_TAG in path.read_text()
+    assert "replay.html" in read_manifest(run)["files"]
+    with pytest.raises(ValueError, match="give both"):
+        write_replay(run, plant=arm.plant)
+
+
+def test_joints_are_checked_against_q():
+    diagram, arm = _display(THREE_LINK)
+    motion = _motion(3, 0.2, np.zeros(3))
+    with pytest.raises(ValueError, match=r"joints: 2 joint\(s\).*q has 3"):
+        replay_html(diagram, arm.plant, motion, joints=["joint1", "joint2"])
+    with pytest.raises(ValueError, match=r"joints\[1\]: 'elbow': no joint"):
+        replay_html(diagram, arm.plant, motion, joints=["joint1", "elbow", "joint3"])
+
+
+def test_simple_geometry_gets_a_ghost():
+    diagram, arm = _display(THREE_LINK)
+    meshcat = open_meshcat()
+    replay_html(diagram, arm.plant, _motion(3, 0.3, np.zeros(3)), fps=10, meshcat=meshcat)
+    assert meshcat.HasPath("/drake/arm") and meshcat.HasPath("/drake/ghost")
+    assert not meshcat.HasPath("/drake/desired_tip_path")
+
+
+@needs_models
+def test_a_mesh_model_gets_the_desired_tip_path_not_a_second_copy():
+    diagram, arm = _display(PANDA)
+    home = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    meshcat = open_meshcat()
+    html = replay_html(diagram, arm.plant, _motion(7, 0.3, home), joints=list(arm.joint_names),
+                       tip_frame=arm.tip_frame, fps=10, meshcat=meshcat)
+    assert meshcat.HasPath("/drake/arm") and meshcat.HasPath("/drake/desired_tip_path")
+    assert not meshcat.HasPath("/drake/ghost")
+    assert "desired path of panda_link7" in html
+
+
+def test_desired_style_rule():
+    assert desired_style(False) == "ghost" and desired_style(True) == "path"
+    assert desired_style(True, "ghost") == "ghost"
+    with pytest.raises(ValueError, match="desired: 'shadow'"):
+        desired_style(False, "shadow")
+
+
+def test_motion_is_cut_before_non_finite_samples():
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.zeros((11, 2))
+    q[7:] = np.nan
+    cut = Motion(t, q).checked()
+    assert len(cut.t) == 7 and cut.stopped_at == pytest.approx(0.6)
+    assert "not finite from t = 0.7" in cut.reason
+    with pytest.raises(ValueError, match="strictly increasing"):
+        Motion(t[::-1], q).checked()
+    with pytest.raises(ValueError, match="q_des"):
+        Motion(t, q, np.zeros((11, 3))).checked()
+
+
+def test_motion_of_a_stopped_run(stopped_run):
+    res = read_run(stopped_run)
+    motion = Motion.from_run(res)
+    assert motion.stopped_at == res.t_end and "envelope" in motion.reason
+
+
+# --- in a browser ----------------------------------------------------------------------
+
+def _screenshot(page: Path, out: Path, fragment: str = "") -> np.ndarray:
+    """A headless Chromium screenshot (RGB, 0..1) of ``page`` opened from disk."""
+    import matplotlib.image
+
+    profile = out.parent / f"profile-{out.stem}"
+    cmd = [CHROMIUM, "--headless=new", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+           "--no-sandbox", "--disable-background-networking", "--no-first-run",
+           "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
+           "--virtual-time-budget=10000", "--window-size=640,480", f"--screenshot={out}",
+           page.resolve().as_uri() + fragment]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    return matplotlib.image.imread(out)[..., :3]
+
+
+def _centre(img: np.ndarray) -> np.ndarray:
+    """The middle of the picture, clear of the label (top left) and the banner (bottom)."""
+    h, w = img.shape[:2]
+    return img[h // 5: 4 * h // 5, w // 5: 4 * w // 5]
+
+
+def _differing(a: np.ndarray, b: np.ndarray) -> float:
+    """The fraction of pixels of the centre that differ by more than 0.1 in a channel."""
+    return float(np.mean(np.any(np.abs(_centre(a) - _centre(b)) > 0.1, axis=-1)))
+
+
+def _red(img: np.ndarray) -> float:
+    """The fraction of strongly red pixels in the centre."""
+    c = _centre(img)
+    return float(np.mean((c[..., 0] > 0.6) & (c[..., 1] < 0.35) & (c[..., 2] < 0.35)))
+
+
+@pytest.fixture(scope="module")
+def empty_scene(paper_run, tmp_path_factory) -> Path:
+    """Meshcat's page with the replay's camera and lights, with the arm deleted."""
+    diagram, arm = _display(paper_model())
+    meshcat = open_meshcat()
+    replay_html(diagram, arm.plant, Motion.from_run(read_run(paper_run)), meshcat=meshcat)
+    meshcat.Delete("/drake")
+    meshcat.DeleteRecording()
+    page = tmp_path_factory.mktemp("empty") / "empty.html"
+    page.write_text(meshcat.StaticHtml())
+    return page
+
+
+@needs_chromium
+def test_browser_draws_the_arm_and_seeks(paper_run, empty_scene, tmp_path):
+    empty = _screenshot(empty_scene, tmp_path / "empty.png")
+    early = _screenshot(paper_run / "replay.html", tmp_path / "early.png", "#t=0.1")
+    late = _screenshot(paper_run / "replay.html", tmp_path / "late.png", "#t=0.9")
+    assert _differing(early, empty) > 0.02  # the arm is drawn where the empty scene has none
+    assert _differing(late, empty) > 0.02
+    assert _differing(early, late) > 0.01  # another moment: the arm has moved
+    assert _red(early) < 1e-3 and _red(late) < 1e-3  # a complete run never turns red
+
+
+@needs_chromium
+def test_browser_shows_the_stop(stopped_run, tmp_path):
+    page = write_replay(stopped_run)
+    t_end = read_run(stopped_run).t_end
+    before = _screenshot(page, tmp_path / "before.png", f"#t={t_end / 2:.3f}")
+    after = _screenshot(page, tmp_path / "after.png", f"#t={t_end + 0.5:.3f}")
+    assert _red(before) < 1e-3
+    assert _red(after) > 0.01  # the arm is red from the stop on
+
+
+@pytest.mark.slow
+def test_paper_run_replay_is_under_10_mb(tmp_path):
+    cfg = load_config()
+    res = simulate(cfg)
+    assert res.status == "complete"
+    run = _bare_run_folder(tmp_path / "run", dump_config(cfg), res.arrays(),
+                           status=res.status, reason=None, t_end=res.t_end)
+    size = write_replay(run).stat().st_size
+    assert size < 10e6, f"{size / 1e6:.2f} MB"
+
+
+def test_simulate_html_of_a_stopped_run_keeps_exit_code_3(tmp_path):
+    cfg = tmp_path / "weak.yaml"
+    cfg.write_text("scenario:\n  t_final: 1.0\n  u_max: 1.0\n")
+    out = tmp_path / "run"
+    assert main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet",
+                 "--html"]) == EXIT_INCOMPLETE
+    assert "replay.html" in read_manifest(out)["files"]
