@@ -140,15 +140,13 @@ def feasibility_rows(cases: list[Case], on_case: Callable[[Case], None] | None =
     once per distinct scenario and output settings (the controller does not
     change the plant's gravity).  ``on_case`` is called after each case.
     """
-    import yaml
-
     from .feasibility import gravity_margin
 
     cache: dict[str, dict[str, Any]] = {}
     out = {}
     for case in cases:
-        m = yaml.safe_load(case.config_text)
-        key = json.dumps({"scenario": m["scenario"], "output": m["output"]}, sort_keys=True)
+        key = json.dumps([dc.asdict(case.config.scenario), dc.asdict(case.config.output)],
+                         sort_keys=True, default=str)
         if key not in cache:
             g = gravity_margin(case.config)
             cache[key] = rs.flatten({"gravity_margin": g.per_joint.tolist(),

@@ -14,6 +14,7 @@ transient from q0 come on top.
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -42,6 +43,14 @@ class GravityMargin:
     minimum: float
     peak_gravity: np.ndarray
     peak_time: np.ndarray
+
+
+@functools.cache
+def _plant():
+    """The simulated arm's plant, parsed once (each :func:`gravity_margin` makes a context)."""
+    from ..plant.arm import make_arm_plant
+
+    return make_arm_plant()
 
 
 def sample_times(t_final: float, period: float) -> np.ndarray:
@@ -73,10 +82,10 @@ def gravity_margin(config: Config) -> GravityMargin:
         of about -3 N m.
     """
     from ..math.trajectory import sinusoidal_reference
-    from ..plant.arm import make_arm_plant, set_arm_parameters
+    from ..plant.arm import set_arm_parameters
 
     sc = config.scenario
-    plant = make_arm_plant()
+    plant = _plant()
     ctx = plant.CreateDefaultContext()
     set_arm_parameters(plant, ctx, sc.plant_mismatch.link_mass_scale,
                        sc.plant_mismatch.payload_mass)

@@ -196,9 +196,15 @@ def sha256_hex(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+#: The safe YAML loader, with libyaml's parser when PyYAML has it (same constructor, faster).
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: The safe YAML dumper, libyaml's when PyYAML has it.
+SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def case_id(config_text: str) -> str:
     """The id of a case: SHA-256 of :func:`canonical_json` of its complete config (YAML text)."""
-    return sha256_hex(canonical_json(yaml.safe_load(config_text)))
+    return sha256_hex(canonical_json(yaml.load(config_text, Loader=SAFE_LOADER)))
 
 
 # ----------------------------------------------------------------------------
@@ -528,7 +534,8 @@ def _make_config(spec: SweepSpec, values: dict[str, Any]) -> tuple[Config, str]:
     mapping = copy.deepcopy(spec.base_mapping)
     for key, val in values.items():
         set_dotted(mapping, key, val, key)
-    cfg = config_from_yaml_text(yaml.safe_dump(mapping, sort_keys=False), source="the case")
+    text = yaml.dump(mapping, Dumper=SAFE_DUMPER, sort_keys=False)
+    cfg = config_from_yaml_text(text, source="the case")
     return cfg, dump_config(cfg)
 
 
