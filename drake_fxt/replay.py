@@ -375,14 +375,14 @@ def _frame_time(k: int, fps: float) -> float:
 def _camera(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A camera position and target that frame ``points`` (3, m), where the arm's parts are.
 
-    The rule: look along the normal of the plane that fits the points best (a
-    planar arm is seen face on), from the side of +x (else -y), raised by 15
-    degrees (at most 60 degrees above the horizon), from a distance at which the
-    sphere around the points fills the view.
+    The rule: look at the centre of the points' bounding box along the normal of
+    the plane that fits them best (a planar arm is seen face on), from the side
+    of +x (else -y), raised by 15 degrees (at most 60 degrees above the horizon),
+    from the nearest distance at which every point is inside the view with a 25 %
+    margin (a 4:3 window; a wider one only shows more at the sides).
     """
     lo, hi = points.min(axis=1), points.max(axis=1)
     center = (lo + hi) / 2
-    radius = max(float(np.max(np.linalg.norm(points - center[:, None], axis=0))), 0.1) * 1.15
     _, _, vt = np.linalg.svd((points - points.mean(axis=1, keepdims=True)).T,
                              full_matrices=False)
     normal = vt[-1] if vt.shape[0] == 3 else np.array([1.0, 0.0, 0.0])
@@ -393,7 +393,14 @@ def _camera(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                     math.radians(60.0))
     direction = np.array([math.cos(elevation) * math.cos(azimuth),
                           math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
-    distance = radius / math.sin(math.radians(_FOV_DEG) / 2)  # the sphere fits the view
+    up = np.array([0.0, 0.0, 1.0]) - math.sin(elevation) * direction
+    up /= np.linalg.norm(up)
+    right = np.cross(up, direction)
+    rel = points - center[:, None]
+    tan_v = math.tan(math.radians(_FOV_DEG) / 2)
+    needed = direction @ rel + 1.25 * np.maximum(np.abs(up @ rel) / tan_v,
+                                                np.abs(right @ rel) / (4 / 3 * tan_v))
+    distance = max(float(needed.max()), 0.5)
     return center + distance * direction, center
 
 

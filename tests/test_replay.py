@@ -130,6 +130,12 @@ def test_simulate_html_writes_the_replay_into_the_manifest(paper_run):
     assert "replay.html" in read_manifest(paper_run)["files"]
 
 
+def test_a_run_folder_with_its_replay_keeps_the_readme_layout(paper_run):
+    from _layout import run_layout_problems
+
+    assert run_layout_problems(paper_run) == []
+
+
 def test_replay_needs_no_network(paper_run):
     html = (paper_run / "replay.html").read_text()
     tags = re.findall(r"<(?:script|link|img|iframe|source|embed)\b[^>]*>", html, re.I)
