@@ -190,9 +190,12 @@ def decrease_figure(check: DecreaseCheck) -> Any:
     The log axis of V is limited to the data, so a nearly constant V is a line
     inside the frame; the symlog axis shows both signs of V_dot and the rhs over
     every decade, linear within ``±linthresh`` (in its label).  The legend lists
-    only lines that have data.
+    only lines that have data.  Lines are thinned by
+    :func:`drake_fxt.figures.minmax_decimate`, which keeps every extreme.
     """
     from matplotlib.figure import Figure
+
+    from ..figures import minmax_decimate
 
     fig = Figure(figsize=(7, 6))
     a0, a1 = fig.subplots(2, 1, sharex=True)
@@ -201,7 +204,7 @@ def decrease_figure(check: DecreaseCheck) -> Any:
     pos = np.isfinite(V) & (V > 0)
     a0.set_yscale("log")
     if pos.any():
-        a0.plot(check.t, np.where(pos, V, np.nan), "C0", lw=1, label="V")
+        a0.plot(*minmax_decimate(check.t, np.where(pos, V, np.nan)), "C0", lw=1, label="V")
         lo, hi = float(V[pos].min()), float(V[pos].max())
         a0.set_ylim(lo / 3, hi * 3)
     a0.set_ylabel("V (log scale)")
@@ -213,7 +216,7 @@ def decrease_figure(check: DecreaseCheck) -> Any:
     a1.set_yscale("symlog", linthresh=linthresh)
     for y, color, ls, label in curves:
         if np.any(np.isfinite(y)):
-            a1.plot(check.t, y, color=color, ls=ls, lw=1, label=label)
+            a1.plot(*minmax_decimate(check.t, y), color=color, ls=ls, lw=1, label=label)
     bad = check.violated
     if bad.any():
         a1.plot(check.t[bad], check.Vdot[bad], "r.", ms=3, label=r"violation: $\dot V$ > rhs")
@@ -732,6 +735,7 @@ def _section_trajectory(r: dict[str, Any]) -> list[str]:
             lines.append(_na_row(c["inequality"], c[_NA], 7))
             continue
         att = "; ".join(f"{k}: {100 * v:.1f} %" for k, v in c["attribution"].items()) or "—"
+        att = att.replace("|", "\\|")  # a cause such as |u - v| > U, inside a table cell
         lines.append(f"| {c['inequality']} | {c['samples_tested']} | "
                      f"{_count(c['violations'], c['violation_fraction'])} | "
                      f"{_f(c['worst_margin'])} ({_f(c['worst_margin_time'])}) | "
