@@ -55,6 +55,7 @@ import numpy as np
 if TYPE_CHECKING:
     from pydrake.geometry import Meshcat, SceneGraph
     from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import Frame
     from pydrake.systems.framework import Context, Diagram
 
     from .config import Config
@@ -138,8 +139,9 @@ class Motion:
         t, q = np.asarray(self.t, float), np.asarray(self.q, float)
         if t.ndim != 1 or len(t) == 0:
             raise ValueError(f"t: expected a non-empty 1-D array of times, got shape {t.shape}")
-        if q.ndim != 2 or q.shape[0] != len(t):
-            raise ValueError(f"q: expected shape ({len(t)}, n), one row per time, got {q.shape}")
+        if q.ndim != 2 or q.shape[0] != len(t) or q.shape[1] == 0:
+            raise ValueError(f"q: expected shape ({len(t)}, n), one row per time and n >= 1 "
+                             f"joints, got {q.shape}")
         if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
             raise ValueError("t: the times must be finite and strictly increasing")
         q_des = None if self.q_des is None else np.asarray(self.q_des, float)
@@ -229,7 +231,7 @@ class _Scene:
     plant: MultibodyPlant
     scene_graph: SceneGraph
     position_indices: list[int]
-    tip_frame: str
+    tip: Frame
 
     def context(self, color: tuple[float, ...] | None = None) -> Context:
         """A new diagram context; ``color``: every visual of the plant drawn in that RGBA."""
@@ -311,10 +313,10 @@ def _scene(diagram: Diagram, plant: MultibodyPlant, joints: list[str] | None,
         found = [plant.get_joint(j) for j in plant.GetJointIndices()
                  if plant.get_joint(j).name() == name]
         if len(found) != 1 or found[0].num_positions() != 1:
-            what = "no joint" if not found else ("several joints" if len(found) > 1 else
-                                                 "not a 1-position joint")
-            raise ValueError(f"joints[{i}]: '{name}': {what} of that name in the plant; its "
-                             f"movable joints: {', '.join(movable)}")
+            what = ("no joint of that name" if not found else "several joints of that name"
+                    if len(found) > 1 else f"a {found[0].type_name()} joint, not one angle")
+            raise ValueError(f"joints[{i}]: '{name}': {what} in the plant; its movable joints: "
+                             f"{', '.join(movable)}")
         indices.append(found[0].position_start())
     if tip_frame is None:
         tip_frame = plant.get_joint(_joint_index(plant, joints[-1])).child_body().body_frame(
@@ -324,7 +326,7 @@ def _scene(diagram: Diagram, plant: MultibodyPlant, joints: list[str] | None,
     if len(frames) != 1:
         raise ValueError(f"tip_frame: {'no' if not frames else 'several'} frame(s) named "
                          f"'{tip_frame}' in the plant")
-    return _Scene(diagram, plant, graphs[0], indices, tip_frame)
+    return _Scene(diagram, plant, graphs[0], indices, frames[0])
 
 
 def _joint_index(plant: MultibodyPlant, name: str):
@@ -439,8 +441,7 @@ def _record(meshcat: Meshcat, scene: _Scene, motion: Motion, fps: float, style: 
         visualizers.append((vis, vis.CreateDefaultContext()))
     plant, sg = scene.plant, scene.scene_graph
     geometries = scene.visual_geometries()
-    tip = next(plant.get_frame(f) for f in _frame_indices(plant)
-               if plant.get_frame(f).name() == scene.tip_frame)
+    tip = scene.tip
     path_context = scene.context() if style == "path" and q_des is not None else None
     tip_path = []
     points = []
@@ -526,13 +527,13 @@ _SCRIPT = """
     var t = requested();
     if (t === null) { return; }
     var a = viewer.animator;
-    t = Math.max(0, Math.min(a.duration, t));
+    t = Math.max(0, Math.min(a.duration, t - cfg.t0));  // the animation starts at t0
     a.pause();
     a.seek(t);
     a.display_progress(t);
   }
   function tick() {
-    var time = viewer.animator.time || 0;
+    var time = (viewer.animator.time || 0) + cfg.t0;
     red = cfg.stopped_at !== null && time >= cfg.stopped_at - 0.5 / cfg.fps;
     tint(red);
     banner.style.display = red ? "block" : "none";
@@ -650,10 +651,10 @@ def replay_html(diagram: Diagram, plant: MultibodyPlant, motion: Motion, *,
     stop_text = ""
     if motion.stopped_at is not None:
         stop_text = f"Stopped early at t = {motion.stopped_at:.6g} s: {motion.reason}"
-    config = {"title": title, "fps": float(fps), "t_end": t_end,
+    config = {"title": title, "fps": float(fps), "t0": float(motion.t[0]), "t_end": t_end,
               "stopped_at": motion.stopped_at, "stop_text": stop_text,
               "stop_rgb": list(STOP_COLOR), "arm_path": ["drake", "arm"],
-              "legend": _legend(style, scene.tip_frame, motion.q_des is not None)}
+              "legend": _legend(style, scene.tip.name(), motion.q_des is not None)}
     return _page(html, title=title, config=config)
 
 

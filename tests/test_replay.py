@@ -311,6 +311,8 @@ def test_motion_is_cut_before_non_finite_samples():
         Motion(t[::-1], q).checked()
     with pytest.raises(ValueError, match="q_des"):
         Motion(t, q, np.zeros((11, 3))).checked()
+    with pytest.raises(ValueError, match="n >= 1"):
+        Motion(t, np.zeros((11, 0))).checked()
 
 
 def test_motion_of_a_stopped_run(stopped_run):
