@@ -57,6 +57,8 @@ PANEL_W, PANEL_H, DPI = 3.4, 2.6, 110
 LOG_RATIO = 100.0
 #: Marker size.
 SIZE = 18
+#: Panels per row of a scatter figure before it wraps.
+MAX_COLUMNS = 4
 
 
 def check_metrics(names: Sequence[str] | None) -> list[str]:
@@ -158,6 +160,10 @@ def _points(ax: Axes, d: _Data, x: np.ndarray, y: np.ndarray) -> None:
             if miss.any():
                 ax.scatter(x[miss], np.full(miss.sum(), 0.02), transform=edge, clip_on=False,
                            **style)
+                # the edge markers' x must widen the x range like the others'
+                ax.update_datalim(np.column_stack([x[miss], np.zeros(miss.sum())]),
+                                  updatey=False)
+                ax.autoscale_view(scaley=False)
 
 
 def _legend(fig: Any, d: _Data, note: str = "") -> None:
@@ -210,23 +216,30 @@ def _metric_series(d: _Data, metric: str) -> list[tuple[str, np.ndarray]]:
 
 
 def scatter_figure(d: _Data, metric: str, xs: list[str]) -> Any:
-    """``metric`` (one row of panels per column) against each of ``xs``."""
+    """``metric`` against each of ``xs``: a block of panels per column of the metric.
+
+    The panels of one block wrap after :data:`MAX_COLUMNS`.
+    """
     series = _metric_series(d, metric)
-    fig, axes = _figure(len(series), len(xs), f"{metric} against each parameter")
+    ncols = min(MAX_COLUMNS, len(xs))
+    block = math.ceil(len(xs) / ncols)
+    fig, axes = _figure(len(series) * block, ncols, f"{metric} against each parameter")
     for i, (name, y) in enumerate(series):
         for j, xname in enumerate(xs):
-            ax = axes[i, j]
+            ax = axes[i * block + j // ncols, j % ncols]
             _points(ax, d, d.values(xname), y)
             ax.set_xlabel(xname, fontsize=8)
             if metric == "status":
                 _status_axis(ax)
             elif _is_log(y):
                 ax.set_yscale("log")
-            if j == 0:
+            if j % ncols == 0:
                 ax.set_ylabel(name, fontsize=8)
             if xname == FEASIBILITY:
                 ax.axvline(0.0, color="0.5", lw=0.8, ls="--")
             ax.tick_params(labelsize=7)
+        for ax in axes[i * block + (len(xs) - 1) // ncols, (len(xs) - 1) % ncols + 1:]:
+            ax.set_visible(False)
     _legend(fig, d, f"{FEASIBILITY} < 0 (dashed): u_max below the gravity torque"
             if FEASIBILITY in xs else "")
     return fig
@@ -264,8 +277,8 @@ def histogram_figure(d: _Data, metric: str) -> Any:
                     ax.hist(vals, bins=bins, histtype="step", color=d.colour(cat), lw=1.2)
         if log:
             ax.set_xscale("log")
-        # Each case's status on a strip under the bars: incomplete and failed stand out.
-        _points(ax, d, y, np.full(len(y), np.nan))
+        # The cases that did not complete but have a value, on a strip under the bars.
+        _points(ax, d, np.where(d.status == "complete", np.nan, y), np.full(len(y), np.nan))
         missing = {s: int(np.sum(~np.isfinite(y) & (d.status == s))) for s in STATUS_MARKERS}
         ax.set_xlabel(name, fontsize=8)
         ax.set_ylabel("cases", fontsize=8)
