@@ -301,8 +301,9 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     spec = load_spec(spec_path)
     cases, feasibility = _prepare(spec, progress)
     identity = spec.identity()
-    folder, resumed = rs.sweep_folder(out, Path(runs_dir) / "sweep" / spec.name, identity,
-                                      force=force)
+    folder, resumed = rs.sweep_folder(
+        out, Path(runs_dir) / "sweep" / spec.name, identity, force=force,
+        warn=lambda text: print(f"drake-fxt: warning: {text}", file=sys.stderr))
     rs.start_folder(folder, spec.text)
     trajectories = spec.save == "trajectories"
     table = _Table(folder, cases, feasibility)

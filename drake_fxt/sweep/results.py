@@ -25,6 +25,7 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +60,8 @@ def _holds_sweep(folder: Path, identity: str) -> bool:
     return man is not None and man.get(IDENTITY_KEY) == identity
 
 
-def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool = False
-                 ) -> tuple[Path, bool]:
+def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool = False,
+                 warn: Callable[[str], None] | None = None) -> tuple[Path, bool]:
     """The folder a sweep writes to, and whether it resumes results already there.
 
     Without ``out``: the first of ``default``, ``default-2``, ... that holds
@@ -68,7 +69,9 @@ def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool 
     (:func:`drake_fxt.io.new_folder`).  With ``out``: resumed if it holds this
     sweep; otherwise the folder rule of :func:`drake_fxt.io.prepare_folder`
     (results of another spec, or of another command, are refused unless
-    ``force``).  ``force`` on a folder holding this sweep starts it again.
+    ``force``).  ``force`` on a folder holding this sweep starts it again; what it
+    keeps (files no manifest of ours lists) is passed to ``warn``, as
+    ``simulate --force`` warns.
 
     Raises
     ------
@@ -97,6 +100,11 @@ def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool 
         raise FolderError(f"{out} holds {what}; use --force to replace them (only the files "
                           f"its manifest lists and drake-fxt's own subfolders are deleted), "
                           f"or choose another folder")
+    if force and warn is not None:
+        from ..outputs import kept_files_warning
+
+        for text in kept_files_warning(out):
+            warn(text)
     return prepare_folder(out, force=force), False
 
 
