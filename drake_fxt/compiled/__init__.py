@@ -10,8 +10,11 @@ implementation) and :class:`drake_fxt.systems.compiled.CompiledFixedTimeControll
 
 Signals of one evaluation (:func:`evaluate`, ``out`` of :func:`out_size`):
 ``v, s, z1, S1, sigma, rbf_sq, q_d, q_d_dot, q_d_ddot, u, hbar_dot`` (n each),
-then ``theta_hat_dot, tau_hat_dot``.  :func:`closed_loop` adds the paper's
-2-link arm in closed form (1) and evaluates the whole loop in one call.
+then ``theta_hat_dot, tau_hat_dot``.  The desired state comes from the
+caller (``desired = [q_d; q_d_dot; q_d_ddot]``, any trajectory) or, when the
+parameters were packed with one, from the built-in sinusoid of Section 4.
+:func:`closed_loop` adds the paper's 2-link arm in closed form (1) and
+evaluates the whole loop in one call, always with the built-in sinusoid.
 """
 
 from __future__ import annotations
@@ -40,14 +43,15 @@ VECTORS = ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2",
 #: Scalars, in the order of ``enum S_*`` in ``_fxt.c``.
 SCALARS = ("m1", "n1", "p1", "q1", "m2", "n2", "p2", "q2", "m3", "n3", "p3", "q3",
            "mu", "kN", "kd", "r1", "r2", "r3", "r4", "U", "sign_width",
-           "prescribed_performance", "auxiliary", "adaptation")
+           "prescribed_performance", "auxiliary", "adaptation", "trajectory")
 #: Output blocks of n values, in the order of ``enum O_*``; two scalars follow.
 OUTPUTS = ("v", "s", "z1", "S1", "sigma", "rbf_sq", "q_d", "q_d_dot", "q_d_ddot", "u",
            "hbar_dot")
 #: A state component above this magnitude counts as divergence (as in :mod:`drake_fxt.run`).
 DIVERGED = 1e6
-#: Return codes of the compiled calls (a code >= 0 is the joint outside (16)).
-OK, NONFINITE, DIVERGED_CODE = -1, -2, -3
+#: Return codes of the compiled calls (a code >= 0 is the joint outside (16)):
+#: a non-finite or diverged state, a non-finite ``desired`` argument.
+OK, NONFINITE, DIVERGED_CODE, DESIRED_NONFINITE = -1, -2, -3, -4
 
 
 #: How to rebuild the extension; every :class:`ExtensionError` message ends with it.
@@ -68,9 +72,10 @@ def require_extension():
     if _fxt is None:
         raise ExtensionError(f"drake_fxt.compiled._fxt cannot be imported ({_IMPORT_ERROR}); "
                              f"{REBUILD_HINT}") from _IMPORT_ERROR
-    if ((_fxt.NVEC, _fxt.NSCALAR, _fxt.NOUT, _fxt.LIMIT, _fxt.OK, _fxt.NONFINITE, _fxt.DIVERGED)
-            != (len(VECTORS), len(SCALARS), len(OUTPUTS), DIVERGED, OK, NONFINITE,
-                DIVERGED_CODE)):
+    layout = (len(VECTORS), len(SCALARS), len(OUTPUTS), DIVERGED, OK, NONFINITE, DIVERGED_CODE,
+              DESIRED_NONFINITE)
+    if tuple(getattr(_fxt, k, None) for k in ("NVEC", "NSCALAR", "NOUT", "LIMIT", "OK", "NONFINITE",
+                                              "DIVERGED", "DESIRED_NONFINITE")) != layout:
         raise ExtensionError("drake_fxt.compiled._fxt does not match this package's layout; "
                              f"{REBUILD_HINT}")
     return _fxt
@@ -90,12 +95,28 @@ class Trajectory:
     frequency: ArrayLike
 
 
-def pack_params(P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = True,
-                adaptation: bool = True) -> Array:
+def pack_params(P: ControlParams, trajectory: Trajectory | None = None, *,
+                auxiliary: bool = True, adaptation: bool = True) -> Array:
     """The flat parameter vector that ``_fxt.evaluate`` reads.
 
-    ``auxiliary = False`` freezes hbar at zero (the reference path's constant
-    zero source); ``adaptation = False`` freezes theta_hat and tau_hat at zero.
+    Parameters
+    ----------
+    P : ControlParams
+        The controller's constants.
+    trajectory : Trajectory, optional
+        The built-in sinusoid of Section 4, used when a call passes no
+        ``desired`` state; the fused loop (:func:`closed_loop`) needs it.
+        Without it (None) its blocks hold NaN, and a call without
+        ``desired`` is refused.
+    auxiliary, adaptation : bool
+        ``auxiliary = False`` freezes hbar at zero (the reference path's
+        constant zero source); ``adaptation = False`` freezes theta_hat and
+        tau_hat at zero.
+
+    Returns
+    -------
+    numpy.ndarray
+        The vector whose layout ``_fxt.c`` describes.
     """
     ext = require_extension()
     n = P.n
@@ -103,14 +124,20 @@ def pack_params(P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = T
         raise ValueError(f"controller.M0: the compiled path supports at most "
                          f"{ext.MAX_JOINTS} joints, got {n}")
     centres = np.asarray(P.rbf_centers, float).ravel()
-    traj = {"qd_offset": trajectory.offset, "qd_cos_amplitude": trajectory.cos_amplitude,
-            "qd_sin_amplitude": trajectory.sin_amplitude, "qd_frequency": trajectory.frequency}
+    traj: dict[str, ArrayLike] = {
+        "qd_offset": np.nan, "qd_cos_amplitude": np.nan, "qd_sin_amplitude": np.nan,
+        "qd_frequency": np.nan}
+    if trajectory is not None:
+        traj = {"qd_offset": trajectory.offset, "qd_cos_amplitude": trajectory.cos_amplitude,
+                "qd_sin_amplitude": trajectory.sin_amplitude,
+                "qd_frequency": trajectory.frequency}
     blocks = []
     for name in VECTORS:
         val = traj[name] if name in traj else getattr(P, name)
         arr = np.broadcast_to(np.asarray(val, float), (n,))
         blocks.append(arr)
-    extra = {"auxiliary": auxiliary, "adaptation": adaptation}
+    extra = {"auxiliary": auxiliary, "adaptation": adaptation,
+             "trajectory": trajectory is not None}
     scal = [float(extra[k]) if k in extra else float(getattr(P, k)) for k in SCALARS]
     return np.concatenate([[float(n), float(centres.size)], *blocks, scal, centres])
 
@@ -119,8 +146,9 @@ def pack_params(P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = T
 class CompiledSignals:
     """The named results of one compiled call (copies).
 
-    ``code`` is :data:`OK` (-1), :data:`NONFINITE` (-2), :data:`DIVERGED_CODE` (-3) or
-    the 0-based joint whose S1 (20) is not finite (outside the envelope (16)).
+    ``code`` is :data:`OK` (-1), :data:`NONFINITE` (-2), :data:`DIVERGED_CODE` (-3),
+    :data:`DESIRED_NONFINITE` (-4) or the 0-based joint whose S1 (20) is not
+    finite (outside the envelope (16)).
     """
 
     values: dict[str, Array]
@@ -144,12 +172,15 @@ def _unpack(out: Array, n: int, code: int, xdot: Array | None = None) -> Compile
 
 
 def evaluate(params: Array, t: float, x: ArrayLike, xc: ArrayLike,
-             u: ArrayLike | None = None, umax: ArrayLike | None = None) -> CompiledSignals:
+             u: ArrayLike | None = None, umax: ArrayLike | None = None,
+             desired: ArrayLike | None = None) -> CompiledSignals:
     """One call of the compiled chain, unpacked by name (for tests and analysis).
 
     ``x = [q; qdot]``, ``xc = [hbar; theta_hat; tau_hat]``.  With ``u`` (the
     applied torque) or ``umax`` (u = sat(v), (2)) the derivatives ``hbar_dot``
     (24), ``theta_hat_dot`` (42) and ``tau_hat_dot`` (43) are filled in as well.
+    ``desired = [q_d; q_d_dot; q_d_ddot]`` (3n) replaces the built-in sinusoid;
+    it is required when ``params`` were packed without a trajectory.
     """
     n = int(params[0])
     out = np.full(out_size(n), np.nan)
@@ -158,7 +189,7 @@ def evaluate(params: Array, t: float, x: ArrayLike, xc: ArrayLike,
         return None if a is None else np.ascontiguousarray(a, float)
 
     code = require_extension().Kernel(params, None, out, None).evaluate(
-        float(t), arr(x), arr(xc), arr(u), arr(umax))
+        float(t), arr(x), arr(xc), arr(u), arr(umax), arr(desired))
     return _unpack(out, n, code)
 
 

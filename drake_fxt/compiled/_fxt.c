@@ -11,6 +11,9 @@
  *   p[0] = n, p[1] = number of RBF centres c, then
  *   NVEC per-joint blocks of n values (see the P_* offsets), then the scalars
  *   (see the S_* offsets), then the c centres.
+ * S_TRAJECTORY is 1 when the V_QD_* blocks hold the built-in sinusoid of
+ * Section 4, 0 when they were left out (NaN): then every evaluate() call must
+ * pass the desired state and the fused loop closed_loop() cannot be built.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -28,7 +31,7 @@ enum {
 enum {
     S_M1, S_N1, S_P1, S_Q1, S_M2, S_N2, S_P2, S_Q2, S_M3, S_N3, S_P3, S_Q3,
     S_MU, S_KN, S_KD, S_R1, S_R2, S_R3, S_R4, S_U, S_SIGN_WIDTH,
-    S_PRESCRIBED, S_AUXILIARY, S_ADAPTATION, NSCALAR
+    S_PRESCRIBED, S_AUXILIARY, S_ADAPTATION, S_TRAJECTORY, NSCALAR
 };
 /* output blocks of n values, then two scalars */
 enum {
@@ -70,6 +73,7 @@ static int unpack(const double *p, Py_ssize_t len, Params *P) {
 #define FXT_OK (-1)
 #define FXT_NONFINITE (-2)
 #define FXT_DIVERGED (-3)
+#define FXT_DESIRED_NONFINITE (-4)
 /* |state| above this counts as divergence (drake_fxt.compiled.DIVERGED, drake_fxt.run). */
 #define FXT_LIMIT 1e6
 
@@ -83,15 +87,27 @@ static int check_state(const double *x, int m) {
     return code;
 }
 
+/* check_state() of the plant state x (2n) and the controller state xc (n + 2):
+   a non-finite value in either wins over a diverged one. */
+static int check_states(const double *x, const double *xc, int n) {
+    const int code = check_state(x, 2 * n);
+    const int code_c = check_state(xc, n + 2);
+    return code == FXT_OK || code_c == FXT_NONFINITE ? code_c : code;
+}
+
 /*
  * The chain of drake_fxt.math.control.controller_signals plus the derivatives of
  * (24), (42), (43).  x = [q; qdot] (2n), xc = [hbar; theta_hat; tau_hat] (n + 2).
- * The applied torque is u if given, else sat(v) with the bounds umax of (2) if
- * given; with neither, the derivatives are not computed.  Returns FXT_OK, a
- * state code of check_state(), or the first joint whose S1 is not finite.
+ * The desired state is desired = [q_d; q_d_dot; q_d_ddot] (3n) if given, else the
+ * built-in sinusoid of the params (the caller checks S_TRAJECTORY).  The applied
+ * torque is u if given, else sat(v) with the bounds umax of (2) if given; with
+ * neither, the derivatives are not computed.  Returns FXT_DESIRED_NONFINITE if
+ * desired has a non-finite value, else FXT_OK, a state code of check_states(),
+ * or the first joint whose S1 is not finite.
  */
 static int evaluate(const Params *P, double t, const double *x, const double *xc,
-                    const double *u, const double *umax, double *out) {
+                    const double *u, const double *umax, const double *desired,
+                    double *out) {
     const int n = P->n;
     const double *const *V = P->vec;
     const double *S = P->sc;
@@ -111,9 +127,10 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
     double *o[NOUT];
     for (int k = 0; k < NOUT; ++k) o[k] = out + k * n;
     const int derivs = u != NULL || umax != NULL;
-    int code = check_state(x, 2 * n);
-    const int code_c = check_state(xc, n + 2);
-    if (code == FXT_OK || code_c == FXT_NONFINITE) code = code_c;
+    int code = check_states(x, xc, n);
+    if (desired != NULL)
+        for (int k = 0; k < 3 * n; ++k)
+            if (!isfinite(desired[k])) code = FXT_DESIRED_NONFINITE;
 
     /* rbf.rbf_sq_norm with Z = [q; qdot]: prod_k sum_c exp(-2 (Z_k - c)^2 / eta^2) */
     for (int i = 0; i < n; ++i) {
@@ -134,12 +151,17 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
     double ss = 0.0, s2rbf = 0.0;
     for (int i = 0; i < n; ++i) {
         const double hbar = aux ? xc[i] : 0.0;
-        /* trajectory.sinusoidal_reference */
-        const double w = V[V_QD_FREQ][i], ca = V[V_QD_COS][i], sa = V[V_QD_SIN][i];
-        const double cw = cos(w * t), sw = sin(w * t);
-        const double qd = V[V_QD_OFFSET][i] + ca * cw + sa * sw;
-        const double qd_dot = w * (-ca * sw + sa * cw);
-        const double qd_ddot = -w * w * (ca * cw + sa * sw);
+        double qd, qd_dot, qd_ddot;
+        if (desired != NULL) {
+            qd = desired[i]; qd_dot = desired[n + i]; qd_ddot = desired[2 * n + i];
+        } else {
+            /* trajectory.sinusoidal_reference */
+            const double w = V[V_QD_FREQ][i], ca = V[V_QD_COS][i], sa = V[V_QD_SIN][i];
+            const double cw = cos(w * t), sw = sin(w * t);
+            qd = V[V_QD_OFFSET][i] + ca * cw + sa * sw;
+            qd_dot = w * (-ca * sw + sa * cw);
+            qd_ddot = -w * w * (ca * cw + sa * sw);
+        }
         /* envelope.performance_function, eq. (17)/(56) */
         const double e = (V[V_SIGMA0][i] - V[V_SIGMA_INF][i]) * exp(-V[V_VARPI][i] * t);
         const double sigma = e + V[V_SIGMA_INF][i];
@@ -246,7 +268,7 @@ static void arm_forward_dynamics(const double *p, double g, const double *q, con
 static int closed_loop(const Params *P, const double *plant, double t, const double *X,
                        double *out, double *Xdot) {
     const int n = P->n;
-    const int code = evaluate(P, t, X, X + 2 * n, NULL, plant + 7, out);
+    const int code = evaluate(P, t, X, X + 2 * n, NULL, plant + 7, NULL, out);
     double tau[2];
     /* tau_d = a sin(t): drake_fxt.math.disturbance (tested against it) */
     for (int i = 0; i < 2; ++i) tau[i] = out[O_U * n + i] + plant[6] * sin(t);
@@ -334,6 +356,7 @@ typedef struct {
     Buf b[4]; /* params, plant (or unused), out, xdot (or unused) */
     Params P;
     int has_plant;
+    int has_trajectory; /* S_TRAJECTORY of the params: the built-in sinusoid is there */
 } Kernel;
 
 static void Kernel_dealloc(Kernel *self) {
@@ -359,9 +382,16 @@ static int Kernel_init(Kernel *self, PyObject *args, PyObject *kwds) {
     if (take_params(p, &self->b[0], &self->P) < 0) goto fail;
     const int n = self->P.n;
     self->has_plant = pl != Py_None;
+    self->has_trajectory = self->P.sc[S_TRAJECTORY] != 0.0;
     if (self->has_plant) {
         if (n != 2) {
             PyErr_SetString(PyExc_ValueError, "params: the closed-form arm has 2 joints");
+            goto fail;
+        }
+        if (!self->has_trajectory) {
+            PyErr_SetString(PyExc_ValueError,
+                            "params: the fused loop needs the built-in trajectory; pack them "
+                            "with pack_params(P, trajectory)");
             goto fail;
         }
         if (take(pl, &self->b[1], 0, PLANT_SIZE(n), "plant") < 0) goto fail;
@@ -407,38 +437,112 @@ static PyObject *Kernel_closed_loop(Kernel *self, PyObject *const *args, Py_ssiz
     return PyLong_FromLong(code);
 }
 
-/* kernel.evaluate(t, x, xc, u_or_None[, umax_or_None]) -> int: evaluate() into the bound out. */
-static PyObject *Kernel_evaluate(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 4 && nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "evaluate(t, x, xc, u[, umax]) takes 4 or 5 arguments");
-        return NULL;
+/*
+ * Positional and keyword arguments of a METH_FASTCALL | METH_KEYWORDS call into
+ * slot[0..nmax) in the order of names (NULL: not given); the first nreq are
+ * required.  Only the argument objects are looked at: nothing is converted here.
+ */
+static int parse_args(PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames,
+                      const char *const *names, int nreq, int nmax, PyObject **slot,
+                      const char *sig) {
+    for (int k = 0; k < nmax; ++k) slot[k] = NULL;
+    if (nargs > nmax) {
+        PyErr_Format(PyExc_TypeError, "%s takes at most %d arguments, got %zd", sig, nmax,
+                     nargs);
+        return -1;
     }
-    const double t = PyFloat_AsDouble(args[0]);
+    for (Py_ssize_t k = 0; k < nargs; ++k) slot[k] = args[k];
+    const Py_ssize_t nkw = kwnames == NULL ? 0 : PyTuple_GET_SIZE(kwnames);
+    for (Py_ssize_t j = 0; j < nkw; ++j) {
+        PyObject *key = PyTuple_GET_ITEM(kwnames, j);
+        int found = -1;
+        for (int k = 0; k < nmax && found < 0; ++k)
+            if (PyUnicode_CompareWithASCIIString(key, names[k]) == 0) found = k;
+        if (found < 0) {
+            PyErr_Format(PyExc_TypeError, "%s got an unexpected keyword argument '%U'", sig, key);
+            return -1;
+        }
+        if (slot[found] != NULL) {
+            PyErr_Format(PyExc_TypeError, "%s got multiple values for argument '%s'", sig,
+                         names[found]);
+            return -1;
+        }
+        slot[found] = args[nargs + j];
+    }
+    for (int k = 0; k < nreq; ++k)
+        if (slot[k] == NULL) {
+            PyErr_Format(PyExc_TypeError, "%s missing required argument '%s'", sig, names[k]);
+            return -1;
+        }
+    return 0;
+}
+
+#define EVALUATE_SIG "evaluate(t, x, xc, u, umax=None, desired=None)"
+
+/* kernel.evaluate(t, x, xc, u, umax=None, desired=None) -> int: evaluate() into the bound out. */
+static PyObject *Kernel_evaluate(Kernel *self, PyObject *const *args, Py_ssize_t nargs,
+                                 PyObject *kwnames) {
+    static const char *const names[] = {"t", "x", "xc", "u", "umax", "desired"};
+    PyObject *a[6];
+    if (parse_args(args, nargs, kwnames, names, 4, 6, a, EVALUATE_SIG) < 0) return NULL;
+    /* convert the arguments first: only then read the bound buffers */
+    const double t = PyFloat_AsDouble(a[0]);
     if (t == -1.0 && PyErr_Occurred()) return NULL;
     if (!kernel_ready(self)) return NULL;
     const int n = self->P.n;
-    Buf b[4] = {{{0}, 0}};
-    if (take(args[1], &b[0], 0, 2 * n, "x") < 0) goto fail;
-    if (take(args[2], &b[1], 0, n + 2, "xc") < 0) goto fail;
-    if (args[3] != Py_None && take(args[3], &b[2], 0, n, "u") < 0) goto fail;
-    if (nargs == 5 && args[4] != Py_None && take(args[4], &b[3], 0, n, "umax") < 0) goto fail;
+    const int has_desired = a[5] != NULL && a[5] != Py_None;
+    if (!has_desired && !self->has_trajectory) {
+        PyErr_SetString(PyExc_ValueError,
+                        "desired: required, since these params hold no built-in trajectory "
+                        "(pack_params(P, None)); pass [q_d; q_d_dot; q_d_ddot]");
+        return NULL;
+    }
+    Buf b[5] = {{{0}, 0}};
+    if (take(a[1], &b[0], 0, 2 * n, "x") < 0) goto fail;
+    if (take(a[2], &b[1], 0, n + 2, "xc") < 0) goto fail;
+    if (a[3] != Py_None && take(a[3], &b[2], 0, n, "u") < 0) goto fail;
+    if (a[4] != NULL && a[4] != Py_None && take(a[4], &b[3], 0, n, "umax") < 0) goto fail;
+    if (has_desired && take(a[5], &b[4], 0, 3 * n, "desired") < 0) goto fail;
     const int code = evaluate(&self->P, t, BUF(0), BUF(1), b[2].held ? BUF(2) : NULL,
-                              b[3].held ? BUF(3) : NULL, KBUF(2));
-    release_all(b, 4);
+                              b[3].held ? BUF(3) : NULL, b[4].held ? BUF(4) : NULL, KBUF(2));
+    release_all(b, 5);
     return PyLong_FromLong(code);
 fail:
-    release_all(b, 4);
+    release_all(b, 5);
+    return NULL;
+}
+
+/* kernel.check(x, xc) -> int: check_states() of the plant and controller states alone. */
+static PyObject *Kernel_check(Kernel *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "check(x, xc) takes 2 arguments");
+        return NULL;
+    }
+    if (!kernel_ready(self)) return NULL;
+    const int n = self->P.n;
+    Buf b[2] = {{{0}, 0}};
+    if (take(args[0], &b[0], 0, 2 * n, "x") < 0) goto fail;
+    if (take(args[1], &b[1], 0, n + 2, "xc") < 0) goto fail;
+    const int code = check_states(BUF(0), BUF(1), n);
+    release_all(b, 2);
+    return PyLong_FromLong(code);
+fail:
+    release_all(b, 2);
     return NULL;
 }
 
 static PyMethodDef Kernel_methods[] = {
     {"closed_loop", (PyCFunction)(void (*)(void))Kernel_closed_loop, METH_FASTCALL,
      "closed_loop(t, X) -> int: the whole loop into the bound out and xdot arrays."},
-    {"evaluate", (PyCFunction)(void (*)(void))Kernel_evaluate, METH_FASTCALL,
-     "evaluate(t, x, xc, u[, umax]) -> int: the controller chain into the bound out array;\n"
-     "with u (the applied torque) or umax (u = sat(v), (2)) the derivatives too.\n"
-     "Codes: -1 OK, -2 non-finite state, -3 |state| > LIMIT, else the first joint whose\n"
-     "S1 of (20) is not finite."},
+    {"evaluate", (PyCFunction)(void (*)(void))Kernel_evaluate, METH_FASTCALL | METH_KEYWORDS,
+     EVALUATE_SIG " -> int: the controller chain into the bound out\n"
+     "array; with u (the applied torque) or umax (u = sat(v), (2)) the derivatives too.\n"
+     "desired = [q_d; q_d_dot; q_d_ddot] (3n) replaces the built-in trajectory.\n"
+     "Codes: -1 OK, -2 non-finite state, -3 |state| > LIMIT, -4 non-finite desired,\n"
+     "else the first joint whose S1 of (20) is not finite."},
+    {"check", (PyCFunction)(void (*)(void))Kernel_check, METH_FASTCALL,
+     "check(x, xc) -> int: -1 OK, -2 a non-finite value, -3 |value| > LIMIT in\n"
+     "x = [q; qdot] (2n) or xc = [hbar; theta_hat; tau_hat] (n + 2)."},
     {NULL, NULL, 0, NULL}};
 
 static PyTypeObject KernelType = {
@@ -480,6 +584,7 @@ PyMODINIT_FUNC PyInit__fxt(void) {
     PyModule_AddIntConstant(m, "OK", FXT_OK);
     PyModule_AddIntConstant(m, "NONFINITE", FXT_NONFINITE);
     PyModule_AddIntConstant(m, "DIVERGED", FXT_DIVERGED);
+    PyModule_AddIntConstant(m, "DESIRED_NONFINITE", FXT_DESIRED_NONFINITE);
     PyModule_AddObject(m, "LIMIT", PyFloat_FromDouble(FXT_LIMIT));
     return m;
 }

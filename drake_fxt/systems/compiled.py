@@ -1,25 +1,34 @@
 """LeafSystems over the compiled chain of :mod:`drake_fxt.compiled` (docs/performance.md).
 
 :class:`CompiledFixedTimeController` (``controller.implementation: compiled``)
-fuses the controller (29)-(41), the auxiliary system (24), the adaptive laws
-(42)-(43) and the reference of Section 4 into one system, wired to the
-MultibodyPlant through the ``Saturation`` block like the reference systems.
+fuses the controller (29)-(41), the auxiliary system (24) and the adaptive laws
+(42)-(43) into one system, wired to the MultibodyPlant through the
+``Saturation`` block like the reference systems, and reads the reference from
+its ``desired_state`` input as :class:`FixedTimeController` does.
 :class:`CompiledClosedLoop` (``fused``, the default) also holds the arm, in the
 closed form (1) whose parameters are read off the MultibodyPlant, the
-saturation (2) and the disturbance: one Python callback per derivative
-evaluation.  The per-equation systems of :mod:`drake_fxt.systems.paper_systems`
-are the ``reference`` implementation; tests check that all three give the
-same run to within rounding.
+saturation (2), the disturbance and the sinusoidal reference of Section 4: one
+Python callback per derivative evaluation.  The per-equation systems of
+:mod:`drake_fxt.systems.paper_systems` are the ``reference`` implementation;
+tests check that all three give the same run to within rounding.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, ContinuousStateIndex, LeafSystem
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    ContinuousStateIndex,
+    LeafSystem,
+    OutputPort,
+)
 
 from ..compiled import (
+    DESIRED_NONFINITE,
     DIVERGED,
     NONFINITE,
+    OK,
     OUTPUTS,
     Trajectory,
     out_size,
@@ -34,17 +43,25 @@ class StateDivergedError(RuntimeError):
     """The closed-loop state became non-finite or exceeded :data:`DIVERGED` in magnitude."""
 
 
+class DesiredStateError(RuntimeError):
+    """The ``desired_state`` input [q_d; q_d_dot; q_d_ddot] holds a non-finite value."""
+
+
 def _raise_for(code: int, t: float, buf: np.ndarray, P: ControlParams, *,
                accepted: bool) -> None:
     """Turn a compiled call's code into the matching exception, or let it pass.
 
     Leaving the envelope (16) raises at any evaluation, as in
-    :class:`FixedTimeController`.  A non-finite or diverged state raises only
-    for an ``accepted`` state (a logged sample): in a trial stage of an
-    error-controlled step it yields non-finite or huge derivatives, the step
-    is rejected and retried smaller, as for the reference systems, whose
-    monitor also looks at accepted states only.
+    :class:`FixedTimeController`, and so does a non-finite desired state.  A
+    non-finite or diverged state raises only for an ``accepted`` state (the
+    end of an integrator step): in a trial stage of an error-controlled step
+    it yields non-finite or huge derivatives, the step is rejected and retried
+    smaller, as for the reference systems, whose monitor also looks at
+    accepted states only.
     """
+    if code == DESIRED_NONFINITE:
+        raise DesiredStateError(f"desired_state: a non-finite value at t = {t:.6g} s "
+                                f"(q_d, q_d_dot, q_d_ddot must be finite)")
     if code == NONFINITE:
         if accepted:
             raise StateDivergedError(f"state became non-finite at t = {t:.6g} s")
@@ -63,24 +80,45 @@ class CompiledFixedTimeController(LeafSystem):
     """Controller, auxiliary system and adaptive laws of the paper, fused and compiled.
 
     Continuous state ``[hbar (n); theta_hat; tau_hat]`` (24), (42), (43), zero
-    by default.  Inputs: ``plant_state`` [q; qdot] (2n) and ``applied_torque``
-    u = sat(v) (n), which only the derivative of hbar (24) reads.  Outputs:
-    ``commanded_torque`` v (41) and ``sliding_surface`` s (29), which depend on
-    time, ``plant_state`` and the state, and ``controller_state``, the state
-    alone.  The reference q_d(t) is computed inside from ``trajectory``.
+    by default.  Inputs: ``plant_state`` [q; qdot] (2n), ``desired_state``
+    [q_d; q_d_dot; q_d_ddot] (3n), from any source (a
+    :class:`~drake_fxt.systems.paper_systems.DesiredTrajectorySource`, a
+    Drake ``TrajectorySource`` with ``output_derivative_order=2``, ...), and
+    ``applied_torque`` u = sat(v) (n), which only the derivative of hbar (24)
+    reads.  Outputs: ``commanded_torque`` v (41) and ``sliding_surface`` s
+    (29), which depend on time, ``plant_state``, ``desired_state`` and the
+    state, and ``controller_state``, the state alone.
 
-    ``auxiliary = False`` keeps hbar at 0 and ``adaptation = False`` keeps
-    theta_hat and tau_hat at 0 (the ablations of ``controller.ablation``).
+    Parameters
+    ----------
+    P : ControlParams
+        The controller's constants.
+    trajectory : Trajectory, optional
+        Deprecated, kept for callers that do not connect ``desired_state``
+        yet: with it, an unconnected ``desired_state`` means this built-in
+        sinusoid (Section 4), and a connected one is an error.  Leave it out.
+    auxiliary, adaptation : bool
+        ``auxiliary = False`` keeps hbar at 0 and ``adaptation = False`` keeps
+        theta_hat and tau_hat at 0 (the ablations of ``controller.ablation``).
+    check_every_step : bool
+        Declare a per-step publish event (at initialisation and at the end of
+        every integrator step, i.e. on every accepted state) that raises
+        :class:`StateDivergedError` on a non-finite or diverged state
+        (:meth:`check_state`).  Turn it off only when the caller checks every
+        accepted state itself, e.g. with a Simulator monitor.
+
+    Notes
+    -----
     Evaluating at a state outside the envelope (16) raises
-    :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does; a
-    non-finite or diverged state raises :class:`StateDivergedError` when
-    ``sliding_surface`` is evaluated there (every logged sample).  One buffer is
+    :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does, and a
+    non-finite ``desired_state`` raises :class:`DesiredStateError`.  One buffer is
     shared by all contexts: safe as long as a system is not simulated from two
     threads at once.
     """
 
-    def __init__(self, P: ControlParams, trajectory: Trajectory, *, auxiliary: bool = True,
-                 adaptation: bool = True) -> None:
+    def __init__(self, P: ControlParams, trajectory: Trajectory | None = None, *,
+                 auxiliary: bool = True, adaptation: bool = True,
+                 check_every_step: bool = True) -> None:
         super().__init__()
         self._ext = require_extension()
         self.P = P
@@ -92,41 +130,87 @@ class CompiledFixedTimeController(LeafSystem):
         self._s = slice(OUTPUTS.index("s") * n, (OUTPUTS.index("s") + 1) * n)
         self._xdot = slice(OUTPUTS.index("hbar_dot") * n, out_size(n))
         self.state_port = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self.desired_port = self.DeclareVectorInputPort("desired_state", 3 * n)
         self.u_port = self.DeclareVectorInputPort("applied_torque", n)
+        # the hot path reads the desired state through this one call
+        self._desired = self.desired_port.Eval if trajectory is None else self._builtin_desired
         self.DeclareContinuousState(n + 2)
-        deps = {self.time_ticket(), self.xc_ticket(), self.state_port.ticket()}
+        deps = {self.time_ticket(), self.xc_ticket(), self.state_port.ticket(),
+                self.desired_port.ticket()}
         self.DeclareVectorOutputPort("commanded_torque", n, self._calc_v,
                                      prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("sliding_surface", n, self._calc_s,
                                      prerequisites_of_calc=deps)
         self.DeclareStateOutputPort("controller_state", ContinuousStateIndex(0))
+        if check_every_step:
+            self.DeclarePerStepPublishEvent(self._check_step)
 
-    def _evaluate(self, context: Context, u: np.ndarray | None, accepted: bool = False
-                  ) -> np.ndarray:
+    def _builtin_desired(self, context: Context) -> None:
+        """The deprecated ``trajectory`` argument: None (the built-in sinusoid) if unconnected."""
+        if self.desired_port.HasValue(context):
+            raise ValueError(f"{self.get_name() or 'CompiledFixedTimeController'}: "
+                             "desired_state is connected and a trajectory was given; "
+                             "leave the trajectory argument out")
+        return None
+
+    def _evaluate(self, context: Context, u: np.ndarray | None) -> np.ndarray:
         """One compiled call into the shared buffer; raises on a bad state (_raise_for)."""
         t = context.get_time()
         buf = self._buf
         code = self._kernel.evaluate(t, self.state_port.Eval(context),
-                                     context.get_continuous_state_vector().CopyToVector(), u)
-        if code != -1:
-            _raise_for(code, t, buf, self.P, accepted=accepted)
+                                     context.get_continuous_state_vector().CopyToVector(), u,
+                                     None, self._desired(context))
+        if code != OK:
+            _raise_for(code, t, buf, self.P, accepted=False)
         return buf
 
     def _calc_v(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(self._evaluate(context, None)[self._v])
 
     def _calc_s(self, context: Context, output: BasicVector) -> None:
-        # Logged at every sample, so this is where an accepted bad state stops the run.
-        output.SetFromVector(self._evaluate(context, None, accepted=True)[self._s])
+        output.SetFromVector(self._evaluate(context, None)[self._s])
 
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
         """hbar_dot (24), theta_hat_dot (42), tau_hat_dot (43) in one compiled call."""
         buf = self._evaluate(context, self.u_port.Eval(context))
         derivatives.SetFromVector(buf[self._xdot])
 
+    def check_state(self, context: Context) -> None:
+        """Raise :class:`StateDivergedError` if ``plant_state`` or the state is bad there.
+
+        Bad is a non-finite value or one above :data:`DIVERGED` in magnitude.
+        Meant for accepted states (the per-step event of ``check_every_step``,
+        or a Simulator monitor given this system's context): a trial stage of
+        an error-controlled step may be bad and is then rejected.
+        """
+        code = self._kernel.check(self.state_port.Eval(context),
+                                  context.get_continuous_state_vector().CopyToVector())
+        if code != OK:
+            _raise_for(code, context.get_time(), self._buf, self.P, accepted=True)
+
+    def _check_step(self, context: Context) -> None:
+        self.check_state(context)
+
 
 #: The fused loop's ``signals`` output: these blocks of n values, in this order.
 FUSED_SIGNALS = ("v", "u", "s", "q_d", "q_d_dot", "q_d_ddot")
+
+def _fused_named_outputs(n: int) -> dict[str, tuple[str, int, int]]:
+    """``{name: (source, start, stop)}``: components of the state or of ``signals``."""
+    col = {k: FUSED_SIGNALS.index(k) * n for k in FUSED_SIGNALS}
+    return {"plant_state": ("state", 0, 2 * n), "controller_state": ("state", 2 * n, 3 * n + 2),
+            "hbar": ("state", 2 * n, 3 * n), "theta_hat": ("state", 3 * n, 3 * n + 1),
+            "tau_hat": ("state", 3 * n + 1, 3 * n + 2),
+            "desired_state": ("signals", col["q_d"], col["q_d"] + 3 * n),
+            "commanded_torque": ("signals", col["v"], col["v"] + n),
+            "applied_torque": ("signals", col["u"], col["u"] + n),
+            "sliding_surface": ("signals", col["s"], col["s"] + n)}
+
+
+#: The signals of :meth:`CompiledClosedLoop.named_outputs`: the port names of the
+#: other implementations' systems (``plant_state`` of the plant, ``desired_state``
+#: of the trajectory source, the controller's ports, ...).
+FUSED_NAMED_OUTPUTS = tuple(_fused_named_outputs(1))
 
 
 class CompiledClosedLoop(LeafSystem):
@@ -139,8 +223,17 @@ class CompiledClosedLoop(LeafSystem):
     torque is ``sat(v) + a sin(t)`` as in the diagram of the other
     implementations.  Outputs: ``closed_loop_state`` (the state) and
     ``signals`` = [v; u; s; q_d; q_d_dot; q_d_ddot] (6n), for logging.
-    Errors as :class:`CompiledFixedTimeController`, the accepted-state check
-    being in ``signals``; the same note on threads applies.
+    :meth:`named_outputs` says where in them each signal that the other
+    implementations' systems output under a port name is (``plant_state``,
+    ``desired_state``, ``commanded_torque``, ...).  They are not ports of
+    their own: each output port adds a dependency tracker that every change
+    of time and state notifies, even when nothing is connected to it; nine
+    such ports measured 0.14 us more per derivative evaluation (median of
+    four paired runs), about 3 % of the fused diagram's evaluation.
+
+    Errors as :class:`CompiledFixedTimeController`, except that the check of an
+    accepted state is in ``signals``: it runs only where that port is
+    evaluated, e.g. logged.  The same note on threads applies.
     """
 
     def __init__(self, P: ControlParams, trajectory: Trajectory, plant: np.ndarray, *,
@@ -164,6 +257,22 @@ class CompiledClosedLoop(LeafSystem):
         self.DeclareVectorOutputPort("signals", len(FUSED_SIGNALS) * n, self._calc_signals,
                                      prerequisites_of_calc={self.time_ticket(),
                                                             self.xc_ticket()})
+
+    def named_outputs(self) -> dict[str, tuple[OutputPort, int, int]]:
+        """``{name: (port, start, stop)}``: each named signal as components of an output.
+
+        The names (:data:`FUSED_NAMED_OUTPUTS`) are those of the ports that the
+        other implementations' systems have: ``plant_state`` [q; qdot],
+        ``controller_state`` [hbar; theta_hat; tau_hat] and its parts ``hbar``,
+        ``theta_hat``, ``tau_hat``, of ``closed_loop_state``; ``desired_state``
+        [q_d; q_d_dot; q_d_ddot], ``commanded_torque`` v, ``applied_torque``
+        u = sat(v) (without the disturbance) and ``sliding_surface`` s, of
+        ``signals``.
+        """
+        ports = {"state": self.GetOutputPort("closed_loop_state"),
+                 "signals": self.GetOutputPort("signals")}
+        return {name: (ports[src], start, stop)
+                for name, (src, start, stop) in _fused_named_outputs(self.n).items()}
 
     def _call(self, context: Context, accepted: bool) -> None:
         """One compiled call into the buffers; raises on a bad state (_raise_for)."""
