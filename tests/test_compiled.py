@@ -16,6 +16,7 @@ from drake_fxt.compiled import (
     DIVERGED_CODE,
     NONFINITE,
     OK,
+    OUTPUTS,
     Trajectory,
     closed_loop,
     evaluate,
@@ -50,12 +51,22 @@ def _variants(cfg):
     yield "smooth_sign_U", dataclasses.replace(base, sign_width=0.05, U=2.0)
 
 
-def _random_state(P, traj, rng):
-    """A time and a state with z1 strictly inside the envelope (16)."""
+#: The per-joint constants of ControlParams.
+PER_JOINT = ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2", "sigma0",
+             "sigma_inf", "varpi", "eta")
+
+
+def _params_for(P0, n, rng):
+    """P0's constants for n joints, each per-joint value scaled at random by 0.8 .. 1.2."""
+    def grow(a):
+        return np.resize(np.asarray(a, float), n) * rng.uniform(0.8, 1.2, n)
+
+    return dataclasses.replace(P0, **{k: grow(getattr(P0, k)) for k in PER_JOINT})
+
+
+def _state_near(P, t, qd, qd_dot, rng):
+    """q, qdot, hbar, theta_hat, tau_hat with z1 = q - qd strictly inside the envelope (16)."""
     n = P.n
-    t = rng.uniform(0.0, 20.0)
-    qd, qd_dot, _ = sinusoidal_reference(t, traj.offset, traj.cos_amplitude,
-                                         traj.sin_amplitude, traj.frequency)
     sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
     frac = rng.uniform(-0.98, 0.98, n)
     z1 = np.where(frac < 0, frac * P.k1, frac * P.k2) * sigma
@@ -63,17 +74,64 @@ def _random_state(P, traj, rng):
     hbar = rng.normal(0.0, 1.0, n) * 10.0 ** rng.uniform(-4, 1, n)
     hbar[rng.random(n) < 0.2] = 0.0  # hbar is exactly 0 whenever v is not saturated
     theta, tau = rng.uniform(-1.0, 5.0, 2)
-    return t, q, qdot, hbar, theta, tau
+    return q, qdot, hbar, theta, tau
+
+
+def _random_state(P, traj, rng):
+    """A time and a state with z1 strictly inside the envelope (16) around the sinusoid."""
+    t = rng.uniform(0.0, 20.0)
+    qd, qd_dot, _ = sinusoidal_reference(t, traj.offset, traj.cos_amplitude,
+                                         traj.sin_amplitude, traj.frequency)
+    return (t, *_state_near(P, t, qd, qd_dot, rng))
+
+
+def _random_desired(P, rng):
+    """A time, a desired state [q_d; q_d_dot; q_d_ddot] drawn at random, a state inside (16)."""
+    n = P.n
+    t = rng.uniform(0.0, 20.0)
+    d = np.r_[rng.uniform(-3.0, 3.0, n), rng.normal(0.0, 2.0, n), rng.normal(0.0, 10.0, n)]
+    return (t, d, *_state_near(P, t, d[:n], d[n:2 * n], rng))
+
+
+def _math(P, t, q, qdot, desired, hbar, theta, tau, u):
+    """The NumPy functions of drake_fxt.math: signals (41), hbar_dot (24), (42), (43)."""
+    n = P.n
+    sg = controller_signals(t, q, qdot, desired[:n], desired[n:2 * n], desired[2 * n:], hbar,
+                            theta, tau, P)
+    hd = hbar_dot(hbar, u, sg.v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U, P.sign_width)
+    th = theta_hat_dot(theta, sg.s, sg.rbf_sq, P.kN, P.r1, P.r2, P.m3, P.n3, P.p3, P.q3)
+    ta = tau_hat_dot(tau, sg.s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3)
+    return sg, hd, th, ta
 
 
 def _reference(P, traj, t, q, qdot, hbar, theta, tau, u):
     ref = sinusoidal_reference(t, traj.offset, traj.cos_amplitude, traj.sin_amplitude,
                                traj.frequency)
-    sg = controller_signals(t, q, qdot, *ref, hbar, theta, tau, P)
-    hd = hbar_dot(hbar, u, sg.v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U, P.sign_width)
-    th = theta_hat_dot(theta, sg.s, sg.rbf_sq, P.kN, P.r1, P.r2, P.m3, P.n3, P.p3, P.q3)
-    ta = tau_hat_dot(tau, sg.s, P.kd, P.r3, P.r4, P.m3, P.n3, P.p3, P.q3)
-    return ref, sg, hd, th, ta
+    return (ref, *_math(P, t, q, qdot, np.concatenate(ref), hbar, theta, tau, u))
+
+
+def _assert_matches_math(c, P, t, q, qdot, desired, hbar, theta, tau, u, u_max=None):
+    """Every signal and derivative of the compiled call ``c`` against :func:`_math`.
+
+    ``u`` is the applied torque that was passed, or None when ``c`` applied
+    sat(v) with the bounds ``u_max``.
+    """
+    n = P.n
+    sg = _math(P, t, q, qdot, desired, hbar, theta, tau, 0.0)[0]
+    if u is None:  # the Saturation block's law, on the compiled v
+        np.testing.assert_array_equal(c["u"], np.clip(c["v"], -u_max, u_max))
+        u = np.clip(sg.v, -u_max, u_max)
+    sg, hd, th, ta = _math(P, t, q, qdot, desired, hbar, theta, tau, u)
+    big = np.abs(P.M0 * sg.h * sg.S2)
+    for name, want in (("z1", sg.z1), ("S1", sg.S1), ("sigma", sg.sigma), ("s", sg.s),
+                       ("rbf_sq", sg.rbf_sq), ("q_d", desired[:n]),
+                       ("q_d_dot", desired[n:2 * n]), ("q_d_ddot", desired[2 * n:])):
+        _close(c[name], want)
+    _close(c["v"], sg.v, scale=1.0 + big)
+    _close(c["u"], u, scale=1.0 + big)
+    _close(c["hbar_dot"], hd, scale=1.0 + big / P.M0)
+    _close(c.theta_hat_dot, th)
+    _close(c.tau_hat_dot, ta)
 
 
 def _close(got, want, scale=None):
@@ -101,35 +159,16 @@ def test_chain_and_derivatives_agree_with_the_numpy_math(paper_config, rng, vari
         for u_in, umax in ((ext_u, None), (None, u_max)):
             c = evaluate(params, t, np.r_[q, qdot], np.r_[hbar, theta, tau], u=u_in, umax=umax)
             assert c.code == OK
-            ref, sg, _, th, ta = _reference(P, traj, t, q, qdot, hbar, theta, tau, 0.0)
-            u = ext_u if u_in is not None else np.clip(sg.v, -u_max, u_max)
-            hd = hbar_dot(hbar, u, sg.v, P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1, P.U,
-                          P.sign_width)
-            big = np.abs(P.M0 * sg.h * sg.S2)
-            for name, want in (("z1", sg.z1), ("S1", sg.S1), ("sigma", sg.sigma),
-                               ("s", sg.s), ("rbf_sq", sg.rbf_sq), ("q_d", ref[0]),
-                               ("q_d_dot", ref[1]), ("q_d_ddot", ref[2])):
-                _close(c[name], want)
-            _close(c["v"], sg.v, scale=1.0 + big)
-            if u_in is None:  # the Saturation block's law, on the compiled v
-                np.testing.assert_array_equal(c["u"], np.clip(c["v"], -u_max, u_max))
-            _close(c["u"], u, scale=1.0 + big)
-            _close(c["hbar_dot"], hd, scale=1.0 + big / P.M0)
-            _close(c.theta_hat_dot, th)
-            _close(c.tau_hat_dot, ta)
+            ref = sinusoidal_reference(t, traj.offset, traj.cos_amplitude, traj.sin_amplitude,
+                                       traj.frequency)
+            _assert_matches_math(c, P, t, q, qdot, np.concatenate(ref), hbar, theta, tau, u_in,
+                                 u_max)
 
 
 def test_more_joints_agree(paper_config, rng):
     """The chain is written for n joints: three joints, parameters drawn at random."""
-    P0 = paper_config.controller.params()
     n = 3
-
-    def grow(a):
-        return np.resize(np.asarray(a, float), n) * rng.uniform(0.8, 1.2, n)
-
-    P = dataclasses.replace(P0, **{k: grow(getattr(P0, k)) for k in (
-        "M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2", "sigma0", "sigma_inf",
-        "varpi", "eta")})
+    P = _params_for(paper_config.controller.params(), n, rng)
     traj = Trajectory(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
                       rng.uniform(0.5, 2, n))
     params = pack_params(P, traj)
@@ -137,14 +176,50 @@ def test_more_joints_agree(paper_config, rng):
         t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
         u = rng.uniform(-50.0, 50.0, n)
         c = evaluate(params, t, np.r_[q, qdot], np.r_[hbar, theta, tau], u=u)
-        ref, sg, hd, th, ta = _reference(P, traj, t, q, qdot, hbar, theta, tau, u)
-        big = np.abs(P.M0 * sg.h * sg.S2)
-        _close(c["s"], sg.s)
-        _close(c["rbf_sq"], sg.rbf_sq)
-        _close(c["v"], sg.v, scale=1.0 + big)
-        _close(c["hbar_dot"], hd, scale=1.0 + big / P.M0)
-        _close(c.theta_hat_dot, th)
-        _close(c.tau_hat_dot, ta)
+        ref = sinusoidal_reference(t, traj.offset, traj.cos_amplitude, traj.sin_amplitude,
+                                   traj.frequency)
+        _assert_matches_math(c, P, t, q, qdot, np.concatenate(ref), hbar, theta, tau, u)
+
+
+@pytest.mark.parametrize("n", [2, 3, 7])
+def test_chain_with_a_desired_state_agrees_with_the_numpy_math(paper_config, rng, n):
+    """Any trajectory: q_d, q_d_dot, q_d_ddot passed in, drawn at random, n = 2, 3, 7."""
+    P0 = paper_config.controller.params()
+    P = P0 if n == 2 else _params_for(P0, n, rng)
+    params = pack_params(P)  # no built-in trajectory: its blocks are NaN
+    u_max = rng.uniform(20.0, 80.0, n)
+    for _ in range(200):
+        t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
+        ext_u = rng.uniform(-50.0, 50.0, n)
+        for u_in, umax in ((ext_u, None), (None, u_max)):
+            c = evaluate(params, t, np.r_[q, qdot], np.r_[hbar, theta, tau], u=u_in, umax=umax,
+                         desired=d)
+            assert c.code == OK
+            np.testing.assert_array_equal(np.r_[c["q_d"], c["q_d_dot"], c["q_d_ddot"]], d)
+            _assert_matches_math(c, P, t, q, qdot, d, hbar, theta, tau, u_in, u_max)
+
+
+@pytest.mark.parametrize("variant", ["paper", "no_prescribed_performance", "linear_surface",
+                                     "smooth_sign_U"])
+def test_desired_equal_to_the_sinusoid_is_the_built_in_path_bit_for_bit(paper_config, rng,
+                                                                         variant):
+    """The built-in sinusoid's own values, passed as ``desired``: every output identical."""
+    P = dict(_variants(paper_config))[variant]
+    traj = _traj(paper_config)
+    with_traj, without = pack_params(P, traj), pack_params(P)
+    u_max = paper_config.u_max()
+    for _ in range(100):
+        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+        x, xc = np.r_[q, qdot], np.r_[hbar, theta, tau]
+        built_in = evaluate(with_traj, t, x, xc, umax=u_max)
+        d = np.r_[built_in["q_d"], built_in["q_d_dot"], built_in["q_d_ddot"]]
+        for params in (with_traj, without):
+            given = evaluate(params, t, x, xc, umax=u_max, desired=d)
+            assert given.code == built_in.code == OK
+            for name in built_in.values:
+                np.testing.assert_array_equal(given[name], built_in[name], err_msg=name)
+            assert given.theta_hat_dot == built_in.theta_hat_dot
+            assert given.tau_hat_dot == built_in.tau_hat_dot
 
 
 def test_ablation_flags_freeze_their_states(paper_config, rng):
@@ -278,34 +353,55 @@ def test_bad_arguments_name_the_field(paper_config):
         pack_params(big, traj)
 
 
+def _fix(system, ctx, t, xc, **inputs):
+    """Set time and state of ``ctx`` and fix the named inputs of ``system``."""
+    ctx.SetTime(t)
+    ctx.SetContinuousState(xc)
+    for name, value in inputs.items():
+        system.GetInputPort(name).FixValue(ctx, value)
+
+
+def _assert_system_matches_math(system, ctx, P, t, q, qdot, d, hbar, theta, tau, u):
+    """The controller's outputs and derivatives at ``ctx`` against :func:`_math`."""
+    n = P.n
+    sg, hd, th, ta = _math(P, t, q, qdot, d, hbar, theta, tau, u)
+    big = np.abs(P.M0 * sg.h * sg.S2)
+    _close(system.GetOutputPort("commanded_torque").Eval(ctx), sg.v, scale=1.0 + big)
+    _close(system.GetOutputPort("sliding_surface").Eval(ctx), sg.s)
+    np.testing.assert_array_equal(system.GetOutputPort("controller_state").Eval(ctx),
+                                  np.r_[hbar, theta, tau])
+    xdot = system.EvalTimeDerivatives(ctx).CopyToVector()
+    _close(xdot[:n], hd, scale=1.0 + big / P.M0)
+    _close(xdot[n:], [th, ta])
+
+
 def test_compiled_controller_system_with_fixed_inputs(paper_config, rng):
+    """The desired state comes from the desired_state input (n = 3, random values)."""
     from drake_fxt.systems.compiled import CompiledFixedTimeController
 
-    P = paper_config.controller.params()
-    traj = _traj(paper_config)
-    sys = CompiledFixedTimeController(P, traj)
+    n = 3
+    P = _params_for(paper_config.controller.params(), n, rng)
+    sys = CompiledFixedTimeController(P)
+    assert [sys.get_input_port(i).get_name() for i in range(sys.num_input_ports())] == [
+        "plant_state", "desired_state", "applied_torque"]
     ctx = sys.CreateDefaultContext()
     np.testing.assert_array_equal(ctx.get_continuous_state_vector().CopyToVector(), 0.0)
-    t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
-    u = rng.uniform(-50, 50, 2)
-    ctx.SetTime(t)
-    ctx.SetContinuousState(np.r_[hbar, theta, tau])
-    sys.GetInputPort("plant_state").FixValue(ctx, np.r_[q, qdot])
-    sys.GetInputPort("applied_torque").FixValue(ctx, u)
-    ref, sg, hd, th, ta = _reference(P, traj, t, q, qdot, hbar, theta, tau, u)
-    big = np.abs(P.M0 * sg.h * sg.S2)
-    _close(sys.GetOutputPort("commanded_torque").Eval(ctx), sg.v, scale=1.0 + big)
-    _close(sys.GetOutputPort("sliding_surface").Eval(ctx), sg.s)
-    np.testing.assert_array_equal(sys.GetOutputPort("controller_state").Eval(ctx),
-                                  np.r_[hbar, theta, tau])
-    xdot = sys.EvalTimeDerivatives(ctx).CopyToVector()
-    _close(xdot[:2], hd, scale=1.0 + big / P.M0)
-    _close(xdot[2:], [th, ta])
+    for _ in range(20):
+        t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
+        u = rng.uniform(-50, 50, n)
+        _fix(sys, ctx, t, np.r_[hbar, theta, tau], plant_state=np.r_[q, qdot],
+             desired_state=d, applied_torque=u)
+        _assert_system_matches_math(sys, ctx, P, t, q, qdot, d, hbar, theta, tau, u)
+    # a new desired state alone (same time and states): the outputs follow it
+    d2 = d + rng.normal(0.0, 0.01, 3 * n)
+    sys.GetInputPort("desired_state").FixValue(ctx, d2)
+    _assert_system_matches_math(sys, ctx, P, t, q, qdot, d2, hbar, theta, tau, u)
     ft = feedthrough(sys)
-    assert ft[("plant_state", "commanded_torque")] and ft[("plant_state", "sliding_surface")]
+    for src in ("plant_state", "desired_state"):
+        assert ft[(src, "commanded_torque")] and ft[(src, "sliding_surface")]
+        assert not ft[(src, "controller_state")]
     assert not ft[("applied_torque", "commanded_torque")]  # no algebraic loop via sat(v)
     assert not ft[("applied_torque", "sliding_surface")]
-    assert not ft[("plant_state", "controller_state")]
     assert not ft[("applied_torque", "controller_state")]
     # outside the envelope the system raises, as FixedTimeController does
     from drake_fxt.systems.paper_systems import EnvelopeViolationError
@@ -313,6 +409,143 @@ def test_compiled_controller_system_with_fixed_inputs(paper_config, rng):
     sys.GetInputPort("plant_state").FixValue(ctx, np.r_[q + 5.0, qdot])
     with pytest.raises(EnvelopeViolationError, match="joint 1 left the prescribed envelope"):
         sys.GetOutputPort("commanded_torque").Eval(ctx)
+
+
+def test_non_finite_desired_state_is_an_error_naming_the_input(paper_config, rng):
+    from drake_fxt.compiled import DESIRED_NONFINITE
+    from drake_fxt.systems.compiled import CompiledFixedTimeController, DesiredStateError
+
+    P = paper_config.controller.params()
+    t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
+    d[4] = np.nan  # q_d_dot of joint 1
+    c = evaluate(pack_params(P), t, np.r_[q, qdot], np.r_[hbar, theta, tau], desired=d)
+    assert c.code == DESIRED_NONFINITE
+    # before a non-finite plant state too: it does not come from the integrator's trial stage
+    c = evaluate(pack_params(P), t, np.r_[q, np.nan, 0.0], np.r_[hbar, theta, tau], desired=d)
+    assert c.code == DESIRED_NONFINITE
+    sys = CompiledFixedTimeController(P)
+    ctx = sys.CreateDefaultContext()
+    _fix(sys, ctx, t, np.r_[hbar, theta, tau], plant_state=np.r_[q, qdot], desired_state=d,
+         applied_torque=np.zeros(2))
+    for port in ("commanded_torque", "sliding_surface"):
+        with pytest.raises(DesiredStateError, match="desired_state: a non-finite value at t"):
+            sys.GetOutputPort(port).Eval(ctx)
+    with pytest.raises(DesiredStateError):
+        sys.EvalTimeDerivatives(ctx)
+
+
+def test_deprecated_trajectory_argument(paper_config, rng):
+    """CompiledFixedTimeController(P, trajectory): the built-in sinusoid while unconnected."""
+    from drake_fxt.systems.compiled import CompiledFixedTimeController
+
+    P = paper_config.controller.params()
+    traj = _traj(paper_config)
+    sys = CompiledFixedTimeController(P, traj)
+    ctx = sys.CreateDefaultContext()
+    t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
+    u = rng.uniform(-50, 50, 2)
+    _fix(sys, ctx, t, np.r_[hbar, theta, tau], plant_state=np.r_[q, qdot], applied_torque=u)
+    ref = sinusoidal_reference(t, traj.offset, traj.cos_amplitude, traj.sin_amplitude,
+                               traj.frequency)
+    _assert_system_matches_math(sys, ctx, P, t, q, qdot, np.concatenate(ref), hbar, theta, tau,
+                                u)
+    sys.GetInputPort("desired_state").FixValue(ctx, np.concatenate(ref))
+    with pytest.raises(ValueError, match="desired_state is connected and a trajectory was given"):
+        sys.GetOutputPort("commanded_torque").Eval(ctx)
+
+
+def _controller_diagram(P, desired, plant_state, xc0=None, **kwargs):
+    """The controller alone, its inputs from constant sources; nothing logged."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_fxt.systems.compiled import CompiledFixedTimeController
+
+    builder = DiagramBuilder()
+    ctrl = builder.AddNamedSystem("controller", CompiledFixedTimeController(P, **kwargs))
+    for name, value in (("plant_state", plant_state), ("desired_state", desired),
+                        ("applied_torque", np.zeros(P.n))):
+        src = builder.AddSystem(ConstantVectorSource(np.asarray(value, float)))
+        builder.Connect(src.get_output_port(), ctrl.GetInputPort(name))
+    sim = Simulator(builder.Build())
+    sim.get_mutable_integrator().set_fixed_step_mode(True)
+    sim.get_mutable_integrator().set_maximum_step_size(1e-3)
+    if xc0 is not None:
+        ctrl.GetMyMutableContextFromRoot(sim.get_mutable_context()).SetContinuousState(xc0)
+    return sim, ctrl
+
+
+def test_a_bad_accepted_state_stops_the_run_with_nothing_logged(paper_config):
+    """The per-step check: at initialisation and after every step, whatever is logged."""
+    from drake_fxt.systems.compiled import StateDivergedError
+
+    # no envelope (16): a far-off state is then evaluated without EnvelopeViolationError
+    P = dataclasses.replace(paper_config.controller.params(), prescribed_performance=False)
+    d, x = np.zeros(6), np.r_[0.1, -0.1, 0.0, 0.0]
+    for plant_state, xc0 in ((np.r_[x[:2], 2e6, 0.0], None), (x, [0.0, 0.0, -2e6, 0.0])):
+        sim, _ = _controller_diagram(P, d, plant_state, xc0)
+        with pytest.raises(StateDivergedError, match=r"diverged \(\|x\| > 1e\+06\) at t = 0 s"):
+            sim.Initialize()
+        sim, _ = _controller_diagram(P, d, plant_state, xc0, check_every_step=False)
+        sim.Initialize()  # no other part of the system stops it
+    # a state that becomes non-finite during the run: stopped after that step
+    for check in (True, False):
+        sim, ctrl = _controller_diagram(P, d, x, check_every_step=check)
+        sim.Initialize()
+        sim.AdvanceTo(0.002)
+        ctrl.GetMyMutableContextFromRoot(sim.get_mutable_context()).SetContinuousState(
+            [np.nan, 0.0, 0.0, 0.0])
+        if check:
+            with pytest.raises(StateDivergedError, match="non-finite at t = 0.003 s"):
+                sim.AdvanceTo(0.01)
+        else:
+            sim.AdvanceTo(0.01)
+            assert sim.get_context().get_time() == 0.01
+
+
+def test_controller_fed_by_a_trajectory_source(paper_config):
+    """A Drake TrajectorySource (port y0, output_derivative_order=2) drives the arm."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Saturation, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from drake_fxt.plant.arm import add_arm
+    from drake_fxt.systems.compiled import CompiledFixedTimeController
+
+    P = paper_config.controller.params()
+    u_max = paper_config.u_max()
+    pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        [0.0, 1.0, 2.0], np.array([[1.4, 0.9, 0.5], [0.8, 1.2, 0.6]]), np.zeros(2),
+        np.zeros(2))
+    builder = DiagramBuilder()
+    plant = add_arm(builder)
+    src = builder.AddNamedSystem("desired", TrajectorySource(pp, output_derivative_order=2))
+    ctrl = builder.AddNamedSystem("controller", CompiledFixedTimeController(P))
+    sat = builder.AddNamedSystem("saturation", Saturation(-u_max, u_max))
+    builder.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("plant_state"))
+    builder.Connect(src.GetOutputPort("y0"), ctrl.GetInputPort("desired_state"))
+    builder.Connect(ctrl.GetOutputPort("commanded_torque"), sat.get_input_port())
+    builder.Connect(sat.get_output_port(), ctrl.GetInputPort("applied_torque"))
+    builder.Connect(sat.get_output_port(), plant.get_actuation_input_port())
+    sim = Simulator(builder.Build())
+    ApplySimulatorConfig(paper_config.simulator, sim)
+    root = sim.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), pp.value(0.0).ravel())
+    sim.AdvanceTo(1.5)
+    t = root.get_time()
+    pctx = plant.GetMyContextFromRoot(root)
+    q, qdot = plant.GetPositions(pctx), plant.GetVelocities(pctx)
+    d = np.concatenate([pp.EvalDerivative(t, k).ravel() for k in range(3)])
+    # the controller used this trajectory: its output is the math's with pp's values
+    xc = ctrl.GetOutputPort("controller_state").Eval(ctrl.GetMyContextFromRoot(root))
+    sg = _math(P, t, q, qdot, d, xc[:2], xc[2], xc[3], 0.0)[0]
+    _close(ctrl.GetOutputPort("commanded_torque").Eval(ctrl.GetMyContextFromRoot(root)), sg.v,
+           scale=1.0 + np.abs(P.M0 * sg.h * sg.S2))
+    # and tracked it: joint 1's q_d fell by 0.78 rad, the tracking error is below 0.05 rad
+    assert pp.value(0.0)[0, 0] - d[0] > 0.75
+    assert np.all(np.abs(q - d[:2]) < 0.05)
 
 
 def test_fused_loop_system_outputs(paper_config, rng):
@@ -443,6 +676,61 @@ def test_kernel_binds_once_and_checks_its_arguments(paper_config):
         ext.Kernel(bad, None, out, None)
 
 
+def test_kernel_evaluate_arguments_and_check(paper_config, rng):
+    """Keywords, the desired argument's checks, params without a trajectory, check(x, xc)."""
+    from drake_fxt.compiled import out_size, require_extension
+
+    ext = require_extension()
+    P = paper_config.controller.params()
+    out = np.zeros(out_size(2))
+    t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
+    x, xc, umax = np.r_[q, qdot], np.r_[hbar, theta, tau], np.full(2, 50.0)
+    k = ext.Kernel(pack_params(P, _traj(paper_config)), None, out, None)
+    assert k.evaluate(t, x, xc, None, umax, d) == OK
+    positional = out.copy()
+    out[:] = np.nan
+    assert k.evaluate(t, x, xc, None, desired=d, umax=umax) == OK
+    np.testing.assert_array_equal(out, positional)
+    assert k.evaluate(t=t, x=x, xc=xc, u=None, umax=umax, desired=d) == OK
+    np.testing.assert_array_equal(out, positional)
+    # desired=None: the built-in sinusoid (this state may be outside (16) around it)
+    k.evaluate(t, x, xc, None, umax, None)
+    traj = _traj(paper_config)
+    q_d = slice(OUTPUTS.index("q_d") * 2, OUTPUTS.index("q_d") * 2 + 2)
+    _close(out[q_d], sinusoidal_reference(t, traj.offset, traj.cos_amplitude,
+                                          traj.sin_amplitude, traj.frequency)[0])
+    for call, err, msg in (
+            (lambda: k.evaluate(t, x, xc, None, umax, d[:5]), ValueError,
+             "desired: expected 6 values, got 5"),
+            (lambda: k.evaluate(t, x, xc, None, desired=d.astype(np.float32)), TypeError,
+             "desired: expected a contiguous float64 array"),
+            (lambda: k.evaluate(t, x, xc, None, umax, d, 0), TypeError, "at most 6 arguments"),
+            (lambda: k.evaluate(t, x, xc, None, umax, umax=umax), TypeError,
+             "multiple values for argument 'umax'"),
+            (lambda: k.evaluate(t, x, xc, None, wanted=d), TypeError,
+             "unexpected keyword argument 'wanted'"),
+            (lambda: k.evaluate(t, x, xc, desired=d), TypeError,
+             "missing required argument 'u'")):
+        with pytest.raises(err, match=msg):
+            call()
+    no_traj = ext.Kernel(pack_params(P), None, out, None)
+    assert no_traj.evaluate(t, x, xc, None, umax, d) == OK
+    np.testing.assert_array_equal(out, positional)
+    with pytest.raises(ValueError, match=r"desired: required.*pack_params\(P, None\)"):
+        no_traj.evaluate(t, x, xc, None, umax)
+    with pytest.raises(ValueError, match="fused loop needs the built-in trajectory"):
+        ext.Kernel(pack_params(P), pack_plant(PAPER_P, PAPER_G, 0.0, [50.0]), out,
+                   np.zeros(8))
+    # check(x, xc): the state codes of evaluate() without the chain
+    assert k.check(x, xc) == OK
+    assert k.check(np.r_[q, 2e6, 0.0], xc) == DIVERGED_CODE
+    assert k.check(x, np.r_[hbar, -2e6, tau]) == DIVERGED_CODE
+    assert k.check(np.r_[q, 2e6, 0.0], np.r_[hbar, np.nan, tau]) == NONFINITE
+    assert k.check(np.r_[q, np.inf, 0.0], xc) == NONFINITE
+    with pytest.raises(ValueError, match="xc: expected 4 values, got 3"):
+        k.check(x, xc[:3])
+
+
 def test_outputs_follow_time_and_state(paper_config, rng):
     """The declared prerequisites: a new time or state gives new outputs, not stale ones."""
     from drake_fxt.closed_loop import make_closed_loop
@@ -513,3 +801,45 @@ def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, 
         f_x = xdot(fused.fused, fctx)
         m_p, m_c = xdot(mbp.plant, mctx), xdot(mbp.controller, mctx)
         np.testing.assert_allclose(f_x, np.r_[m_p, m_c], rtol=1e-9, atol=1e-9)
+
+
+def test_fused_named_outputs_are_the_other_implementations_ports(paper_config, rng):
+    """named_outputs(): each name's slice equals the port of that name in the compiled loop."""
+    from drake_fxt.closed_loop import make_closed_loop
+    from drake_fxt.systems.compiled import FUSED_NAMED_OUTPUTS
+
+    def loop_of(impl):
+        c = dataclasses.replace(paper_config, controller=dataclasses.replace(
+            paper_config.controller, implementation=impl))
+        loop = make_closed_loop(c, log=False)
+        return loop, loop.diagram.CreateDefaultContext()
+
+    fused, fctx = loop_of("fused")
+    mbp, mctx = loop_of("compiled")
+    named = fused.fused.named_outputs()
+    assert tuple(named) == FUSED_NAMED_OUTPUTS
+    ctrl = mbp.controller
+    ports = {"plant_state": mbp.plant.GetOutputPort("state"),
+             "desired_state": mbp.desired.GetOutputPort("desired_state"),
+             "applied_torque": mbp.saturation.get_output_port(),
+             **{k: ctrl.GetOutputPort(k) for k in ("commanded_torque", "sliding_surface",
+                                                   "controller_state")}}
+    parts = {"hbar": slice(0, 2), "theta_hat": slice(2, 3), "tau_hat": slice(3, 4)}
+    P = paper_config.controller.params()
+    for _ in range(10):
+        t, q, qdot, hbar, theta, tau = _random_state(P, _traj(paper_config), rng)
+        fctx.SetTime(t)
+        mctx.SetTime(t)
+        fused.fused.GetMyMutableContextFromRoot(fctx).SetContinuousState(
+            np.r_[q, qdot, hbar, theta, tau])
+        pctx = mbp.plant.GetMyMutableContextFromRoot(mctx)
+        mbp.plant.SetPositions(pctx, q)
+        mbp.plant.SetVelocities(pctx, qdot)
+        ctrl.GetMyMutableContextFromRoot(mctx).SetContinuousState(np.r_[hbar, theta, tau])
+        for name, (port, start, stop) in named.items():
+            got = port.Eval(fused.fused.GetMyContextFromRoot(fctx))[start:stop]
+            src = ports.get(name, ports["controller_state"])
+            want = src.Eval(src.get_system().GetMyContextFromRoot(mctx))[parts.get(name,
+                                                                               slice(None))]
+            assert got.shape == want.shape, name
+            _close(got, want)
