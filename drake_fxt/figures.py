@@ -30,9 +30,8 @@ import io
 import os
 import signal
 import threading
+import traceback
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -413,33 +412,73 @@ def _write_all(res: RunResult, out_dir: Path, names: Sequence[str]) -> list[str]
     return list(names)
 
 
-#: The config the worker processes draw for (inherited through fork, see FigureWorkers).
-_WORKER_CONFIG: Config | None = None
-
-
-def _init_worker(config: Config) -> None:
-    """Worker start: keep the config, leave signals to the parent, warm matplotlib up.
-
-    Ctrl-C is ignored (the parent ends the workers) and SIGTERM ends a worker
-    at once, without the parent's handler that turns it into an interrupt.
-    """
-    global _WORKER_CONFIG
-    _WORKER_CONFIG = config
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+def _warm_up() -> None:
+    """Import matplotlib and draw once: loads the fonts, the mathtext parser and Agg."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(1, 1))  # loads the fonts, the mathtext parser and Agg once
+    fig = Figure(figsize=(1, 1))
     fig.subplots().set_title("$\\hat\\theta_{1}$")
     render_png(fig)
 
 
-def _draw_in_worker(arrays: dict[str, np.ndarray], meta: dict[str, Any], out_dir: Path,
-                    names: Sequence[str]) -> list[str]:
-    t, signals, t_start, start = split_arrays(arrays)
-    res = RunResult(config=_WORKER_CONFIG, t=t, signals=signals, t_start=t_start, start=start,
-                    **meta)
-    return _write_all(res, out_dir, names)
+def _draw_share(res: RunResult, out_dir: Path, names: Sequence[str]) -> str | None:
+    """Draw ``names``; None, or the traceback of the failure."""
+    try:
+        _write_all(res, out_dir, names)
+    except Exception:
+        return traceback.format_exc()
+    return None
+
+
+def _serve(conn: Any, config: Config, workers: int) -> None:
+    """The figure server: warm up, then draw each run sent over ``conn`` with ``workers`` processes.
+
+    A job is ``(arrays, meta, out_dir, names)``; the server forks ``workers - 1``
+    copies of itself (matplotlib already loaded), each draws its share, and the
+    reply is ``("ok", names)`` or ``("error", traceback)``.  ``None`` ends it.
+    Ctrl-C is left to the parent; SIGTERM ends the server at once.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        _warm_up()
+    except Exception:  # noqa: S110 - only a head start: drawing the figures reports any error
+        pass
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        arrays, meta, out_dir, names = job
+        t, signals, t_start, start = split_arrays(arrays)
+        res = RunResult(config=config, t=t, signals=signals, t_start=t_start, start=start,
+                        **meta)
+        shares = [names[k::workers] for k in range(workers)]
+        children = []
+        for share in shares[1:]:
+            if not share:
+                continue
+            r, w = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the copy draws its share and reports a failure through the pipe
+                os.close(r)
+                err = _draw_share(res, out_dir, share)
+                if err:
+                    os.write(w, err.encode())
+                os._exit(1 if err else 0)
+            os.close(w)
+            children.append((pid, r))
+        errors = [_draw_share(res, out_dir, shares[0])]
+        for pid, r in children:
+            with os.fdopen(r, "rb") as f:
+                text = f.read().decode()
+            _, status = os.waitpid(pid, 0)
+            errors.append(text or (f"a figure process ended with status {status}"
+                                   if status else None))
+        errors = [e for e in errors if e]
+        conn.send(("error", errors[0]) if errors else ("ok", list(names)))
 
 
 def _fork_is_safe() -> bool:
@@ -453,38 +492,43 @@ def _fork_is_safe() -> bool:
 class PendingFigures:
     """Figures being drawn by :class:`FigureWorkers`; :meth:`result` waits for them."""
 
-    def __init__(self, future: Future | None, res: RunResult, out_dir: Path) -> None:
-        self._future, self._res, self._out_dir = future, res, out_dir
+    def __init__(self, workers: FigureWorkers | None, res: RunResult, out_dir: Path) -> None:
+        self._workers, self._res, self._out_dir = workers, res, out_dir
 
     def result(self) -> list[str]:
         """The file names, in :func:`figure_plan` order, once every figure is written.
 
-        If a worker process died (not a figure's own error, which is raised),
-        or none could take the figures (``future`` None), they are drawn here.
+        A figure's own error is raised (as a RuntimeError with the worker's
+        traceback); if the worker process is gone, the figures are drawn here.
         """
-        try:
-            if self._future is not None:
-                return self._future.result()
-        except BrokenProcessPool:
-            pass
+        if self._workers is not None:
+            try:
+                kind, value = self._workers._conn.recv()
+            except (EOFError, OSError):
+                pass
+            else:
+                if kind == "error":
+                    raise RuntimeError(f"drawing the figures failed:\n{value}")
+                return value
         return _write_all(self._res, self._out_dir, [n for n, _ in figure_plan(self._res)])
 
 
 class FigureWorkers:
-    """Worker processes that draw a run's figures in parallel, started before the run.
+    """A process that draws a run's figures in parallel, started before the run.
 
-    They are forked when created, so they inherit the loaded modules and the
-    config (nothing unpicklable is sent), and each imports matplotlib and
-    draws a throwaway figure while the simulation runs on another core.
-    :meth:`submit` then hands each worker a share of the figures of the
-    finished run.  Workers ignore Ctrl-C; :meth:`close` ends them.
+    Forked when created (it inherits the loaded modules and the config, so
+    nothing unpicklable is sent), it imports matplotlib and draws a throwaway
+    figure while the simulation runs on the other core: one process, so the
+    run has the most of the machine.  :meth:`submit` sends it the finished
+    run; it forks ``workers - 1`` copies of itself, warm already, and each
+    draws a share of the figures.  It ignores Ctrl-C; :meth:`close` ends it.
 
     Parameters
     ----------
     config : Config
-        The config of the run whose figures they will draw.
+        The config of the run whose figures it will draw.
     workers : int
-        Number of processes (>= 2).
+        Number of processes that draw (>= 2).
     """
 
     def __init__(self, config: Config, workers: int = 2) -> None:
@@ -494,10 +538,12 @@ class FigureWorkers:
             raise ValueError(f"workers must be >= 2 for worker processes, got {workers}")
         self.config = config
         self.workers = workers
-        self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                         initializer=_init_worker, initargs=(config,))
-        # With fork the pool starts every process at its first submit: start them now.
-        self._ready = [self._pool.submit(int, 0) for _ in range(workers)]
+        ctx = multiprocessing.get_context("fork")
+        self._conn, theirs = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(theirs, config, workers), daemon=True,
+                                 name="drake-fxt-figures")
+        self._proc.start()
+        theirs.close()
 
     @classmethod
     def start(cls, config: Config, workers: int | None = None) -> FigureWorkers | None:
@@ -515,48 +561,31 @@ class FigureWorkers:
             return None
 
     def submit(self, res: RunResult, out_dir: Path) -> PendingFigures:
-        """Start drawing every figure of ``res`` into ``out_dir``.
-
-        The figures are dealt out in turn, so each worker gets a similar share.
-        """
+        """Start drawing every figure of ``res`` into ``out_dir``; one run at a time."""
         if res.config is not self.config:
             raise ValueError("FigureWorkers.submit: the run is not of the config the workers "
                              "were started with")
         names = [n for n, _ in figure_plan(res)]
-        arrays = res.arrays()
         meta = {"status": res.status, "reason": res.reason, "t_end": res.t_end,
                 "wall_time": res.wall_time}
-        shares = [names[k::self.workers] for k in range(self.workers)]
         try:
-            parts = [self._pool.submit(_draw_in_worker, arrays, meta, Path(out_dir), share)
-                     for share in shares if share]
-        except BrokenProcessPool:  # a worker was killed (e.g. SIGTERM to the process group)
+            self._conn.send((res.arrays(), meta, Path(out_dir), names))
+        except OSError:  # the worker is gone (e.g. SIGTERM to the process group)
             return PendingFigures(None, res, Path(out_dir))
-        done: Future = Future()
-
-        def collect(_: Future) -> None:
-            if all(f.done() for f in parts) and not done.done():
-                errors = [f.exception() for f in parts if f.exception() is not None]
-                if errors:
-                    done.set_exception(errors[0])
-                else:
-                    written = {n for f in parts for n in f.result()}
-                    done.set_result([n for n in names if n in written])
-
-        for f in parts:
-            f.add_done_callback(collect)
-        if not parts:
-            done.set_result([])
-        return PendingFigures(done, res, Path(out_dir))
+        return PendingFigures(self, res, Path(out_dir))
 
     def close(self, terminate: bool = False) -> None:
-        """End the worker processes; ``terminate`` kills them without waiting for their figures."""
-        procs = list((getattr(self._pool, "_processes", None) or {}).values())
-        self._pool.shutdown(wait=not terminate, cancel_futures=True)
-        if terminate:
-            for proc in procs:
-                proc.terminate()
-                proc.join(5)
+        """End the worker; ``terminate`` kills it without waiting for its figures."""
+        if not terminate:
+            try:
+                self._conn.send(None)
+            except OSError:
+                pass
+            self._proc.join(5)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(5)
+        self._conn.close()
 
     def __enter__(self) -> FigureWorkers:
         return self

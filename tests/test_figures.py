@@ -331,13 +331,22 @@ def test_parallel_figures_are_the_same_files(computed_torque, tmp_path):
 def test_figures_are_drawn_here_when_the_workers_died(computed_torque, tmp_path):
     cfg = computed_torque.config
     with fg.FigureWorkers(cfg, 2) as pool:
-        pool._ready[0].result()
-        for proc in list(pool._pool._processes.values()):  # as a SIGTERM to the group would
-            proc.kill()
-            proc.join()
+        pool._proc.kill()  # as a SIGTERM to the process group would
+        pool._proc.join()
         names = pool.submit(computed_torque, tmp_path).result()
     assert names == [n for n, _ in fg.figure_plan(computed_torque)]
     assert all((tmp_path / n).stat().st_size > 0 for n in names)
+
+
+def test_a_figure_error_in_the_workers_is_raised(computed_torque, tmp_path, monkeypatch):
+    def broken(fig):
+        raise ValueError("no figure today")
+
+    monkeypatch.setattr(fg, "render_png", broken)  # before the fork: the workers inherit it
+    with fg.FigureWorkers(computed_torque.config, 2) as pool:
+        pending = pool.submit(computed_torque, tmp_path)
+        with pytest.raises(RuntimeError, match="no figure today"):
+            pending.result()
 
 
 def test_importing_the_figures_loads_no_matplotlib():
