@@ -5,8 +5,8 @@
 #   - q0 inside the prescribed envelope (16) at t = 0, whose bounds there are
 #     q0[0] in (-0.4, 2.3) and q0[1] in (-0.9, 1.8); drawn 0.15 rad inside them;
 #   - the disturbance amplitude a of tau_d = a sin(t) (the paper: 0.3 N m);
-#   - a tip payload and a mass scale per link of the simulated arm (the
-#     controllers keep the nominal model; computed torque's model is exact);
+#   - a tip payload and a mass scale per link of the simulated arm (both
+#     controllers keep the nominal model: computed torque inverts the nominal arm);
 #   - the saturation bound u_max (the paper: 50 N m; gravity alone needs about
 #     38 N m along the paper's q_d, more with heavier links and a payload).
 base: paper

@@ -3,9 +3,10 @@
 For each metric (default :data:`DEFAULT_METRICS`; a per-joint metric gets one
 panel per joint):
 
-- a spec with ``random``: ``hist_<metric>.png``, a histogram (the status: bar
-  counts), and ``scatter_<metric>.png``, the metric against each numeric swept
-  parameter and against the feasibility column ``gravity_margin_min``;
+- a spec with ``random``: ``hist_<metric>.png``, a histogram (``status`` and
+  ``envelope_held``: bar counts), and ``scatter_<metric>.png``, the metric
+  against each numeric swept parameter and against the feasibility column
+  ``gravity_margin_min``;
 - a grid with one numeric parameter: ``<metric>_vs_<param>.png``;
 - a grid with two: ``heatmap_<metric>.png``, one heat map per category;
 - a grid with more: ``scatter_<metric>.png`` as for random cases.
@@ -49,6 +50,12 @@ PLOTTABLE = ("status", "t_end", "max_abs_z1_window", "rms_z1_window", "settling_
              "gravity_margin", "gravity_margin_min")
 #: The statuses drawn, with their marker and whether it is filled.
 STATUS_MARKERS = {"complete": ("o", True), "incomplete": ("x", True), "failed": ("s", False)}
+#: Metrics with a few named values, drawn on a categorical axis: their values' labels
+#: and the colours of those values in a heat map.
+CATEGORICAL_METRICS = {
+    "status": (tuple(STATUS_MARKERS), ("#4c9a2a", "#e8a33d", "#c0392b")),
+    "envelope_held": (("false", "true"), ("#c0392b", "#4c9a2a")),
+}
 #: The feasibility column, an extra x axis of the scatter plots.
 FEASIBILITY = "gravity_margin_min"
 #: Panel size (inches) and resolution.
@@ -166,14 +173,14 @@ def _points(ax: Axes, d: _Data, x: np.ndarray, y: np.ndarray) -> None:
                 ax.autoscale_view(scaley=False)
 
 
-def _legend(fig: Any, d: _Data, note: str = "") -> None:
-    """One legend for the figure: the categories' colours and the statuses' markers."""
+def _legend(fig: Any, d: _Data, note: str = "", markers: bool = True) -> None:
+    """One legend for the figure: the categories' colours and (if ``markers``) the statuses'."""
     from matplotlib.lines import Line2D
 
     handles = []
     if d.category_name:
         handles += [Line2D([], [], color=d.colour(c), lw=6, label=f"{c}") for c in d.categories]
-    present = set(d.status.tolist())
+    present = set(d.status.tolist()) if markers else set()
     for status, (marker, filled) in STATUS_MARKERS.items():
         if status in present:
             handles.append(Line2D([], [], ls="", marker=marker, color="k",
@@ -182,8 +189,9 @@ def _legend(fig: Any, d: _Data, note: str = "") -> None:
     title = d.category_name or None
     fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 0.98), frameon=False,
                title=title, fontsize=8, title_fontsize=8)
-    fig.text(1.0, 0.02, "no value: drawn on the bottom edge" + (f"\n{note}" if note else ""),
-             fontsize=7, ha="left", va="bottom")
+    if markers:
+        fig.text(1.0, 0.02, "no value: drawn on the bottom edge" + (f"\n{note}" if note else ""),
+                 fontsize=7, ha="left", va="bottom")
 
 
 def _figure(rows: int, cols: int, title: str) -> tuple[Any, np.ndarray]:
@@ -197,21 +205,27 @@ def _figure(rows: int, cols: int, title: str) -> tuple[Any, np.ndarray]:
     return fig, axes
 
 
-def _status_axis(ax: Axes) -> None:
-    ax.set_yticks(range(len(STATUS_MARKERS)), list(STATUS_MARKERS), fontsize=8)
-    ax.set_ylim(-0.5, len(STATUS_MARKERS) - 0.5)
+def _category_axis(ax: Axes, metric: str) -> None:
+    labels = CATEGORICAL_METRICS[metric][0]
+    ax.set_yticks(range(len(labels)), list(labels), fontsize=8)
+    ax.set_ylim(-0.5, len(labels) - 0.5)
 
 
-def _status_codes(d: _Data) -> np.ndarray:
-    """The status as 0, 1, 2, spread a little so that equal cases do not hide each other."""
-    codes = np.array([list(STATUS_MARKERS).index(s) for s in d.status], float)
-    spread = ((np.arange(len(codes)) * 0.618034) % 1.0 - 0.5) * 0.5
-    return codes + spread
+def _levels(d: _Data, metric: str) -> np.ndarray:
+    """A categorical metric as the index of its value in its labels (NaN: no value)."""
+    labels = CATEGORICAL_METRICS[metric][0]
+    vals = d.status if metric == "status" else [str(r.get(metric, "")).lower() for r in d.rows]
+    return np.array([labels.index(v) if v in labels else math.nan for v in vals], float)
+
+
+def _spread(codes: np.ndarray) -> np.ndarray:
+    """Codes spread a little (deterministically) so that equal cases do not hide each other."""
+    return codes + ((np.arange(len(codes)) * 0.618034) % 1.0 - 0.5) * 0.5
 
 
 def _metric_series(d: _Data, metric: str) -> list[tuple[str, np.ndarray]]:
-    if metric == "status":
-        return [("status", _status_codes(d))]
+    if metric in CATEGORICAL_METRICS:
+        return [(metric, _spread(_levels(d, metric)))]
     return [(c, d.values(c)) for c in metric_columns(metric, d.columns)]
 
 
@@ -229,8 +243,8 @@ def scatter_figure(d: _Data, metric: str, xs: list[str]) -> Any:
             ax = axes[i * block + j // ncols, j % ncols]
             _points(ax, d, d.values(xname), y)
             ax.set_xlabel(xname, fontsize=8)
-            if metric == "status":
-                _status_axis(ax)
+            if metric in CATEGORICAL_METRICS:
+                _category_axis(ax, metric)
             elif _is_log(y):
                 ax.set_yscale("log")
             if j % ncols == 0:
@@ -246,20 +260,26 @@ def scatter_figure(d: _Data, metric: str, xs: list[str]) -> Any:
 
 
 def histogram_figure(d: _Data, metric: str) -> Any:
-    """A histogram of ``metric`` per column (per category); the status as bar counts."""
-    if metric == "status":
-        fig, axes = _figure(1, 1, "status of the cases")
+    """A histogram of ``metric`` per column (per category); a categorical one as bar counts."""
+    if metric in CATEGORICAL_METRICS:
+        labels = CATEGORICAL_METRICS[metric][0]
+        fig, axes = _figure(1, 1, f"{metric}: cases per value")
         ax = axes[0, 0]
+        codes = _levels(d, metric)
         k = max(len(d.categories), 1)
         for ci, cat in enumerate(d.categories):
-            counts = [int(np.sum((d.category == cat) & (d.status == s))) for s in STATUS_MARKERS]
-            x = np.arange(len(STATUS_MARKERS)) + (ci - (k - 1) / 2) * 0.8 / k
+            counts = [int(np.sum((d.category == cat) & (codes == i)))
+                      for i in range(len(labels))]
+            x = np.arange(len(labels)) + (ci - (k - 1) / 2) * 0.8 / k
             ax.bar(x, counts, width=0.8 / k, color=d.colour(cat))
             for xi, c in zip(x, counts, strict=True):
                 ax.text(xi, c, str(c), ha="center", va="bottom", fontsize=7)
-        ax.set_xticks(range(len(STATUS_MARKERS)), list(STATUS_MARKERS), fontsize=8)
+        ax.set_xticks(range(len(labels)), list(labels), fontsize=8)
         ax.set_ylabel("cases", fontsize=8)
-        _legend(fig, d)
+        missing = {s: int(np.sum(np.isnan(codes) & (d.status == s))) for s in STATUS_MARKERS}
+        ax.set_title("no value: " + ", ".join(f"{v} {s}" for s, v in missing.items() if v)
+                     if any(missing.values()) else "", fontsize=7)
+        _legend(fig, d, markers=False)
         return fig
     series = _metric_series(d, metric)
     fig, axes = _figure(1, len(series), f"{metric}: distribution over the cases")
@@ -301,8 +321,8 @@ def line_figure(d: _Data, metric: str, xname: str) -> Any:
             order = np.argsort(x[sel])
             ax.plot(x[sel][order], y[sel][order], color=d.colour(cat), lw=1.0, zorder=2)
         _points(ax, d, x, y)
-        if metric == "status":
-            _status_axis(ax)
+        if metric in CATEGORICAL_METRICS:
+            _category_axis(ax, metric)
         elif _is_log(y):
             ax.set_yscale("log")
         ax.set_xlabel(xname, fontsize=8)
@@ -327,7 +347,7 @@ def heatmap_figure(d: _Data, metric: str, xname: str, yname: str) -> Any:
     x, y = d.values(xname), d.values(yname)
     xv, yv = np.unique(x[np.isfinite(x)]), np.unique(y[np.isfinite(y)])
     for i, (name, z) in enumerate(series):
-        if metric == "status":
+        if metric in CATEGORICAL_METRICS:
             z = np.round(z)
         for j, cat in enumerate(cats):
             ax = axes[i, j]
@@ -335,13 +355,13 @@ def heatmap_figure(d: _Data, metric: str, xname: str, yname: str) -> Any:
             sel = np.flatnonzero(d.category == cat)
             for k in sel:
                 grid[np.searchsorted(yv, y[k]), np.searchsorted(xv, x[k])] = z[k]
-            if metric == "status":
-                cmap = ListedColormap(["#4c9a2a", "#e8a33d", "#c0392b"]).with_extremes(
-                    bad="0.85")
+            if metric in CATEGORICAL_METRICS:
+                labels, colours = CATEGORICAL_METRICS[metric]
+                cmap = ListedColormap(list(colours)).with_extremes(bad="0.85")
                 im = ax.imshow(grid, origin="lower", aspect="auto", cmap=cmap, vmin=-0.5,
-                               vmax=2.5)
-                cb = fig.colorbar(im, ax=ax, ticks=range(len(STATUS_MARKERS)))
-                cb.ax.set_yticklabels(list(STATUS_MARKERS), fontsize=7)
+                               vmax=len(labels) - 0.5)
+                cb = fig.colorbar(im, ax=ax, ticks=range(len(labels)))
+                cb.ax.set_yticklabels(list(labels), fontsize=7)
             else:
                 fin = z[np.isfinite(z)]
                 norm = LogNorm(fin.min(), fin.max()) if _is_log(z) else None
@@ -369,7 +389,7 @@ def plot_plan(d: _Data, spec: SweepSpec, metrics: Sequence[str]
     plan: list[tuple[str, Any]] = []
     for metric in metrics:
         stem = _file_name(metric)
-        if metric != "status" and not metric_columns(metric, d.columns):
+        if metric not in CATEGORICAL_METRICS and not metric_columns(metric, d.columns):
             continue  # no case has this metric (e.g. theta_hat of a baseline-only sweep)
         if spec.random is not None or len(d.grid_params) > 2 or not d.grid_params:
             xs = [*d.params, FEASIBILITY] if FEASIBILITY in d.columns else list(d.params)
