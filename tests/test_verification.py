@@ -555,3 +555,15 @@ def test_why_a_check_does_not_apply(text, kwargs, reason):
     # absent signals come first
     assert why_not(cfg, {"u", "v"}, ("hbar", "u", "theta_hat"), **kwargs) == (
         "hbar, theta_hat absent")
+
+
+def test_importing_the_report_leaves_matplotlib_alone():
+    # the CLI sets the backend; the library neither calls matplotlib.use nor imports pyplot
+    import subprocess
+    import sys
+
+    code = ("import sys, drake_fxt.verification.report; "
+            "print('matplotlib' in sys.modules, 'matplotlib.pyplot' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["False", "False"]

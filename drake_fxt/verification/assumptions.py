@@ -41,18 +41,6 @@ def lumped_uncertainty(res: RunResult, d: Derivatives) -> tuple[np.ndarray, np.n
     return d.x[:, :2 * n], f
 
 
-def basis_matrix(Z: np.ndarray, grid: np.ndarray, eta: float, chunk: int = 64
-                 ) -> np.ndarray:
-    """The (N, p) matrix whose row k is the basis phi(Z_k) of (14), :func:`rbf_basis`.
-
-    Built ``chunk`` rows at a time, so the (rows, p, d) differences stay small.
-    """
-    out = np.empty((len(Z), len(grid)))
-    for k in range(0, len(Z), chunk):
-        out[k:k + chunk] = rbf_basis(Z[k:k + chunk, None, :], grid, eta)
-    return out
-
-
 def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.ndarray,
                 ridge: float = 1e-6) -> tuple[list[np.ndarray], np.ndarray]:
     """Least-squares RBF weights, one column per joint: ``min ||Phi w - f||^2 + ridge ||w||^2``.
@@ -62,7 +50,7 @@ def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.nd
     grid = rbf_grid(centers_1d, Z.shape[1])
     weights, resid = [], np.empty_like(f)
     for i in range(f.shape[1]):
-        Phi = basis_matrix(Z, grid, float(eta[i]))
+        Phi = np.stack([rbf_basis(z, grid, float(eta[i])) for z in Z])
         w = cp.Variable(Phi.shape[1])
         scale = max(float(np.abs(f[:, i]).max()), 1e-12)
         obj = cp.sum_squares(Phi @ w - f[:, i] / scale) + ridge * cp.sum_squares(w)
@@ -79,7 +67,7 @@ def residual_norms(Z: np.ndarray, f: np.ndarray, weights: list[np.ndarray],
     grid = rbf_grid(centers_1d, Z.shape[1])
     r = np.empty_like(f)
     for i, w in enumerate(weights):
-        r[:, i] = basis_matrix(Z, grid, float(eta[i])) @ w - f[:, i]
+        r[:, i] = np.array([rbf_basis(z, grid, float(eta[i])) @ w for z in Z]) - f[:, i]
     return np.linalg.norm(r, axis=1)
 
 
