@@ -765,36 +765,43 @@ def test_outputs_follow_time_and_state(paper_config, rng):
     assert not np.array_equal(a, b) and not np.array_equal(port.Eval(ctx), a)
 
 
-def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, rng):
-    """The fused loop's arm, read off the plant with the mismatch, against the plant itself."""
+def _fused_and_compiled(cfg):
+    """``(loop, root context)`` of the fused and of the compiled implementation of ``cfg``."""
     from drake_fxt.closed_loop import make_closed_loop
-    from drake_fxt.compare import with_mismatch
 
-    cfg = with_mismatch(paper_config)
-
-    def loop_of(impl):
+    out = []
+    for impl in ("fused", "compiled"):
         c = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller,
                                                                     implementation=impl))
         loop = make_closed_loop(c, log=False)
         ctx = loop.diagram.CreateDefaultContext()
         loop.set_initial_conditions(ctx)
-        return loop, ctx
+        out.append((loop, ctx))
+    return out
 
-    fused, fctx = loop_of("fused")
-    mbp, mctx = loop_of("compiled")
+
+def _set_both(fused, fctx, mbp, mctx, t, q, qdot, hbar, theta, tau):
+    """The same time and state in the fused loop's and the compiled loop's contexts."""
+    fctx.SetTime(t)
+    mctx.SetTime(t)
+    fused.fused.GetMyMutableContextFromRoot(fctx).SetContinuousState(
+        np.r_[q, qdot, hbar, theta, tau])
+    pctx = mbp.plant.GetMyMutableContextFromRoot(mctx)
+    mbp.plant.SetPositions(pctx, q)
+    mbp.plant.SetVelocities(pctx, qdot)
+    mbp.controller.GetMyMutableContextFromRoot(mctx).SetContinuousState(np.r_[hbar, theta, tau])
+
+
+def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, rng):
+    """The fused loop's arm, read off the plant with the mismatch, against the plant itself."""
+    from drake_fxt.compare import with_mismatch
+
+    cfg = with_mismatch(paper_config)
+    (fused, fctx), (mbp, mctx) = _fused_and_compiled(cfg)
     P = cfg.controller.params()
     traj = _traj(cfg)
     for _ in range(30):
-        t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
-        fctx.SetTime(t)
-        mctx.SetTime(t)
-        fused.fused.GetMyMutableContextFromRoot(fctx).SetContinuousState(
-            np.r_[q, qdot, hbar, theta, tau])
-        pctx = mbp.plant.GetMyMutableContextFromRoot(mctx)
-        mbp.plant.SetPositions(pctx, q)
-        mbp.plant.SetVelocities(pctx, qdot)
-        mbp.controller.GetMyMutableContextFromRoot(mctx).SetContinuousState(
-            np.r_[hbar, theta, tau])
+        _set_both(fused, fctx, mbp, mctx, *_random_state(P, traj, rng))
         def xdot(system, root):  # a subsystem's derivatives, its inputs from the diagram
             return system.EvalTimeDerivatives(system.GetMyContextFromRoot(root)).CopyToVector()
 
@@ -805,17 +812,9 @@ def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, 
 
 def test_fused_named_outputs_are_the_other_implementations_ports(paper_config, rng):
     """named_outputs(): each name's slice equals the port of that name in the compiled loop."""
-    from drake_fxt.closed_loop import make_closed_loop
     from drake_fxt.systems.compiled import FUSED_NAMED_OUTPUTS
 
-    def loop_of(impl):
-        c = dataclasses.replace(paper_config, controller=dataclasses.replace(
-            paper_config.controller, implementation=impl))
-        loop = make_closed_loop(c, log=False)
-        return loop, loop.diagram.CreateDefaultContext()
-
-    fused, fctx = loop_of("fused")
-    mbp, mctx = loop_of("compiled")
+    (fused, fctx), (mbp, mctx) = _fused_and_compiled(paper_config)
     named = fused.fused.named_outputs()
     assert tuple(named) == FUSED_NAMED_OUTPUTS
     ctrl = mbp.controller
@@ -827,15 +826,7 @@ def test_fused_named_outputs_are_the_other_implementations_ports(paper_config, r
     parts = {"hbar": slice(0, 2), "theta_hat": slice(2, 3), "tau_hat": slice(3, 4)}
     P = paper_config.controller.params()
     for _ in range(10):
-        t, q, qdot, hbar, theta, tau = _random_state(P, _traj(paper_config), rng)
-        fctx.SetTime(t)
-        mctx.SetTime(t)
-        fused.fused.GetMyMutableContextFromRoot(fctx).SetContinuousState(
-            np.r_[q, qdot, hbar, theta, tau])
-        pctx = mbp.plant.GetMyMutableContextFromRoot(mctx)
-        mbp.plant.SetPositions(pctx, q)
-        mbp.plant.SetVelocities(pctx, qdot)
-        ctrl.GetMyMutableContextFromRoot(mctx).SetContinuousState(np.r_[hbar, theta, tau])
+        _set_both(fused, fctx, mbp, mctx, *_random_state(P, _traj(paper_config), rng))
         for name, (port, start, stop) in named.items():
             got = port.Eval(fused.fused.GetMyContextFromRoot(fctx))[start:stop]
             src = ports.get(name, ports["controller_state"])
