@@ -1,7 +1,7 @@
 """Speed of ``drake-fxt sweep``: cases per minute with 1 and 2 workers, and the overhead per case.
 
-The same N configs (the paper case, ``scenario.t_final`` shortened, random
-disturbance amplitudes) are run
+The same N configs (the paper case, 20 s by default, with random disturbance
+amplitudes) are run
 
 - ``sequential``: one after another in this process, without the sweep
   machinery: ``config_from_yaml_text``, ``build_closed_loop``, ``simulate``,
@@ -18,7 +18,7 @@ with the machine's load average before and after each measurement, since these
 machines are shared.  The overhead per case is (sweep with 1 worker -
 sequential) / N, also as a fraction of the sequential time per case.
 
-Run: ``python benchmarks/bench_sweep.py [--cases 24] [--t-final 5] [--repeats 3]``;
+Run: ``python benchmarks/bench_sweep.py [--cases 16] [--t-final 20] [--repeats 3]``;
 writes ``docs/bench_sweep.json`` and prints a markdown table.
 """
 
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import statistics
 import tempfile
@@ -70,13 +69,12 @@ def sequential(texts: list[str]) -> float:
 
 def swept(spec: Path, workers: int, root: Path) -> tuple[float, float]:
     """(seconds of run_sweep, seconds to start the cluster and warm its workers)."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
-    from drake_fxt.sweep.engine import run_sweep
+    from drake_fxt.sweep.engine import local_cluster, run_sweep
 
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR)
+    cluster = local_cluster(workers)  # the cluster drake-fxt sweep starts
     client = Client(cluster)
     client.run(warm)
     startup = time.perf_counter() - t0
@@ -94,8 +92,8 @@ def swept(spec: Path, workers: int, root: Path) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=24)
-    ap.add_argument("--t-final", type=float, default=5.0)
+    ap.add_argument("--cases", type=int, default=16)
+    ap.add_argument("--t-final", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", type=Path, default=Path("docs/bench_sweep.json"))
     args = ap.parse_args()

@@ -2,7 +2,6 @@
 
 import hashlib
 import json
-import logging
 import os
 import signal
 import subprocess
@@ -372,8 +371,9 @@ save: {save}
 @pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR)
+    from drake_fxt.sweep.engine import local_cluster
+
+    cluster = local_cluster(2)
     c = distributed.Client(cluster)
     yield c
     c.close()

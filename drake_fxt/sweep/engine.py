@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses as dc
-import json
+import functools
 import logging
 import os
 import sys
@@ -63,6 +63,12 @@ def import_dask() -> Any:
     return dd
 
 
+@functools.cache
+def installed_version() -> str:
+    """The installed drake-fxt version (looked up once per process)."""
+    return versions()["drake-fxt"]
+
+
 def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, Any]:
     """The task of one case, run on a worker: build the loop, simulate, compute the metrics.
 
@@ -88,7 +94,7 @@ def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, An
         is broken (the C extension): not a result of the case, so the case
         gets no folder and runs again when the sweep is rerun.
     """
-    mine = versions()["drake-fxt"]
+    mine = installed_version()
     if mine != version:
         raise RuntimeError(f"this worker has drake-fxt {mine}, the client {version}; install "
                            f"the same version (with its C extension) on every worker")
@@ -136,22 +142,17 @@ def feasibility_rows(cases: list[Case], on_case: Callable[[Case], None] | None =
                      ) -> dict[int, dict[str, Any]]:
     """The feasibility columns of each case: ``gravity_margin[i]`` and ``gravity_margin_min``.
 
-    :func:`~drake_fxt.sweep.feasibility.gravity_margin` of each case, computed
-    once per distinct scenario and output settings (the controller does not
-    change the plant's gravity).  ``on_case`` is called after each case.
+    :func:`~drake_fxt.sweep.feasibility.gravity_margin` of each case (which
+    computes the gravity along a path once per distinct plant and path).
+    ``on_case`` is called after each case.
     """
     from .feasibility import gravity_margin
 
-    cache: dict[str, dict[str, Any]] = {}
     out = {}
     for case in cases:
-        key = json.dumps([dc.asdict(case.config.scenario), dc.asdict(case.config.output)],
-                         sort_keys=True, default=str)
-        if key not in cache:
-            g = gravity_margin(case.config)
-            cache[key] = rs.flatten({"gravity_margin": g.per_joint.tolist(),
-                                     "gravity_margin_min": g.minimum})
-        out[case.index] = cache[key]
+        g = gravity_margin(case.config)
+        out[case.index] = rs.flatten({"gravity_margin": g.per_joint.tolist(),
+                                      "gravity_margin_min": g.minimum})
         if on_case is not None:
             on_case(case)
     return out
@@ -164,13 +165,12 @@ class _Table:
         self.path = Path(folder) / rs.CSV
         self.cases = cases
         self.feasibility = feasibility
-        self.outcomes: dict[int, dict[str, Any]] = {}
+        self._rows = [self._row(c, None) for c in cases]
         swept = rs.merge_columns([rs.flatten(c.values) for c in cases[:1]])
         self.leading = ["case_id", "index", *swept, "status", "reason",
                         *rs.merge_columns([feasibility[c.index] for c in cases[:1]])]
 
-    def row(self, case: Case) -> dict[str, Any]:
-        o = self.outcomes.get(case.index)
+    def _row(self, case: Case, o: dict[str, Any] | None) -> dict[str, Any]:
         row = {"case_id": case.case_id, "index": case.index, **rs.flatten(case.values),
                "status": o["status"] if o else rs.PENDING,
                "reason": (o["reason"] if o else "not run yet") or "",
@@ -179,16 +179,23 @@ class _Table:
             row.update({k: v for k, v in rs.flatten(o["metrics"]).items() if k != "status"})
         return row
 
+    def set(self, case: Case, outcome: dict[str, Any]) -> None:
+        """Record the outcome (``status``, ``reason``, ``metrics``) of a case."""
+        self._rows[case.index] = self._row(case, outcome)
+
+    def done(self, case: Case) -> bool:
+        return self._rows[case.index]["status"] != rs.PENDING
+
     def rows(self) -> list[dict[str, Any]]:
-        return [self.row(c) for c in self.cases]
+        return list(self._rows)
 
     def write(self) -> None:
         from ..io import write_text
 
-        write_text(self.path, rs.csv_table(self.rows(), self.leading))
+        write_text(self.path, rs.csv_table(self._rows, self.leading))
 
     def counts(self) -> dict[str, int]:
-        return dict(Counter(self.row(c)["status"] for c in self.cases))
+        return dict(Counter(r["status"] for r in self._rows))
 
 
 def _connect(dd: Any, workers: int | None, scheduler: str | None) -> tuple[Any, Any, str]:
@@ -200,9 +207,27 @@ def _connect(dd: Any, workers: int | None, scheduler: str | None) -> tuple[Any, 
             raise EngineError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
         return client, None, f"scheduler {scheduler}"
     n = workers if workers is not None else (os.cpu_count() or 1)
-    cluster = dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                              dashboard_address=":0", silence_logs=logging.ERROR)
+    cluster = local_cluster(n)
     return dd.Client(cluster), cluster, f"LocalCluster, {n} single-threaded worker processes"
+
+
+#: Dask settings of the workers a sweep starts.  Dask's statistical profiler
+#: samples every worker thread's stack every 10 ms, holding the interpreter:
+#: 3 % of a case's time (benchmarks/bench_sweep.py), so it is off.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
+def local_cluster(workers: int) -> Any:
+    """A ``LocalCluster`` of ``workers`` single-threaded worker processes (:data:`WORKER_CONFIG`).
+
+    Its dashboard, if bokeh is installed, listens on a free port.
+    """
+    import dask
+
+    dd = import_dask()
+    with dask.config.set(WORKER_CONFIG):
+        return dd.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
 
 
 def has_bokeh() -> bool:
@@ -223,7 +248,7 @@ def _dashboard(client: Any) -> str | None:
 def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
                done: Callable[[Case, dict[str, Any] | None, BaseException | None], None]) -> None:
     """Submit every case of ``todo`` and call ``done`` for each as it finishes."""
-    version = versions()["drake-fxt"]
+    version = installed_version()
     futures = {client.submit(run_case, c.config_text, trajectories, version,
                              key=f"drake-fxt-case-{c.case_id}", pure=False): c for c in todo}
     try:
@@ -310,8 +335,8 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     for case in cases:
         o = rs.read_case(folder, case.case_id, trajectories)
         if o is not None:
-            table.outcomes[case.index] = o
-    todo = [c for c in cases if c.index not in table.outcomes]
+            table.set(case, o)
+    todo = [c for c in cases if not table.done(c)]
     reused = len(cases) - len(todo)
     extra = {rs.IDENTITY_KEY: identity, "spec": str(spec.path), "cases": len(cases),
              "count": spec.random.count if spec.random else None, "save": spec.save}
@@ -347,15 +372,15 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
                 nonlocal errors, ran
                 if err is not None:
                     errors += 1
-                    table.outcomes[case.index] = {
+                    table.set(case, {
                         "status": "failed", "metrics": None,
                         "reason": f"the task raised {type(err).__name__}: {err}; the case has "
-                                  f"no folder and runs again when the sweep is rerun"}
+                                  f"no folder and runs again when the sweep is rerun"})
                 else:
                     rs.write_case(folder, case.case_id, case.config_text, res,
                                   res.pop("arrays"), {"index": case.index,
                                                       rs.IDENTITY_KEY: identity})
-                    table.outcomes[case.index] = res
+                    table.set(case, res)
                     ran += 1
                 table.write()
                 if bar is not None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import functools
+import json
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -67,7 +68,9 @@ def gravity_margin(config: Config) -> GravityMargin:
     assumes.  q_d(t) is sampled every ``output.log_period`` over
     ``[0, scenario.t_final]``; at each sample the gravity term G(q) of eq. (1)
     is Drake's ``CalcGravityGeneralizedForces`` (with its sign changed: the
-    torque that holds the arm).
+    torque that holds the arm).  The largest torques of a plant and a path
+    are computed once per process (:func:`_gravity_key`), so cases that differ
+    only in u_max, q0, the disturbance or the controller share them.
 
     Parameters
     ----------
@@ -81,23 +84,45 @@ def gravity_margin(config: Config) -> GravityMargin:
         38 N m at joint 1 along the paper's q_d, so ``u_max: 35`` has a margin
         of about -3 N m.
     """
+    peak, peak_time = _peak_gravity(_gravity_key(config))
+    margin = config.u_max() - np.asarray(peak)
+    return GravityMargin(per_joint=margin, minimum=float(margin.min()),
+                         peak_gravity=np.array(peak), peak_time=np.array(peak_time))
+
+
+def _gravity_key(config: Config) -> str:
+    """What the gravity torque along q_d depends on, as JSON: the plant and the path.
+
+    The simulated plant (``scenario.plant_mismatch``, and ``scenario.model`` when
+    the config has one), the desired trajectory, ``t_final`` and ``log_period``.
+    """
+    sc = config.scenario
+    parts = {"plant_mismatch": dc.asdict(sc.plant_mismatch),
+             "q_desired": dc.asdict(sc.q_desired), "t_final": sc.t_final,
+             "log_period": config.output.log_period}
+    if dc.is_dataclass(getattr(sc, "model", None)):
+        parts["model"] = dc.asdict(sc.model)
+    return json.dumps(parts, sort_keys=True)
+
+
+@functools.lru_cache(maxsize=4096)
+def _peak_gravity(key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(max_t |G_i(q_d(t))|, a time of it)`` per joint for a :func:`_gravity_key`."""
     from ..math.trajectory import sinusoidal_reference
     from ..plant.arm import set_arm_parameters
 
-    sc = config.scenario
+    k = json.loads(key)
+    pm, qd_cfg = k["plant_mismatch"], k["q_desired"]
     plant = _plant()
     ctx = plant.CreateDefaultContext()
-    set_arm_parameters(plant, ctx, sc.plant_mismatch.link_mass_scale,
-                       sc.plant_mismatch.payload_mass)
-    t = sample_times(sc.t_final, config.output.log_period)
-    qd = sinusoidal_reference(t[:, None], sc.q_desired.offset, sc.q_desired.cos_amplitude,
-                              sc.q_desired.sin_amplitude, sc.q_desired.frequency)[0]
+    set_arm_parameters(plant, ctx, pm["link_mass_scale"], pm["payload_mass"])
+    t = sample_times(k["t_final"], k["log_period"])
+    qd = sinusoidal_reference(t[:, None], qd_cfg["offset"], qd_cfg["cos_amplitude"],
+                              qd_cfg["sin_amplitude"], qd_cfg["frequency"])[0]
     gravity = np.empty_like(qd)
-    for k, q in enumerate(qd):
+    for i, q in enumerate(qd):
         plant.SetPositions(ctx, q)
-        gravity[k] = -plant.CalcGravityGeneralizedForces(ctx)
+        gravity[i] = -plant.CalcGravityGeneralizedForces(ctx)
     peak_index = np.argmax(np.abs(gravity), axis=0)
     peak = np.abs(gravity[peak_index, np.arange(gravity.shape[1])])
-    margin = config.u_max() - peak
-    return GravityMargin(per_joint=margin, minimum=float(margin.min()), peak_gravity=peak,
-                         peak_time=t[peak_index])
+    return tuple(peak.tolist()), tuple(t[peak_index].tolist())
