@@ -42,6 +42,13 @@ random:
 """
 
 
+def cold() -> None:
+    """Forget the feasibility column's cache, so each sweep computes it as a new process would."""
+    from drake_fxt.sweep.feasibility import _peak_gravity
+
+    _peak_gravity.cache_clear()
+
+
 def load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
@@ -80,6 +87,7 @@ def swept(spec: Path, workers: int, root: Path) -> tuple[float, float]:
     startup = time.perf_counter() - t0
     try:
         out = Path(tempfile.mkdtemp(dir=root)) / "sweep"
+        cold()
         t0 = time.perf_counter()
         summary = run_sweep(spec, out, client=client, progress=False, plots=False)
         wall = time.perf_counter() - t0
@@ -113,6 +121,7 @@ def main() -> None:
                                    "prepare": []}
     for r in range(args.repeats):
         before = load()
+        cold()
         t0 = time.perf_counter()
         _prepare(load_spec(spec_path), False)
         runs["prepare"].append({"wall": time.perf_counter() - t0, "load": [before, load()]})
