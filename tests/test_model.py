@@ -75,7 +75,7 @@ def test_three_link_loads_with_the_file_limits():
     np.testing.assert_array_equal(arm.position_upper, [limits[j]["upper"] for j in names])
     np.testing.assert_array_equal(arm.velocity_upper, [limits[j]["velocity"] for j in names])
     np.testing.assert_array_equal(arm.velocity_lower, [-limits[j]["velocity"] for j in names])
-    assert arm.tip_frame == "link3"
+    assert arm.tip_frame == "tip"  # the model's frame named tip wins
     assert arm.file == THREE_LINK_FILE.resolve()
     assert arm.sha256 == hashlib.sha256(THREE_LINK_FILE.read_bytes()).hexdigest()
 
@@ -128,7 +128,7 @@ def test_a_fixed_joint_is_welded_at_its_position():
     assert reduced.plant.GetJointByName("joint3").type_name() == "weld"
     assert reduced.tip_frame == "link3"
     assert three_link(joints=["joint1", "joint2"], fixed_joints={"joint3": 0.7}).tip_frame \
-        == "link2"
+        == "tip"  # the model's tip frame, past the fixed joint
 
     def tip(arm, q):
         plant = arm.plant
@@ -173,7 +173,10 @@ def test_two_link_by_package_uri_equals_make_arm_plant(rng):
                                  gravity=[0.0, 0.0, -9.8]), Path("/"))
     reference = make_arm_plant()
     assert arm.n == 2 and arm.joint_names == ("joint1", "joint2")
-    assert arm.tip_frame == "link2"
+    assert arm.tip_frame == "tip"
+    tip = arm.plant.GetFrameByName("tip")
+    assert tip.body().name() == "link2"
+    np.testing.assert_array_equal(tip.GetFixedPoseInBodyFrame().translation(), [0, 1, 0])
     np.testing.assert_array_equal(arm.effort_limits, [np.inf, np.inf])
     a, b = arm.plant.CreateDefaultContext(), reference.CreateDefaultContext()
     for _ in range(20):

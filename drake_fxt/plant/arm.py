@@ -37,31 +37,76 @@ def make_arm_plant(model_file: Path = ARM_MODEL) -> MultibodyPlant:
     return plant
 
 
-#: The links whose masses ``link_mass_scale`` scales, in joint order.
+#: The links whose masses ``link_mass_scale`` scales, in joint order (the paper's arm).
 LINKS = ("link1", "link2")
-#: Where a payload sits: the tip of link 2, 1 m along its axis (the paper gives no l2).
-PAYLOAD_POSITION = (0.0, 1.0, 0.0)
+#: The paper arm's frame at the tip of link 2, 1 m along its axis (the paper gives no l2).
+TIP_FRAME = "tip"
 
 
 def set_arm_parameters(plant: MultibodyPlant, context, link_mass_scale=(1.0, 1.0),
-                       payload_mass: float = 0.0) -> None:
+                       payload_mass: float = 0.0, *, bodies: tuple[str, ...] = LINKS,
+                       tip_frame: str = TIP_FRAME) -> None:
     """Write scaled link inertias and a tip payload into ``context``'s parameters.
 
-    Link i's mass is scaled by ``link_mass_scale[i]`` with its centre of mass and
-    unit inertia kept, so its rotational inertia scales with it; a point mass
-    ``payload_mass`` is added to link 2 at :data:`PAYLOAD_POSITION`.  The model
-    file's defaults are untouched, so other contexts keep the nominal arm.
+    Body ``bodies[i]``'s mass is scaled by ``link_mass_scale[i]`` with its centre
+    of mass and unit inertia kept, so its rotational inertia scales with it; a
+    point mass ``payload_mass`` is added at the origin of ``tip_frame``, on the
+    body that frame is attached to.  The model file's defaults are untouched, so
+    other contexts keep the nominal arm.  The defaults are the paper's arm.
     """
     from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
-    for name, scale in zip(LINKS, link_mass_scale, strict=True):
+    scales = np.broadcast_to(np.asarray(link_mass_scale, float), (len(bodies),))
+    for name, scale in zip(bodies, scales, strict=True):
         body = plant.GetBodyByName(name)
         M = body.default_spatial_inertia()
-        scaled = SpatialInertia(M.get_mass() * float(scale), M.get_com(), M.get_unit_inertia())
-        if name == LINKS[-1] and payload_mass > 0.0:
-            p = list(PAYLOAD_POSITION)
-            scaled += SpatialInertia(float(payload_mass), p, UnitInertia.PointMass(p))
-        body.SetSpatialInertiaInBodyFrame(context, scaled)
+        body.SetSpatialInertiaInBodyFrame(
+            context, SpatialInertia(M.get_mass() * float(scale), M.get_com(),
+                                    M.get_unit_inertia()))
+    if payload_mass > 0.0:
+        frame = plant.GetFrameByName(tip_frame)
+        body = frame.body()
+        p = frame.GetFixedPoseInBodyFrame().translation().copy()
+        M = body.CalcSpatialInertiaInBodyFrame(context)
+        M += SpatialInertia(float(payload_mass), p, UnitInertia.PointMass(p))
+        body.SetSpatialInertiaInBodyFrame(context, M)
+
+
+def mismatch_bodies(arm) -> tuple[str, ...]:
+    """The bodies ``plant_mismatch.link_mass_scale`` scales: each controlled joint's child."""
+    return tuple(arm.plant.GetJointByName(j).child_body().name() for j in arm.joint_names)
+
+
+def apply_mismatch(arm, context, link_mass_scale, payload_mass: float) -> None:
+    """:func:`set_arm_parameters` for an :class:`~drake_fxt.plant.model.Arm`.
+
+    ``link_mass_scale[i]`` scales the child body of controlled joint i (one
+    value: every one of them); the payload sits at the arm's ``tip_frame``.
+    """
+    set_arm_parameters(arm.plant, context, link_mass_scale, payload_mass,
+                       bodies=mismatch_bodies(arm), tip_frame=arm.tip_frame)
+
+
+def simulated_arm(model, link_mass_scale=(1.0,), payload_mass: float = 0.0):
+    """A stand-alone arm of ``model`` and a context with the mismatch applied.
+
+    Parameters
+    ----------
+    model : drake_fxt.plant.model.ModelConfig
+        A resolved model block (absolute paths, as a loaded config holds).
+    link_mass_scale, payload_mass
+        As ``scenario.plant_mismatch``.
+
+    Returns
+    -------
+    (Arm, Context)
+    """
+    from .model import load_model
+
+    arm = load_model(model, Path.cwd())
+    ctx = arm.plant.CreateDefaultContext()
+    apply_mismatch(arm, ctx, link_mass_scale, payload_mass)
+    return arm, ctx
 
 
 def lumped_parameters(plant: MultibodyPlant, context, *, check_states: int = 20,
@@ -77,9 +122,13 @@ def lumped_parameters(plant: MultibodyPlant, context, *, check_states: int = 20,
     Drake's M, C qdot and G at ``check_states`` random states; a plant that is
     not such an arm raises ValueError.
     """
-    if plant.num_positions() != 2 or plant.num_velocities() != 2:
+    if (plant.num_positions() != 2 or plant.num_velocities() != 2
+            or plant.num_actuators() != 2):
         raise ValueError(f"the closed-form arm needs 2 joints; the plant has "
                          f"{plant.num_positions()} positions")
+    if np.any([np.any(plant.get_joint(j).default_damping_vector()) for j in plant.GetJointIndices()
+               if plant.get_joint(j).num_velocities() > 0]):
+        raise ValueError("the closed-form arm has no joint damping; the plant has some")
     ctx = context.Clone()
     g = -float(plant.gravity_field().gravity_vector()[2])
 

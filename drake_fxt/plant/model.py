@@ -98,7 +98,9 @@ class ModelConfig:
         constraint that a mimic joint becomes).
     tip_frame : str
         The frame that a tip payload, a tip path or a plot refers to.  Empty: the
-        frame of the child body of the last controlled joint.
+        model's frame named ``tip`` if it has one (the shipped arms do, at the end
+        of their last link), else the frame of the child body of the last
+        controlled joint.
     add_actuators : bool
         When true, each controlled joint without an actuator gets one, with the
         effort limit that the model file gives for the joint (URDF ``<limit
@@ -794,6 +796,8 @@ class _Loader:
     def _tip_frame(self, controlled: list[str]) -> str:
         tip = self.model.tip_frame
         if not tip:
+            if any(self.plant.HasFrameNamed("tip", mi) for mi in self.instances):
+                return "tip"
             return self._joint(controlled[-1]).child_body().body_frame().name()
         if not any(self.plant.HasFrameNamed(tip, mi) for mi in self.instances):
             bodies = [self.plant.get_body(b).name() for mi in self.instances

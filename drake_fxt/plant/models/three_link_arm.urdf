@@ -137,4 +137,12 @@
     <joint name="joint3"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
     <actuator name="joint3_motor"><mechanicalReduction>1</mechanicalReduction></actuator>
   </transmission>
+  <!-- The tip of link 3 (0.4 m along its axis): a massless frame for a payload,
+       the tip path of the replay and plots. -->
+  <link name="tip"/>
+  <joint name="tip_weld" type="fixed">
+    <parent link="link3"/>
+    <child link="tip"/>
+    <origin xyz="0 0.4 0" rpy="0 0 0"/>
+  </joint>
 </robot>
