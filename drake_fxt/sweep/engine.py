@@ -220,14 +220,15 @@ WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 def local_cluster(workers: int) -> Any:
     """A ``LocalCluster`` of ``workers`` single-threaded worker processes (:data:`WORKER_CONFIG`).
 
-    Its dashboard, if bokeh is installed, listens on a free port.
+    Its dashboard, if bokeh is installed, listens on a free port.  Dask's own log
+    lines are silenced: a task's error goes into ``sweep.csv`` as the case's reason.
     """
     import dask
 
     dd = import_dask()
     with dask.config.set(WORKER_CONFIG):
         return dd.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.CRITICAL)
 
 
 def has_bokeh() -> bool:
