@@ -1,4 +1,10 @@
-"""LeafSystems of the baseline controllers (the Drake blocks need no wrapper)."""
+"""LeafSystems of the baseline controllers (the Drake blocks need no wrapper).
+
+Each works for any number of joints n.  The model-based ones read M, C and G of
+eq. (1) from a MultibodyPlant model of the arm (:mod:`drake_fxt.plant.dynamics`;
+:func:`drake_fxt.plant.dynamics.model_plant` builds it from the config's model
+file), in the plant's own order of positions and velocities.
+"""
 
 from __future__ import annotations
 
@@ -9,32 +15,33 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValuePro
 
 from ..math.baselines import (
     error_surface,
+    rbf_smc_feature_count,
     rbf_smc_torque,
     rbf_smc_weights_dot,
     sliding_mode_boundary_layer,
 )
 from ..math.rbf import rbf_basis, rbf_grid
+from ..plant.dynamics import ModelDynamics
 
 
 class GravityCompensation(LeafSystem):
-    """Output ``gravity_torque = G(q)`` of a model plant (Drake returns -G, see (1)).
+    """Output ``gravity_torque = G(q)`` of eq. (1) of a model plant (Drake returns -G).
 
-    Input ``plant_state``.  ``model_context`` carries the model's parameters.
+    Input ``plant_state`` ([q; qdot], 2n).  ``model_context`` carries the
+    model's parameters (default: the model file's).
     """
 
     def __init__(self, model: MultibodyPlant, model_context: Context | None = None) -> None:
         super().__init__()
-        self._model = model
-        self._ctx = model.CreateDefaultContext() if model_context is None else model_context
-        n = model.num_positions()
+        self._dynamics = ModelDynamics(model, model_context)
+        n = self._dynamics.n
         self.n = n
         self.x_port = self.DeclareVectorInputPort("plant_state", 2 * n)
         self.DeclareVectorOutputPort("gravity_torque", n, self._calc,
                                      prerequisites_of_calc={self.x_port.ticket()})
 
     def _calc(self, context: Context, output: BasicVector) -> None:
-        self._model.SetPositions(self._ctx, self.x_port.Eval(context)[:self.n])
-        output.SetFromVector(-self._model.CalcGravityGeneralizedForces(self._ctx))
+        output.SetFromVector(self._dynamics.gravity(self.x_port.Eval(context)[:self.n]))
 
 
 class _ErrorFeedback(LeafSystem):
@@ -52,17 +59,55 @@ class _ErrorFeedback(LeafSystem):
         return x[:n], x[n:], d[:n], d[n:2 * n], d[2 * n:]
 
 
-class SlidingModeController(_ErrorFeedback):
-    """Slotine and Li's boundary-layer sliding controller, with the nominal model ``p``.
+def _per_joint(name: str, values, n: int) -> np.ndarray:
+    """``values`` as n floats, or a ValueError naming the gain (``Class.gain``)."""
+    arr = np.asarray(values, float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name}: expected {n} values (one per joint), got {arr.size}")
+    return arr
 
-    Outputs ``commanded_torque`` and ``sliding_surface`` (s = e_dot + Lambda e).
+
+class SlidingModeController(_ErrorFeedback):
+    """Slotine and Li's boundary-layer sliding controller with a nominal model of the arm.
+
+    ``tau = M q_r_ddot + C(q, qdot) q_r_dot + G - KD s - K sat(s / boundary_layer)``
+    (:func:`drake_fxt.math.baselines.sliding_mode_boundary_layer`), with M, C
+    q_r_dot and G of eq. (1) from ``model`` and ``model_context``.  Inputs
+    ``plant_state`` ([q; qdot], 2n) and ``desired_state`` ([q_d; qd_dot;
+    qd_ddot], 3n); outputs ``commanded_torque`` and ``sliding_surface`` (s =
+    e_dot + Lambda e), both direct feedthrough.
+
+    Parameters
+    ----------
+    Lambda, K, KD : array_like, shape (n,)
+        Surface slope, switching gain and damping gain per joint.
+    boundary_layer : float
+        The boundary-layer width Phi > 0.
+    model : MultibodyPlant
+        A finalized plant of the arm; n is its number of positions.
+    model_context : Context, optional
+        A context of ``model`` with the model's parameters (e.g. from
+        :func:`drake_fxt.plant.dynamics.model_plant`).  Default: the model
+        file's parameters.
+
+    Raises
+    ------
+    ValueError
+        A gain without n values, or ``boundary_layer`` not positive.
     """
 
-    def __init__(self, Lambda, K, KD, boundary_layer: float, p) -> None:
-        super().__init__(len(Lambda))
-        self._args = (np.asarray(Lambda, float), np.asarray(K, float), np.asarray(KD, float),
-                      float(boundary_layer))
-        self._p = np.asarray(p, float)
+    def __init__(self, Lambda, K, KD, boundary_layer: float, model: MultibodyPlant,
+                 model_context: Context | None = None) -> None:
+        dynamics = ModelDynamics(model, model_context)
+        n = dynamics.n
+        super().__init__(n)
+        if not (np.isfinite(boundary_layer) and boundary_layer > 0):
+            raise ValueError(f"SlidingModeController.boundary_layer: expected a positive "
+                             f"number, got {boundary_layer}")
+        gains = (("Lambda", Lambda), ("K", K), ("KD", KD))
+        self._args = (*(_per_joint(f"SlidingModeController.{name}", val, n)
+                        for name, val in gains), float(boundary_layer))
+        self._dynamics = dynamics
         deps = {self.x_port.ticket(), self.d_port.ticket()}
         self.DeclareVectorOutputPort("commanded_torque", self.n, self._calc_tau,
                                      prerequisites_of_calc=deps)
@@ -72,7 +117,7 @@ class SlidingModeController(_ErrorFeedback):
     def _calc_tau(self, context: Context, output: BasicVector) -> None:
         q, qdot, qd, qd_dot, qd_ddot = self._inputs(context)
         output.SetFromVector(sliding_mode_boundary_layer(q, qdot, qd, qd_dot, qd_ddot,
-                                                         *self._args, p=self._p))
+                                                         *self._args, self._dynamics))
 
     def _calc_s(self, context: Context, output: BasicVector) -> None:
         q, qdot, qd, qd_dot, _ = self._inputs(context)
@@ -83,18 +128,23 @@ class RbfSmcController(_ErrorFeedback):
     """Adaptive RBF sliding mode with a full weight matrix W (continuous state, p x n).
 
     Joint i uses the Gaussian basis of width ``eta[i]`` on the grid
-    ``centers_1d ** (2n)`` with input Z = [q; qdot].  Outputs
-    ``commanded_torque`` (depends on state and inputs), ``sliding_surface`` and
-    ``weight_norm`` = ||W||_F^2 (state only).
+    ``centers_1d ** (2n)`` with input Z = [q; qdot], so p = len(centers_1d) ** (2n)
+    features per joint (at most
+    :data:`~drake_fxt.math.baselines.RBF_SMC_MAX_FEATURES`, else ValueError:
+    :func:`~drake_fxt.math.baselines.rbf_smc_feature_count`).  n is
+    ``len(Lambda)``.  Outputs ``commanded_torque`` (depends on state and
+    inputs), ``sliding_surface`` and ``weight_norm`` = ||W||_F^2 (state only).
     """
 
     def __init__(self, Lambda, Kv, Gamma: float, kappa: float, centers_1d, eta) -> None:
         n = len(Lambda)
+        rbf_smc_feature_count(n, len(centers_1d))
         super().__init__(n)
-        self._Lambda, self._Kv = np.asarray(Lambda, float), np.asarray(Kv, float)
+        self._Lambda = _per_joint("RbfSmcController.Lambda", Lambda, n)
+        self._Kv = _per_joint("RbfSmcController.Kv", Kv, n)
         self._Gamma, self._kappa = float(Gamma), float(kappa)
         self._grid = rbf_grid(centers_1d, 2 * n)
-        self._eta = np.asarray(eta, float)
+        self._eta = _per_joint("RbfSmcController.eta", eta, n)
         self.p = self._grid.shape[0]
         self.DeclareContinuousState(self.p * n)
         deps = {self.x_port.ticket(), self.d_port.ticket()}
