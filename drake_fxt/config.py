@@ -21,12 +21,17 @@ from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
 from .math.trajectory import sinusoidal_reference
 from .names import (  # noqa: F401  (re-exported)
+    IMPLEMENTATION_CHOICES,
     IMPLEMENTATIONS,
     KINDS,
     PAPER_CONFIG,
     config_name,
+    find_config,
     paper_config_path,
 )
+from .plant.arm import ArmInfo, arm_info
+from .plant.model import PAPER_MODEL_FILE, ModelConfig, ModelError, paper_model
+from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
@@ -38,24 +43,38 @@ class ConfigError(ValueError):
 
 @dc.dataclass
 class DesiredTrajectoryConfig:
-    """``q_d(t) = offset + cos_amplitude cos(frequency t) + sin_amplitude sin(frequency t)``.
+    """The desired joint trajectory q_d(t): a sinusoid per joint, or waypoints.
 
-    One value per joint in each list (rad, rad, rad, rad/s).
+    ``q_d(t) = offset + cos_amplitude cos(frequency t) + sin_amplitude sin(frequency t)``,
+    one value per joint in each list (rad, rad, rad, rad/s) -- unless
+    ``waypoints`` gives times, in which case the sinusoid's keys are unused and
+    q_d is the C2 rest-to-rest curve through the waypoints
+    (:func:`drake_fxt.trajectories.waypoint_trajectory`): first time 0, zero
+    velocity and acceleration at both ends, the last position held after the
+    last time.
     """
 
     offset: list[float] = dc.field(default_factory=lambda: [0.6, 0.3])
     cos_amplitude: list[float] = dc.field(default_factory=lambda: [0.5, 0.0])
     sin_amplitude: list[float] = dc.field(default_factory=lambda: [0.0, 0.8])
     frequency: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+    waypoints: WaypointsConfig = dc.field(default_factory=WaypointsConfig)
+
+    @property
+    def uses_waypoints(self) -> bool:
+        """Whether q_d comes from ``waypoints`` (it has times) rather than the sinusoid."""
+        return len(self.waypoints.times) > 0
 
 
 @dc.dataclass
 class PlantMismatchConfig:
     """How the simulated arm differs from the model every controller assumes.
 
-    ``link_mass_scale[i]`` scales link i's mass (and, with its unit inertia kept,
-    its rotational inertia); ``payload_mass`` (kg) is a point mass at the tip of
-    link 2.  The defaults are the nominal arm.
+    ``link_mass_scale[i]`` scales the mass (and, with its unit inertia kept,
+    the rotational inertia) of the child body of controlled joint i (one value:
+    every one of them); ``payload_mass`` (kg) is a point mass at the origin of
+    ``scenario.model.tip_frame`` (the paper's arm: the tip of link 2).  The
+    defaults are the nominal arm.
     """
 
     link_mass_scale: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
@@ -64,13 +83,17 @@ class PlantMismatchConfig:
 
 @dc.dataclass
 class ScenarioConfig:
-    """The simulated case of Section 4.
+    """The simulated case (the defaults: the paper's Section 4).
 
-    ``u_max`` is the saturation bound of (2), one value for every joint or
-    one per joint (N m).  ``disturbance_amplitude`` is ``a`` in
-    ``tau_d = a sin(t)`` on every joint (N m).
+    ``model`` is the arm (:class:`drake_fxt.plant.model.ModelConfig`; no block:
+    the paper's 2-link arm with g = 9.8); n, the number of its controlled
+    joints, sets the length of every per-joint list.  ``u_max`` is the
+    saturation bound of (2), one value for every joint or one per joint (N m),
+    or ``model``: the actuators' effort limits (written ``[]`` here).
+    ``disturbance_amplitude`` is ``a`` in ``tau_d = a sin(t)`` on every joint (N m).
     """
 
+    model: ModelConfig = dc.field(default_factory=paper_model)
     t_final: float = 20.0
     q0: list[float] = dc.field(default_factory=lambda: [1.4, 0.8])
     qdot0: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
@@ -163,10 +186,12 @@ class ControllerConfig:
     ``sign_width > 0`` replaces sign(x) by tanh(x / sign_width).
     ``implementation`` (kind ``paper`` only, docs/performance.md): ``fused``
     runs the whole loop, the arm in closed form included, as one compiled
-    system; ``compiled`` runs the controller, auxiliary system and adaptive
-    laws as one compiled system wired to the MultibodyPlant; ``reference``
-    runs one NumPy system per equation group.  All three give the same run
-    to within rounding (tests/test_compiled.py, tests/test_paper_run.py).
+    system (the paper's planar 2-link arm only); ``compiled`` runs the
+    controller, auxiliary system and adaptive laws as one compiled system
+    wired to the MultibodyPlant; ``reference`` runs one NumPy system per
+    equation group; ``auto`` (the default) chooses by
+    :func:`choose_implementation`.  All give the same run to within rounding
+    (tests/test_compiled.py, tests/test_paper_run.py).
     """
 
     M0: list[float] = dc.field(default_factory=lambda: [2.0, 4.0])
@@ -205,7 +230,7 @@ class ControllerConfig:
     U: float = 0.0
     sign_width: float = 0.0
     kind: str = "paper"
-    implementation: str = "fused"
+    implementation: str = "auto"
     ablation: AblationConfig = dc.field(default_factory=AblationConfig)
     computed_torque: ComputedTorqueConfig = dc.field(default_factory=ComputedTorqueConfig)
     computed_torque_mismatched: ComputedTorqueConfig = dc.field(
@@ -257,12 +282,19 @@ class Config:
     output: OutputConfig = dc.field(default_factory=OutputConfig)
 
     @property
+    def arm(self) -> ArmInfo:
+        """The model's :class:`~drake_fxt.plant.arm.ArmInfo` (loaded once per process)."""
+        return arm_info(self.scenario.model)
+
+    @property
     def n(self) -> int:
-        """Number of joints."""
-        return len(self.scenario.q0)
+        """Number of controlled joints of ``scenario.model``."""
+        return self.arm.n
 
     def u_max(self) -> np.ndarray:
-        """The saturation bound (2) as one value per joint."""
+        """The saturation bound (2) as one value per joint (``model``: the effort limits)."""
+        if not self.scenario.u_max:
+            return np.asarray(self.arm.effort_limits, float)
         return np.broadcast_to(np.asarray(self.scenario.u_max, float), (self.n,)).copy()
 
 
@@ -274,8 +306,29 @@ _DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
 #: libyaml's loader when PyYAML has it (a third of the load time), else the Python one.
 _FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _FAST_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+#: The per-joint lists: n values each, n being the model's number of controlled
+#: joints; one value (a number or a 1-entry list) means the same on every joint.
+PER_JOINT_FIELDS = (
+    "scenario.q0", "scenario.qdot0", "scenario.u_max",
+    "scenario.q_desired.offset", "scenario.q_desired.cos_amplitude",
+    "scenario.q_desired.sin_amplitude", "scenario.q_desired.frequency",
+    "scenario.plant_mismatch.link_mass_scale",
+    "controller.M0", "controller.H1", "controller.H2", "controller.Lambda1",
+    "controller.Lambda2", "controller.K1", "controller.K2", "controller.eta",
+    "controller.k1", "controller.k2", "controller.sigma0", "controller.sigma_inf",
+    "controller.varpi",
+    "controller.computed_torque.kp", "controller.computed_torque.kd",
+    "controller.computed_torque_mismatched.kp", "controller.computed_torque_mismatched.kd",
+    "controller.pd_gravity.kp", "controller.pd_gravity.kd",
+    "controller.smc_boundary_layer.Lambda", "controller.smc_boundary_layer.K",
+    "controller.smc_boundary_layer.KD", "controller.rbf_smc.Lambda", "controller.rbf_smc.Kv",
+)
+#: The paper controller's own per-joint gains: used only when ``controller.kind`` is paper.
+_PAPER_ONLY = frozenset({"controller.M0", "controller.H1", "controller.H2",
+                         "controller.Lambda1", "controller.Lambda2", "controller.K1",
+                         "controller.K2", "controller.eta"})
 #: List fields that also take one number, meaning the same value on every joint.
-_ONE_OR_PER_JOINT = frozenset({"scenario.u_max"})
+_ONE_OR_PER_JOINT = frozenset(PER_JOINT_FIELDS)
 
 
 def _fields_of(schema: type) -> dict[str, type]:
@@ -337,6 +390,9 @@ def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> obj
         if _is_struct(tp):
             continue
         if where in _ONE_OR_PER_JOINT and not isinstance(val, (list, dict)):
+            if isinstance(val, (str, bool)) or val is None:
+                raise ConfigError(f"{where}: expected a number or a list of numbers (one per "
+                                  f"joint), got {val!r}")
             val = [val]
             wrapped.add(key)
         if _is_list(tp) and not isinstance(val, list):
@@ -384,12 +440,133 @@ def _yaml_error_message(e: yaml.YAMLError, source: str) -> str:
     return msg
 
 
-def config_from_yaml_text(text: str, source: str = "config text") -> Config:
+def _given_paths(raw: object, path: str = "") -> set[str]:
+    """The dotted paths of every key the YAML data gives (mappings descended)."""
+    out: set[str] = set()
+    if isinstance(raw, dict):
+        for key, val in raw.items():
+            where = f"{path}.{key}" if path else str(key)
+            out.add(where)
+            out |= _given_paths(val, where)
+    return out
+
+
+def _prepare_raw(raw: dict) -> None:
+    """Rewrite the two values whose YAML form is not their field's type.
+
+    ``scenario.u_max: model`` becomes ``[]`` (the effort limits of the model);
+    a ``scenario.model`` block that names another file than the paper's arm and
+    gives no ``gravity`` gets Drake's default gravity (the field's default, the
+    paper's arm, has the paper's 9.8).
+    """
+    scen = raw.get("scenario")
+    if not isinstance(scen, dict):
+        return
+    if "u_max" in scen:
+        if scen["u_max"] == "model":
+            scen["u_max"] = []
+        elif scen["u_max"] == [] or isinstance(scen["u_max"], str):
+            raise ConfigError(f"scenario.u_max: expected a number or a list of numbers (one "
+                              f"per joint), or model (the actuators' effort limits); got "
+                              f"{scen['u_max']!r}")
+    model = scen.get("model")
+    if isinstance(model, dict) and "gravity" not in model \
+            and model.get("file", PAPER_MODEL_FILE) != PAPER_MODEL_FILE:
+        model["gravity"] = []
+
+
+def _get(cfg: object, path: str) -> object:
+    for part in path.split("."):
+        cfg = getattr(cfg, part)
+    return cfg
+
+
+def _set(cfg: object, path: str, value: object) -> None:
+    *head, last = path.split(".")
+    for part in head:
+        cfg = getattr(cfg, part)
+    setattr(cfg, last, value)
+
+
+def _active(cfg: "Config", path: str) -> bool:
+    """Whether a per-joint field is used by this config (so its length matters).
+
+    The sinusoid's keys are unused with waypoints, the paper controller's own
+    gains with another ``controller.kind``, and a baseline's block unless it
+    is that kind.  The envelope (16)-(17) keys judge every controller.
+    """
+    c = cfg.controller
+    if path.startswith("scenario.q_desired.") and cfg.scenario.q_desired.uses_waypoints:
+        return False
+    if path in _PAPER_ONLY:
+        return c.kind == "paper"
+    parts = path.split(".")
+    if parts[0] == "controller" and len(parts) == 3:
+        return c.kind == parts[1]
+    return True
+
+
+def _fit_joints(cfg: "Config", given: set[str]) -> None:
+    """Give every per-joint list n values: one value is broadcast (rule of issue 10).
+
+    On a model other than the paper's arm, a list the config leaves out takes
+    the paper's value when the paper gives the same value for every joint
+    (H1 = 10, K1 = 8, ...); when the paper's values differ per joint (M0,
+    Lambda1, k1, eta, q0, q_desired, ...) a used list is an error naming it,
+    since the paper's 2-joint numbers are never reused silently.  A list
+    whose controller does not run is left as it is.
+    """
+    info = cfg.arm
+    n, label = info.n, info.label
+    joints = f"{n} controlled joint{'s' if n != 1 else ''}"
+    for path in PER_JOINT_FIELDS:
+        val = list(_get(cfg, path))
+        if path == "scenario.u_max":
+            if len(val) not in (0, 1, n):
+                raise ConfigError(f"{path}: {len(val)} values, but model {label} has {joints}; "
+                                  f"give one value, {n} values or model")
+            continue
+        if path not in given and not info.paper_arm:
+            if len(set(val)) == 1:
+                _set(cfg, path, val[:1] * n)
+            elif _active(cfg, path):
+                raise ConfigError(
+                    f"{path}: not given, and the paper's default {val} is for its 2-joint arm; "
+                    f"model {label} has {joints}: give {n} values (or one for every joint)")
+            continue
+        if len(val) == n:
+            continue
+        if len(val) == 1:
+            _set(cfg, path, val * n)
+        elif _active(cfg, path):
+            raise ConfigError(f"{path}: {len(val)} value{'s' if len(val) != 1 else ''}, but "
+                              f"model {label} has {joints}; give {n} values or one for every "
+                              f"joint")
+
+
+def _resolve_model(cfg: "Config", base_dir: Path) -> None:
+    """Load ``scenario.model`` now (every model error is a config error) and store it resolved.
+
+    Relative paths become absolute, so the config a run writes loads from anywhere.
+    """
+    try:
+        info = arm_info(cfg.scenario.model, base_dir)
+    except ModelError as e:
+        raise ConfigError(str(e)) from None
+    except RuntimeError as e:  # Drake refused the environment (e.g. DRAKE_ALLOW_NETWORK)
+        raise ConfigError(f"scenario.model: Drake could not load the model: {e}") from None
+    cfg.scenario.model = dc.replace(info.resolved)
+
+
+def config_from_yaml_text(text: str, source: str = "config text",
+                          base_dir: str | Path | None = None) -> Config:
     """Parse, type-check and validate a config given as YAML text.
 
     Keys that are absent take the paper's defaults; the text must give at
-    least one.  A single number for ``scenario.u_max`` means the same bound
-    on every joint.  ``source`` names the text in error messages.
+    least one.  A single number for a per-joint list means the same value on
+    every joint.  ``source`` names the text in error messages; ``base_dir`` is
+    the folder that relative paths of ``scenario.model`` are relative to (the
+    config file's folder; default the current folder).
     """
     try:
         raw = yaml.load(text, Loader=_FAST_LOADER)
@@ -402,31 +579,104 @@ def config_from_yaml_text(text: str, source: str = "config text") -> Config:
     if raw is None:
         raise ConfigError(f"{source} is empty; give at least one key, or omit --config for "
                           f"the defaults")
+    if isinstance(raw, dict):
+        _prepare_raw(raw)
+    given = _given_paths(raw)
     cfg = _load_mapping(raw, Config, Config(), "")
+    _resolve_model(cfg, Path.cwd() if base_dir is None else Path(base_dir))
+    _fit_joints(cfg, given)
     validate(cfg)
     return cfg
 
 
+def config_for_plant(plant: typing.Any, text: str = "", *, name: str = "my_arm") -> Config:
+    """A config for a user's own finalized MultibodyPlant (``scenario.model.file: python://name``).
+
+    n is the plant's number of actuated joints; ``text`` (YAML, optional) gives
+    the keys to change, with the n-joint rule of :func:`config_from_yaml_text`:
+    per-joint lists whose paper values differ per joint (q0, q_desired, M0,
+    Lambda1, Lambda2, k1, k2, eta, ...) must be given.  A ``scenario.model``
+    block in ``text`` is an error (the plant is the model).
+    """
+    from .plant.arm import PYTHON_SCHEME, register_python_arm
+
+    try:
+        register_python_arm(name, plant)
+    except ValueError as e:
+        raise ConfigError(f"scenario.model: {e}") from None
+    raw = yaml.safe_load(text) if text.strip() else {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"config_for_plant text: expected a mapping, got {raw!r}")
+    scen = raw.setdefault("scenario", {})
+    if not isinstance(scen, dict):
+        raise ConfigError(f"scenario: expected a mapping, got {scen!r}")
+    if "model" in scen:
+        raise ConfigError("scenario.model: not with config_for_plant (the plant is the model)")
+    scen["model"] = {"file": f"{PYTHON_SCHEME}{name}"}
+    return config_from_yaml_text(yaml.safe_dump(raw), source="config_for_plant text")
+
+
 def load_config(path: str | Path | None = None) -> Config:
-    """Load a config file (default: the shipped paper config) and validate it."""
-    p = paper_config_path() if path is None else Path(path)
+    """Load a config file (default: the shipped paper config) and validate it.
+
+    ``path`` may also name a shipped config (``three_link``); a file wins when
+    both exist (:func:`drake_fxt.names.find_config`).
+    """
+    try:
+        p = find_config(path)
+    except FileNotFoundError as e:
+        raise ConfigError(str(e)) from None
     try:
         text = p.read_text()
     except OSError as e:
         raise ConfigError(f"cannot read config file {str(p)!r}: {e.strerror}") from None
-    return config_from_yaml_text(text, source=f"config file {str(p)!r}")
+    return config_from_yaml_text(text, source=f"config file {str(p)!r}",
+                                 base_dir=p.resolve().parent)
 
 
 def dump_config(cfg: Config) -> str:
     """The config as YAML text; loading it back gives an equal config.
 
     Drake's ``yaml_dump_typed`` writes the fields; a ``scenario.u_max`` with
-    one value is written as that number, as the shipped file has it.
+    one value is written as that number, as the shipped file has it, and the
+    effort limits as ``model``.
     """
     text = yaml_dump_typed(cfg)
     if len(cfg.scenario.u_max) == 1:  # Drake writes a list of scalars on one line
         text = re.sub(r"^(  u_max: )\[([^,\]]+)\]$", r"\1\2", text, count=1, flags=re.M)
+    elif not cfg.scenario.u_max:
+        text = re.sub(r"^(  u_max: )\[\]$", r"\1model", text, count=1, flags=re.M)
     return text
+
+
+def choose_implementation(cfg: Config) -> tuple[str, str]:
+    """The paper controller's implementation for ``cfg``, and why (recorded in the manifest).
+
+    ``auto`` takes ``fused`` when it applies -- the model is the planar 2-link
+    arm of Section 4 (its dynamics match the closed form), q_d is the
+    sinusoid (the fused loop computes it inside) and the scheme is not cenic
+    (which needs a MultibodyPlant) -- and ``compiled`` otherwise.  An explicit
+    choice is kept; an explicit ``fused`` where it does not apply is a
+    :class:`ConfigError`.
+    """
+    c = cfg.controller
+    why_not = []
+    if not cfg.arm.closed_form:
+        why_not.append(f"model {cfg.arm.label}: {cfg.arm.closed_form_reason}")
+    if cfg.scenario.q_desired.uses_waypoints:
+        why_not.append("scenario.q_desired has waypoints (the fused loop computes the "
+                       "sinusoid inside)")
+    if cfg.simulator.integration_scheme == "cenic":
+        why_not.append("cenic needs the diagram's MultibodyPlant")
+    if c.implementation == "auto":
+        if why_not:
+            return "compiled", "auto: compiled, since the fused loop does not apply: " + \
+                "; ".join(why_not)
+        return "fused", "auto: fused (the paper's 2-link arm in closed form, the sinusoid)"
+    if c.implementation == "fused" and why_not:
+        raise ConfigError("controller.implementation: fused does not apply here: "
+                          + "; ".join(why_not) + "; use auto, compiled or reference")
+    return c.implementation, f"{c.implementation} (as configured)"
 
 
 # ----------------------------------------------------------------------------
@@ -439,18 +689,44 @@ def _require(cond: bool, field: str, msg: str) -> None:
 
 
 def _vector(cfg_section: object, section: str, name: str, n: int, *, positive: bool = True,
-            allow_one: bool = False) -> np.ndarray:
+            allow_one: bool = False, model: str = "") -> np.ndarray:
     val = np.asarray(getattr(cfg_section, name), float)
     field = f"{section}.{name}"
     sizes = (1, n) if allow_one else (n,)
+    where = f"model {model} has {n} controlled joint{'s' if n != 1 else ''}" if model else \
+        f"{n} joints"
     _require(val.ndim == 1 and val.size in sizes, field,
-             f"expected {'one value or ' if allow_one else ''}{n} values (one per joint), "
-             f"got {val.size}")
+             f"{val.size} value{'s' if val.size != 1 else ''}, but {where}; give "
+             f"{'one value or ' if allow_one else ''}{n} values (one per joint)")
     _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {val.tolist()}")
     if positive:
         _require(bool(np.all(val > 0)), field,
                  f"every value must be > 0, got {val.tolist()}")
     return val
+
+
+def desired_at_zero(cfg: "Config") -> np.ndarray:
+    """q_d(0) of the configured trajectory (the sinusoid or the first waypoint)."""
+    qd = cfg.scenario.q_desired
+    if qd.uses_waypoints:
+        return np.asarray(qd.waypoints.positions[0], float)
+    return sinusoidal_reference(0.0, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
+                                qd.frequency)[0]
+
+
+def check_initial_error(q0: np.ndarray, qd0: np.ndarray, c: "ControllerConfig",
+                        field: str = "scenario.q0") -> None:
+    """Require z1(0) = q0 - q_d(0) strictly inside the envelope (16) at t = 0."""
+    sigma, _, _ = performance_function(0.0, c.sigma0, c.sigma_inf, c.varpi)
+    z10 = np.asarray(q0, float) - np.asarray(qd0, float)
+    inside = inside_envelope(z10, sigma, c.k1, c.k2)
+    if not np.all(inside):
+        i = int(np.argmin(inside))
+        raise ConfigError(
+            f"{field}[{i}]: q0 - q_d(0) = {z10[i]:.4g} lies outside the prescribed "
+            f"envelope (16) at t = 0; it must lie strictly in "
+            f"({-c.k1[i] * sigma[i]:.4g}, {c.k2[i] * sigma[i]:.4g}), i.e. q0[{i}] in "
+            f"({qd0[i] - c.k1[i] * sigma[i]:.4g}, {qd0[i] + c.k2[i] * sigma[i]:.4g})")
 
 
 def _number(val: float, field: str, *, minimum: float = 0.0, strict: bool = True) -> None:
@@ -467,20 +743,34 @@ def _odd(x: int) -> bool:
 def validate(cfg: Config) -> None:
     """Check ranges, shapes and the paper's conditions; raise :class:`ConfigError`."""
     sc, c, o, sim = cfg.scenario, cfg.controller, cfg.output, cfg.simulator
-    n = len(sc.q0)
-    _require(n >= 1, "scenario.q0", "expected a non-empty list (one value per joint), got []")
+    info = cfg.arm
+    n, label = info.n, info.label
     _number(sc.t_final, "scenario.t_final")
-    q0 = _vector(sc, "scenario", "q0", n, positive=False)
-    _vector(sc, "scenario", "qdot0", n, positive=False)
-    _vector(sc, "scenario", "u_max", n, allow_one=True)
+    q0 = _vector(sc, "scenario", "q0", n, positive=False, model=label)
+    _vector(sc, "scenario", "qdot0", n, positive=False, model=label)
+    if sc.u_max:
+        _vector(sc, "scenario", "u_max", n, allow_one=True, model=label)
+    else:
+        unlimited = [j for j, e in zip(info.joint_names, info.effort_limits, strict=True)
+                     if not math.isfinite(e)]
+        _require(not unlimited, "scenario.u_max",
+                 f"model: model {label} gives no effort limit for joint(s) "
+                 f"{', '.join(unlimited)}; give u_max as numbers instead")
     _require(math.isfinite(sc.disturbance_amplitude), "scenario.disturbance_amplitude",
              f"must be a finite number, got {sc.disturbance_amplitude}")
-    for name in ("offset", "cos_amplitude", "sin_amplitude"):
-        _vector(sc.q_desired, "scenario.q_desired", name, n, positive=False)
-    _vector(sc.q_desired, "scenario.q_desired", "frequency", n, positive=False)
-    for name in ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2",
-                 "sigma0", "sigma_inf", "varpi", "eta"):
-        _vector(c, "controller", name, n)
+    if sc.q_desired.uses_waypoints:
+        wp = sc.q_desired.waypoints
+        try:
+            validate_waypoints(wp.times, wp.positions, n=n)
+        except WaypointError as e:
+            raise ConfigError(f"{e} (model {label})") from None
+    else:
+        for name in ("offset", "cos_amplitude", "sin_amplitude", "frequency"):
+            _vector(sc.q_desired, "scenario.q_desired", name, n, positive=False, model=label)
+    paper_gains = ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "eta")
+    for name in (*(paper_gains if c.kind == "paper" else ()),
+                 "k1", "k2", "sigma0", "sigma_inf", "varpi"):
+        _vector(c, "controller", name, n, model=label)
     _require(bool(np.all(np.asarray(c.sigma0) > np.asarray(c.sigma_inf))), "controller.sigma0",
              f"must exceed sigma_inf elementwise (17), got {c.sigma0} vs {c.sigma_inf}")
     centres = np.asarray(c.rbf_centers, float)
@@ -502,48 +792,41 @@ def validate(cfg: Config) -> None:
         _number(getattr(c, name), f"controller.{name}", strict=False)
     _require(c.kind in KINDS, "controller.kind",
              f"must be one of {', '.join(KINDS)}; got {c.kind!r}")
-    _require(c.implementation in IMPLEMENTATIONS, "controller.implementation",
-             f"must be one of {', '.join(IMPLEMENTATIONS)}; got {c.implementation!r}")
+    _require(c.implementation in IMPLEMENTATION_CHOICES, "controller.implementation",
+             f"must be one of {', '.join(IMPLEMENTATION_CHOICES)}; got {c.implementation!r}")
     pm = sc.plant_mismatch
-    _vector(pm, "scenario.plant_mismatch", "link_mass_scale", 2)
+    _vector(pm, "scenario.plant_mismatch", "link_mass_scale", n, model=label)
     _number(pm.payload_mass, "scenario.plant_mismatch.payload_mass", strict=False)
+    # A baseline's block is checked when it is the controller that runs (compare
+    # validates each variant), so an unused block never forces a length.
     for block in ("computed_torque", "computed_torque_mismatched"):
         b = getattr(c, block)
-        for name in ("kp", "kd"):
-            _vector(b, f"controller.{block}", name, n)
+        if c.kind == block:
+            for name in ("kp", "kd"):
+                _vector(b, f"controller.{block}", name, n, model=label)
         _number(b.model_mass_scale, f"controller.{block}.model_mass_scale")
-    for name in ("kp", "kd"):
-        _vector(c.pd_gravity, "controller.pd_gravity", name, n)
-    for name in ("Lambda", "K", "KD"):
-        _vector(c.smc_boundary_layer, "controller.smc_boundary_layer", name, n)
+    if c.kind == "pd_gravity":
+        for name in ("kp", "kd"):
+            _vector(c.pd_gravity, "controller.pd_gravity", name, n, model=label)
+    if c.kind == "smc_boundary_layer":
+        for name in ("Lambda", "K", "KD"):
+            _vector(c.smc_boundary_layer, "controller.smc_boundary_layer", name, n, model=label)
     _number(c.smc_boundary_layer.boundary_layer, "controller.smc_boundary_layer.boundary_layer")
-    for name in ("Lambda", "Kv"):
-        _vector(c.rbf_smc, "controller.rbf_smc", name, n)
+    if c.kind == "rbf_smc":
+        for name in ("Lambda", "Kv"):
+            _vector(c.rbf_smc, "controller.rbf_smc", name, n, model=label)
     for name in ("Gamma", "kappa"):
         _number(getattr(c.rbf_smc, name), f"controller.rbf_smc.{name}")
     _number(o.log_period, "output.log_period")
     schemes = GetIntegrationSchemes()
     _require(sim.integration_scheme in schemes, "simulator.integration_scheme",
              f"must be one of {', '.join(schemes)}; got {sim.integration_scheme!r}")
-    _require(not (sim.integration_scheme == "cenic" and c.kind == "paper"
-                  and c.implementation == "fused"), "simulator.integration_scheme",
-             "cenic needs the diagram's MultibodyPlant, which the fused loop does not have; "
-             "choose another scheme, or controller.implementation: compiled or reference")
+    if c.kind == "paper":
+        choose_implementation(cfg)  # an explicit fused where it does not apply is refused
     _number(sim.max_step_size, "simulator.max_step_size")
     _number(sim.accuracy, "simulator.accuracy")
     _number(sim.target_realtime_rate, "simulator.target_realtime_rate", strict=False)
     _require(sim.start_time == 0.0, "simulator.start_time",
              f"must be 0 (the paper's initial conditions are given at t = 0), "
              f"got {sim.start_time}")
-    sigma, _, _ = performance_function(0.0, c.sigma0, c.sigma_inf, c.varpi)
-    qd0 = sinusoidal_reference(0.0, sc.q_desired.offset, sc.q_desired.cos_amplitude,
-                               sc.q_desired.sin_amplitude, sc.q_desired.frequency)[0]
-    z10 = q0 - qd0
-    inside = inside_envelope(z10, sigma, c.k1, c.k2)
-    if not np.all(inside):
-        i = int(np.argmin(inside))
-        raise ConfigError(
-            f"scenario.q0[{i}]: q0 - q_d(0) = {z10[i]:.4g} lies outside the prescribed "
-            f"envelope (16) at t = 0; it must lie strictly in "
-            f"({-c.k1[i] * sigma[i]:.4g}, {c.k2[i] * sigma[i]:.4g}), i.e. q0[{i}] in "
-            f"({qd0[i] - c.k1[i] * sigma[i]:.4g}, {qd0[i] + c.k2[i] * sigma[i]:.4g})")
+    check_initial_error(q0, desired_at_zero(cfg), c)

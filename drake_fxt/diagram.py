@@ -162,17 +162,20 @@ def block_diagram_dot(config: Config) -> str:
     ``controller.ablation`` switches off, or the baseline's own blocks.  The
     node names are stable (``auxiliary``, ``adaptive``, ``surface``, ...).
     """
+    from .config import choose_implementation
+
     c = config.controller
     label = controller_label(config) or "paper"
-    if c.kind == "paper":
+    chosen = choose_implementation(config)[0] if c.kind == "paper" else None
+    if chosen is not None:
         impl = {"fused": "fused: the whole loop is one compiled system",
                 "compiled": "compiled: one compiled controller system",
-                "reference": "reference: one Drake system per block"}[c.implementation]
+                "reference": "reference: one Drake system per block"}[chosen]
         label += f"; implementation {impl}"
     u_max = ", ".join(f"{x:g}" for x in config.u_max())
-    arm = ("2-link arm (1)\\nclosed form read off the MultibodyPlant"
-           if c.kind == "paper" and c.implementation == "fused"
-           else "2-link arm (1)\\nMultibodyPlant")
+    arm_name = f"{config.n}-link arm (1): {config.arm.label}"
+    arm = (f"{arm_name}\\nclosed form read off the MultibodyPlant" if chosen == "fused"
+           else f"{arm_name}\\nMultibodyPlant")
     lines = [
         "digraph closed_loop {",
         "  rankdir=LR;",

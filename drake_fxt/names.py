@@ -12,6 +12,8 @@ from pathlib import Path
 
 #: Implementations of the paper controller, selected by ``controller.implementation``.
 IMPLEMENTATIONS = ("fused", "compiled", "reference")
+#: What ``controller.implementation`` accepts: ``auto`` chooses one of them by a rule.
+IMPLEMENTATION_CHOICES = ("auto", *IMPLEMENTATIONS)
 #: Controller kinds, selected by ``controller.kind``.
 KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
          "smc_boundary_layer", "rbf_smc")
@@ -35,5 +37,37 @@ def paper_config_path() -> Path:
 
 
 def config_name(path: str | Path | None) -> str:
-    """The name of a config: its file's stem, ``paper`` for the shipped defaults."""
+    """The name of a config: its file's stem (or shipped name), ``paper`` for the defaults."""
     return Path(PAPER_CONFIG if path is None else path).stem
+
+
+def configs_dir() -> Path:
+    """The folder of the shipped configs, ``drake_fxt/configs``."""
+    return Path(str(resources.files("drake_fxt") / "configs"))
+
+
+def shipped_configs() -> list[str]:
+    """Names of the shipped configs (``paper``, ``three_link``, ...), sorted."""
+    return sorted(p.stem for p in configs_dir().glob("*.yaml"))
+
+
+def find_config(arg: str | Path | None) -> Path:
+    """The config file that ``--config ARG`` means.
+
+    None: the shipped paper config.  An existing file wins; otherwise a
+    name without a folder or suffix names a shipped config
+    (``three_link`` -> ``drake_fxt/configs/three_link.yaml``).  Raises
+    FileNotFoundError naming the shipped configs.
+    """
+    if arg is None:
+        return paper_config_path()
+    p = Path(arg)
+    if p.exists():
+        return p
+    shipped = configs_dir() / f"{p.name}.yaml"
+    if p.name == str(arg) and not p.suffix and shipped.exists():
+        return shipped
+    if p.suffix or p.name != str(arg):  # a path, not a name
+        raise FileNotFoundError(f"cannot read config file {str(arg)!r}: no such file")
+    raise FileNotFoundError(f"--config: no file {str(arg)!r} and no shipped config of that "
+                            f"name; shipped configs: {', '.join(shipped_configs())}")

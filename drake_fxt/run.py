@@ -1,11 +1,11 @@
 """Run the closed loop with Drake's Simulator: ``simulate(config) -> RunResult``.
 
 A run ends with status ``incomplete`` as soon as the tracking error leaves the
-prescribed envelope (16) or the state stops being finite or diverges: for the
-reference implementation and the baselines a per-step monitor stops it cleanly;
-the compiled paths (``fused``, ``compiled``) raise from inside the evaluation
-(the envelope at any evaluation, a bad state at the next logged sample) and
-:func:`simulate` catches it.  Another exception from the integrator ends it as
+prescribed envelope (16) or the state stops being finite or diverges, whatever
+is logged: where the loop says it needs one (``ClosedLoop.needs_monitor``: the
+NumPy systems and the baselines) a per-step monitor stops it cleanly; the
+compiled systems raise from inside (the envelope at any evaluation, a bad state
+at every accepted step or logged sample) and :func:`simulate` catches it.  Another exception from the integrator ends it as
 ``failed``.  Either way the samples logged so far are kept.
 """
 
@@ -22,14 +22,13 @@ from pydrake.systems.framework import Context, EventStatus
 
 from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import DIVERGED
-from .config import Config
+from .config import Config, check_initial_error
 from .math.envelope import (
     envelope_bounds,
     inside_envelope,
     performance_function,
     transformed_error,
 )
-from .math.trajectory import sinusoidal_reference
 from .systems.compiled import StateDivergedError
 from .systems.paper_systems import EnvelopeViolationError
 
@@ -114,11 +113,9 @@ def envelope_margin(loop: ClosedLoop, root_context: Context
     functions as the controller.
     """
     P = loop.params
-    qd_cfg = loop.config.scenario.q_desired
     t = root_context.get_time()
-    q = loop.positions(root_context)[:P.n]
-    qd = sinusoidal_reference(t, qd_cfg.offset, qd_cfg.cos_amplitude, qd_cfg.sin_amplitude,
-                              qd_cfg.frequency)[0]
+    q = loop.positions(root_context)
+    qd = loop.signal("desired_state", root_context)[:loop.n]  # the trajectory connected
     sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
     lo, hi = envelope_bounds(sigma, P.k1, P.k2)
     z1 = q - qd
@@ -215,13 +212,11 @@ def _derive(loop: ClosedLoop, t: np.ndarray, raw: dict[str, np.ndarray]
 
 
 def _collect(loop: ClosedLoop, context: Context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Sample times and signals of the run folder from the loggers (:func:`_derive`)."""
-    logs = {k: s.FindLog(context) for k, s in loop.loggers.items()}
-    # Every logger samples at the same times; a run interrupted during a publish
-    # event can leave the last sample in some loggers only: keep the common ones.
-    m = min(len(log.sample_times()) for log in logs.values())
-    t = logs["plant_state"].sample_times()[:m].copy()
-    raw = {k: log.data().T[:m].copy() for k, log in logs.items()}
+    """Sample times and signals of the run folder from the logger (:func:`_derive`)."""
+    log = loop.logger.FindLog(context)
+    t = log.sample_times().copy()
+    data = log.data()
+    raw = {k: data[rows].T.copy() for k, rows in loop.layout.items()}
     return t, _derive(loop, t, raw)
 
 
@@ -239,35 +234,28 @@ class StartLog:
     Parameters
     ----------
     loop : ClosedLoop
-        The loop whose :attr:`~ClosedLoop.loggers` are read (``VectorLogSink``
-        or :class:`~drake_fxt.closed_loop.LogSlice`).
+        The loop whose :attr:`~ClosedLoop.logger` input is read.
     until : float
         End of the recorded start (s).
     """
 
     def __init__(self, loop: ClosedLoop, until: float) -> None:
         self.until = float(until)
-        self._readers = []
-        for key, lg in loop.loggers.items():
-            sink = getattr(lg, "sink", lg)
-            rows = slice(lg.start, lg.stop) if sink is not lg else slice(None)
-            self._readers.append((key, sink, rows))
-        #: Columns per signal, for an empty record (stopped before the first sample).
-        self._width = {key: len(range(sink.get_input_port().size())[rows])
-                       for key, sink, rows in self._readers}
+        self._sink = loop.logger
+        self._layout = dict(loop.layout)
+        self._width = loop.logger.get_input_port().size()
         self._t: list[float] = []
-        self._rows: dict[str, list[np.ndarray]] = {k: [] for k, _, _ in self._readers}
+        self._rows: list[np.ndarray] = []
 
     def record(self, root_context: Context) -> None:
-        """Append the loggers' inputs at ``root_context`` if its time is in the start."""
+        """Append the logger's input at ``root_context`` if its time is in the start."""
         t = root_context.get_time()
         if t > self.until:
             return
-        vals = [sink.get_input_port().Eval(sink.GetMyContextFromRoot(root_context))[rows]
-                for _, sink, rows in self._readers]
-        for (key, _, _), val in zip(self._readers, vals, strict=True):
-            self._rows[key].append(np.array(val, float))
-        self._t.append(t)  # last: an interrupt above leaves extra rows, cut by collect()
+        sink = self._sink
+        self._rows.append(np.array(
+            sink.get_input_port().Eval(sink.GetMyContextFromRoot(root_context)), float))
+        self._t.append(t)  # last: an interrupt above leaves an extra row, cut by collect()
 
     def monitor(self, inner: Any = None):
         """A monitor that runs ``inner`` (if any) and records the step unless it stopped."""
@@ -283,8 +271,8 @@ class StartLog:
         """The recorded steps' times and the signals derived from them (:func:`_derive`)."""
         m = len(self._t)
         t = np.asarray(self._t, float)
-        raw = {k: np.asarray(v[:m], float).reshape(m, self._width[k])
-               for k, v in self._rows.items()}
+        data = np.asarray(self._rows[:m], float).reshape(m, self._width)
+        raw = {k: data[:, rows].copy() for k, rows in self._layout.items()}
         return t, _derive(loop, t, raw)
 
 
@@ -332,14 +320,16 @@ def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any
     return "complete", None
 
 
-def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
+def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int = 200,
              loop: ClosedLoop | None = None, dense_start: float = DENSE_START) -> RunResult:
     """Simulate ``config`` for ``scenario.t_final`` seconds.
 
     Parameters
     ----------
-    config : Config
-        A validated configuration.
+    config : Config or ClosedLoop
+        A validated configuration, or a loop built for one (by
+        :func:`~drake_fxt.closed_loop.make_closed_loop` or
+        :func:`~drake_fxt.closed_loop.add_closed_loop`).
     progress : bool
         Show a tqdm progress bar over simulated time.
     chunks : int
@@ -357,18 +347,26 @@ def simulate(config: Config, *, progress: bool = False, chunks: int = 200,
         divergence error of a compiled path, or interrupt) or ``failed``
         (another integrator exception), with everything logged until then.
     """
+    if isinstance(config, ClosedLoop):
+        config, loop = config.config, config
     loop = make_closed_loop(config) if loop is None else loop
+    if loop.logger is None:
+        raise ValueError("simulate needs a loop built with its logger (log=True)")
     sim = Simulator(loop.diagram)
     ApplySimulatorConfig(config.simulator, sim)
     ctx = sim.get_mutable_context()
     loop.set_initial_conditions(ctx)
     if not (dense_start >= 0 and np.isfinite(dense_start)):
         raise ValueError(f"dense_start must be a finite number >= 0 (0: off), got {dense_start}")
+    # q0 against the trajectory that is actually connected (a user's loop may differ
+    # from the config's): (16) must hold at t = 0.
+    check_initial_error(np.asarray(config.scenario.q0, float),
+                        loop.signal("desired_state", ctx)[:loop.n], config.controller)
     monitor = envelope_monitor(loop)
-    installed = None if loop.checks_in_evaluation else monitor
+    installed = monitor if loop.needs_monitor else None
     if installed is not None:
         sim.set_monitor(installed)
-    start_log = StartLog(loop, dense_start) if dense_start > 0 and loop.loggers else None
+    start_log = StartLog(loop, dense_start) if dense_start > 0 else None
     t_final = float(config.scenario.t_final)
     bar = None
     if progress:

@@ -20,11 +20,14 @@ def short_run():
 IMPLEMENTATIONS = ("fused", "compiled", "reference")
 EXPECTED_SYSTEMS = {
     "reference": ("plant", "controller", "auxiliary_system", "adaptive_laws", "saturation",
-                  "disturbance", "torque_adder", "desired_trajectory", "log_hbar"),
+                  "disturbance", "torque_adder", "desired_trajectory", "log_signals"),
     "compiled": ("plant", "controller", "controller_state_split", "saturation", "disturbance",
-                 "torque_adder", "desired_trajectory", "log_hbar", "log_sliding_surface"),
-    "fused": ("closed_loop", "log_closed_loop_state", "log_signals"),
+                 "torque_adder", "desired_trajectory", "log_signals"),
+    "fused": ("closed_loop", "closed_loop_state_split", "signals_split", "log_signals"),
 }
+#: The named ports every implementation of the paper's controller exports (issue 10).
+PAPER_PORTS = ("plant_state", "desired_state", "commanded_torque", "applied_torque",
+               "sliding_surface", "hbar", "theta_hat", "tau_hat")
 
 
 def with_implementation(cfg, implementation):
@@ -37,7 +40,11 @@ def test_every_system_is_named_and_wired(paper_config, implementation):
     loop = make_closed_loop(with_implementation(paper_config, implementation))
     names = {s.get_name() for s in loop.diagram.GetSystems()}
     assert set(EXPECTED_SYSTEMS[implementation]) <= names
-    assert (loop.plant is None) == (implementation == "fused")
+    assert loop.implementation == implementation
+    # One interface: the same named ports, one logger whose layout names them.
+    exported = tuple(loop.diagram.get_output_port(i).get_name()
+                     for i in range(loop.diagram.num_output_ports()))
+    assert exported == PAPER_PORTS and tuple(loop.layout) == PAPER_PORTS
     # No algebraic loop: the diagram's state-only outputs break it, so the
     # derivative evaluation succeeds.
     ctx = loop.diagram.CreateDefaultContext()
@@ -131,7 +138,7 @@ def test_disturbance_block_is_the_math_disturbance(paper_config):
     cfg = dataclasses.replace(with_implementation(paper_config, "reference"),
                               scenario=dataclasses.replace(paper_config.scenario,
                                                            disturbance_amplitude=0.7))
-    block = make_closed_loop(cfg, log=False).parts["disturbance"]
+    block = make_closed_loop(cfg, log=False).systems["disturbance"]
     ctx = block.CreateDefaultContext()
     for t in (0.0, 0.4, 2.0, 5.5):
         ctx.SetTime(t)
@@ -147,16 +154,17 @@ def test_arm_gravity_is_the_papers(paper_config):
     np.testing.assert_array_equal(make_arm_plant().gravity_field().gravity_vector(),
                                   [0.0, 0.0, -PAPER_G])
     loop = make_closed_loop(with_implementation(paper_config, "compiled"), log=False)
-    assert loop.plant.gravity_field().gravity_vector()[2] == -PAPER_G
+    assert loop.systems["plant"].gravity_field().gravity_vector()[2] == -PAPER_G
 
 
 def _state_parts(loop, implementation):
     """The systems holding [q; qdot], [hbar], [theta_hat; tau_hat], with their sizes."""
+    sy = loop.systems
     if implementation == "fused":
-        return [(loop.fused, 8)]
+        return [(sy["closed_loop"], 8)]
     if implementation == "compiled":
-        return [(loop.plant, 4), (loop.controller, 4)]
-    return [(loop.plant, 4), (loop.auxiliary, 2), (loop.adaptive, 2)]
+        return [(sy["plant"], 4), (sy["controller"], 4)]
+    return [(sy["plant"], 4), (sy["auxiliary_system"], 2), (sy["adaptive_laws"], 2)]
 
 
 @pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
@@ -189,30 +197,18 @@ def test_diagram_derivatives_equal_the_numpy_closed_loop(paper_config, rng, impl
         np.testing.assert_allclose(xdot, f(t, x), rtol=1e-9, atol=1e-9)
 
 
-def test_collect_keeps_the_samples_every_logger_has(paper_config):
-    """An interrupt during a publish event can leave one logger a sample ahead."""
+@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+def test_logged_columns_are_the_named_ports(paper_config, implementation):
+    """The one logger's layout puts each named port's value in its columns."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_fxt.run import _collect
-
-    loop = make_closed_loop(paper_config)
+    loop = make_closed_loop(with_implementation(paper_config, implementation))
     sim = Simulator(loop.diagram)
     loop.set_initial_conditions(sim.get_mutable_context())
     sim.AdvanceTo(0.01)
     ctx = sim.get_context()
-
-    class Behind:  # the same log without its last sample
-        def __init__(self, sink):
-            self.sink = sink
-
-        def FindLog(self, context):  # noqa: N802
-            log = self.sink.FindLog(context)
-            return type("Log", (), {"sample_times": lambda s: log.sample_times()[:-1],
-                                    "data": lambda s: log.data()[:, :-1]})()
-
-    full_t, full = _collect(loop, ctx)
-    loop.loggers["commanded_torque"] = Behind(loop.loggers["commanded_torque"])
-    t, signals = _collect(loop, ctx)
-    assert len(t) == len(full_t) - 1 == 10
-    assert all(len(v) == len(t) for v in signals.values())
-    np.testing.assert_array_equal(signals["q"], full["q"][:-1])
+    log = loop.logger.FindLog(ctx)
+    assert log.sample_times()[-1] == pytest.approx(0.01)
+    for name, rows in loop.layout.items():
+        np.testing.assert_allclose(log.data()[rows, -1], loop.signal(name, ctx),
+                                   rtol=1e-12, atol=1e-12, err_msg=name)

@@ -553,7 +553,7 @@ def test_fused_loop_system_outputs(paper_config, rng):
     from drake_fxt.systems.compiled import FUSED_SIGNALS, StateDivergedError
 
     loop = make_closed_loop(paper_config, log=False)
-    sys = loop.fused
+    sys = loop.systems["closed_loop"]
     assert sys.num_input_ports() == 0
     ctx = sys.CreateDefaultContext()
     P = paper_config.controller.params()
@@ -753,7 +753,7 @@ def test_outputs_follow_time_and_state(paper_config, rng):
     after_x = [p.Eval(ctx).copy() for p in ports]
     for b, a, x in zip(before, after_t, after_x, strict=True):
         assert not np.array_equal(a, b) and not np.array_equal(x, a)
-    fused = make_closed_loop(paper_config, log=False).fused
+    fused = make_closed_loop(paper_config, log=False).systems["closed_loop"]
     ctx = fused.CreateDefaultContext()
     ctx.SetTime(t)
     ctx.SetContinuousState(np.r_[q, qdot, hbar, theta, tau])
@@ -784,12 +784,14 @@ def _set_both(fused, fctx, mbp, mctx, t, q, qdot, hbar, theta, tau):
     """The same time and state in the fused loop's and the compiled loop's contexts."""
     fctx.SetTime(t)
     mctx.SetTime(t)
-    fused.fused.GetMyMutableContextFromRoot(fctx).SetContinuousState(
+    fused.systems["closed_loop"].GetMyMutableContextFromRoot(fctx).SetContinuousState(
         np.r_[q, qdot, hbar, theta, tau])
-    pctx = mbp.plant.GetMyMutableContextFromRoot(mctx)
-    mbp.plant.SetPositions(pctx, q)
-    mbp.plant.SetVelocities(pctx, qdot)
-    mbp.controller.GetMyMutableContextFromRoot(mctx).SetContinuousState(np.r_[hbar, theta, tau])
+    plant = mbp.systems["plant"]
+    pctx = plant.GetMyMutableContextFromRoot(mctx)
+    plant.SetPositions(pctx, q)
+    plant.SetVelocities(pctx, qdot)
+    mbp.systems["controller"].GetMyMutableContextFromRoot(mctx).SetContinuousState(
+        np.r_[hbar, theta, tau])
 
 
 def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, rng):
@@ -805,32 +807,23 @@ def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, 
         def xdot(system, root):  # a subsystem's derivatives, its inputs from the diagram
             return system.EvalTimeDerivatives(system.GetMyContextFromRoot(root)).CopyToVector()
 
-        f_x = xdot(fused.fused, fctx)
-        m_p, m_c = xdot(mbp.plant, mctx), xdot(mbp.controller, mctx)
+        f_x = xdot(fused.systems["closed_loop"], fctx)
+        m_p = xdot(mbp.systems["plant"], mctx)
+        m_c = xdot(mbp.systems["controller"], mctx)
         np.testing.assert_allclose(f_x, np.r_[m_p, m_c], rtol=1e-9, atol=1e-9)
 
 
 def test_fused_named_outputs_are_the_other_implementations_ports(paper_config, rng):
-    """named_outputs(): each name's slice equals the port of that name in the compiled loop."""
+    """named_outputs() and the diagram's named ports equal the compiled loop's, name by name."""
     from drake_fxt.systems.compiled import FUSED_NAMED_OUTPUTS
 
     (fused, fctx), (mbp, mctx) = _fused_and_compiled(paper_config)
-    named = fused.fused.named_outputs()
-    assert tuple(named) == FUSED_NAMED_OUTPUTS
-    ctrl = mbp.controller
-    ports = {"plant_state": mbp.plant.GetOutputPort("state"),
-             "desired_state": mbp.desired.GetOutputPort("desired_state"),
-             "applied_torque": mbp.saturation.get_output_port(),
-             **{k: ctrl.GetOutputPort(k) for k in ("commanded_torque", "sliding_surface",
-                                                   "controller_state")}}
-    parts = {"hbar": slice(0, 2), "theta_hat": slice(2, 3), "tau_hat": slice(3, 4)}
+    assert tuple(fused.systems["closed_loop"].named_outputs()) == FUSED_NAMED_OUTPUTS
+    assert fused.signal_names == mbp.signal_names
     P = paper_config.controller.params()
     for _ in range(10):
         _set_both(fused, fctx, mbp, mctx, *_random_state(P, _traj(paper_config), rng))
-        for name, (port, start, stop) in named.items():
-            got = port.Eval(fused.fused.GetMyContextFromRoot(fctx))[start:stop]
-            src = ports.get(name, ports["controller_state"])
-            want = src.Eval(src.get_system().GetMyContextFromRoot(mctx))[parts.get(name,
-                                                                               slice(None))]
+        for name in fused.signal_names:
+            got, want = fused.signal(name, fctx), mbp.signal(name, mctx)
             assert got.shape == want.shape, name
             _close(got, want)

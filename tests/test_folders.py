@@ -365,15 +365,35 @@ def _three_joint_config(tmp_path, implementation):
     return path
 
 
-def test_a_model_the_loop_cannot_use_is_exit_2(tmp_path, capsys):
+def test_lists_of_the_wrong_length_are_a_config_error_naming_the_model(tmp_path, capsys):
+    # Issue 10: caught when the config loads, against the model's n; no folder is started.
     out = tmp_path / "r"
     rc = main(["simulate", "--config", str(_three_joint_config(tmp_path, "reference")),
                "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert rc == EXIT_USAGE
-    assert "scenario.q0" in err and "Traceback" not in err and len(err.splitlines()) == 1
+    assert "scenario.q0: 3 values, but model two_link_arm.sdf has 2 controlled joints" in err
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_model_the_loop_cannot_use_is_exit_2(tmp_path, capsys, monkeypatch):
+    # A problem only the diagram's build finds (here: raised by the factory) is exit 2
+    # with a failed manifest naming the field.
+    import drake_fxt.outputs as outputs
+    from drake_fxt.config import ConfigError
+
+    def refuse(config, log=True):
+        raise ConfigError("controller.kind: smc_boundary_layer cannot run on this model")
+
+    monkeypatch.setattr(outputs, "make_closed_loop", refuse)
+    out = tmp_path / "r"
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE
+    assert "controller.kind" in err and "Traceback" not in err and len(err.splitlines()) == 1
     man = _manifest(out)
-    assert man["status"] == "failed" and "scenario.q0" in man["reason"]
+    assert man["status"] == "failed" and "controller.kind" in man["reason"]
 
 
 @pytest.fixture

@@ -4,19 +4,23 @@
 # Equation numbers refer to the paper; interpretation choices: docs/paper-notes.md.
 
 scenario:
+  model:                        # the arm (README, "scenario.model"); n = its controlled joints
+    file: package://drake_fxt/two_link_arm.sdf
+    gravity: [0.0, 0.0, -9.8]   # the paper's g (Drake's default, 9.81, without this key)
   t_final: 20.0                 # simulated time (s)
   q0: [1.4, 0.8]                # initial joint angles (rad); q1 from the horizontal
   qdot0: [0.0, 0.0]             # initial joint velocities (rad/s)
   u_max: 50.0                   # saturation bound of (2) (N m): one value, or one per joint
   disturbance_amplitude: 0.3    # tau_d = a sin(t) on every joint (N m)
-  q_desired:                    # q_d = offset + cos_amplitude cos(w t) + sin_amplitude sin(w t)
+  q_desired:                    # q_d = offset + cos_amplitude cos(w t) + sin_amplitude sin(w t),
+                                # or waypoints: {times: [0, ...], positions: [[...], ...]}
     offset: [0.6, 0.3]
     cos_amplitude: [0.5, 0.0]
     sin_amplitude: [0.0, 0.8]
     frequency: [1.0, 1.0]       # w (rad/s)
   plant_mismatch:               # the simulated arm against the model controllers assume
-    link_mass_scale: [1.0, 1.0] # link i's mass (and inertia) scale
-    payload_mass: 0.0           # point mass at the tip of link 2 (kg)
+    link_mass_scale: [1.0, 1.0] # mass (and inertia) scale of each controlled joint's child link
+    payload_mass: 0.0           # point mass at scenario.model.tip_frame (kg): the tip of link 2
 
 controller:
   M0: [2.0, 4.0]                # designed diagonal inertia of (3)
@@ -56,9 +60,10 @@ controller:
   sign_width: 0.0               # 0: exact sign(); > 0: tanh(x / sign_width)
   kind: paper                   # paper | computed_torque | computed_torque_mismatched |
                                 # pd_gravity | smc_boundary_layer | rbf_smc
-  implementation: fused         # paper only (same results to rounding, docs/performance.md):
-                                # fused (whole loop compiled, the shipped 2-link arm in
-                                # closed form; fastest) |
+  implementation: auto          # paper only (same results to rounding, docs/performance.md):
+                                # auto (fused where it applies, else compiled) |
+                                # fused (whole loop compiled, the planar 2-link arm in
+                                # closed form, the sinusoid; fastest) |
                                 # compiled (compiled controller + MultibodyPlant) |
                                 # reference (one NumPy system per equation group)
   ablation:                     # switches of the paper controller (all true: the paper)

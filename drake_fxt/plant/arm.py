@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from importlib import resources
 from pathlib import Path
 
@@ -165,3 +167,137 @@ def lumped_parameters(plant: MultibodyPlant, context, *, check_states: int = 20,
                          f"differ from the closed form by {worst:.3g} (relative) at random "
                          f"states; use controller.implementation: compiled or reference")
     return p, g
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmInfo:
+    """What the config needs to know of a model, without keeping its plant.
+
+    ``closed_form`` says whether the model is the planar 2-link arm of
+    Section 4 (its dynamics match the closed form of
+    :mod:`drake_fxt.math.plant_model`, checked by :func:`lumped_parameters`),
+    which the ``fused`` loop needs; ``closed_form_reason`` says why not.
+    ``paper_arm`` says whether it is the shipped paper arm itself.
+    """
+
+    n: int
+    joint_names: tuple[str, ...]
+    effort_limits: tuple[float, ...]
+    position_lower: tuple[float, ...]
+    position_upper: tuple[float, ...]
+    velocity_upper: tuple[float, ...]
+    label: str
+    file: str
+    sha256: str
+    tip_frame: str
+    closed_form: bool
+    closed_form_reason: str
+    paper_arm: bool
+    resolved: object  # the resolved ModelConfig
+
+
+def _model_key(model) -> tuple:
+    return (model.file, tuple(sorted(model.package_map.items())), model.base_frame,
+            tuple(model.joints), tuple(sorted(model.fixed_joints.items())), model.tip_frame,
+            model.add_actuators, model.collision, tuple(model.gravity))
+
+
+@functools.lru_cache(maxsize=64)
+def _arm_info(key: tuple, base_dir: str) -> ArmInfo:
+    from .model import MODELS_DIR, ModelConfig, load_model
+
+    file, pmap, base_frame, joints, fixed, tip, add_act, collision, gravity = key
+    model = ModelConfig(file=file, package_map=dict(pmap), base_frame=base_frame,
+                        joints=list(joints), fixed_joints=dict(fixed), tip_frame=tip,
+                        add_actuators=add_act, collision=collision, gravity=list(gravity))
+    arm = load_model(model, Path(base_dir))
+    try:
+        lumped_parameters(arm.plant, arm.plant.CreateDefaultContext())
+        closed, why = True, ""
+    except ValueError as e:
+        closed, why = False, str(e)
+    paper = (Path(str(arm.file)).resolve() == (MODELS_DIR / "two_link_arm.sdf").resolve()
+             and not joints and not fixed)
+    resolved = arm.resolved
+    if file.startswith("package://"):  # a package URI resolves wherever the package is
+        resolved = dataclasses.replace(resolved, file=file)
+    return ArmInfo(n=arm.n, joint_names=tuple(arm.joint_names),
+                   effort_limits=tuple(float(x) for x in arm.effort_limits),
+                   position_lower=tuple(float(x) for x in arm.position_lower),
+                   position_upper=tuple(float(x) for x in arm.position_upper),
+                   velocity_upper=tuple(float(x) for x in arm.velocity_upper),
+                   label=Path(str(arm.file)).name, file=str(arm.file), sha256=arm.sha256,
+                   tip_frame=arm.tip_frame, closed_form=closed, closed_form_reason=why,
+                   paper_arm=paper, resolved=resolved)
+
+
+def arm_info(model, base_dir: Path | None = None) -> ArmInfo:
+    """:class:`ArmInfo` of a ``scenario.model`` block, loaded once per process.
+
+    Raises :class:`~drake_fxt.plant.model.ModelError` for a model that does not load.
+    """
+    if model.file.startswith(PYTHON_SCHEME):
+        name = model.file[len(PYTHON_SCHEME):]
+        if name not in _PYTHON_ARMS:
+            from .model import ModelError
+
+            raise ModelError("scenario.model.file", f"{model.file} names a plant built in "
+                             f"Python in another process; it cannot be rebuilt from a file "
+                             f"(build the loop again with add_closed_loop)")
+        return _PYTHON_ARMS[name]
+    return _arm_info(_model_key(model), str(Path.cwd() if base_dir is None else base_dir))
+
+
+#: Arms built in Python, by name: ``scenario.model.file: python://<name>``.
+_PYTHON_ARMS: dict[str, ArmInfo] = {}
+#: The scheme of a model "file" that names a plant built in Python.
+PYTHON_SCHEME = "python://"
+
+
+def register_python_arm(name: str, plant: MultibodyPlant) -> ArmInfo:
+    """Describe a user's finalized plant so that a config can refer to it as ``python://name``.
+
+    Every position must be a controlled revolute joint with one actuator, in
+    joint order (the plant's actuation input is then tau itself).
+    """
+    if not plant.is_finalized():
+        raise ValueError("register_python_arm: finalize the plant first")
+    n = plant.num_actuators()
+    if n == 0 or plant.num_positions() != n or plant.num_velocities() != n:
+        raise ValueError(f"register_python_arm: the plant must have one actuator per joint and "
+                         f"no other degree of freedom; it has {plant.num_positions()} "
+                         f"positions, {plant.num_velocities()} velocities and {n} actuators")
+    joints, limits = [], []
+    for k in range(n):
+        act = plant.get_joint_actuator(plant.GetJointActuatorIndices()[k])
+        joint = act.joint()
+        if joint.type_name() != "revolute" or joint.position_start() != k:
+            raise ValueError(f"register_python_arm: actuator {act.name()} must drive revolute "
+                             f"joint {k} (in position order); it drives {joint.name()} "
+                             f"({joint.type_name()}, position {joint.position_start()})")
+        joints.append(joint.name())
+        limits.append(float(act.effort_limit()))
+    pos_lo = plant.GetPositionLowerLimits()
+    pos_hi = plant.GetPositionUpperLimits()
+    vel_hi = plant.GetVelocityUpperLimits()
+    try:
+        lumped_parameters(plant, plant.CreateDefaultContext())
+        closed, why = True, ""
+    except ValueError as e:
+        closed, why = False, str(e)
+    from .model import ModelConfig
+
+    info = ArmInfo(n=n, joint_names=tuple(joints), effort_limits=tuple(limits),
+                   position_lower=tuple(map(float, pos_lo)),
+                   position_upper=tuple(map(float, pos_hi)),
+                   velocity_upper=tuple(map(float, vel_hi)), label=f"{PYTHON_SCHEME}{name}",
+                   file=f"{PYTHON_SCHEME}{name}", sha256="", tip_frame="",
+                   closed_form=closed, closed_form_reason=why, paper_arm=False,
+                   resolved=ModelConfig(file=f"{PYTHON_SCHEME}{name}", gravity=[]))
+    _PYTHON_ARMS[name] = info
+    return info
+
+
+def register_arm_info(info: ArmInfo) -> None:
+    """Register an :class:`ArmInfo` read back from a run folder (a plant built in Python)."""
+    _PYTHON_ARMS[info.file[len(PYTHON_SCHEME):]] = info
