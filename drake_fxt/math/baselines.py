@@ -148,7 +148,9 @@ def rbf_smc_feature_count(n: int, num_centres: int) -> int:
 def rbf_smc_torque(s: ArrayLike, basis: list[Array], W: Array, Kv: ArrayLike) -> Array:
     """``tau_i = W_i^T phi_i(Z) - Kv_i s_i`` with joint i's basis ``basis[i]``."""
     s = np.asarray(s, float)
-    return np.array([W[:, i] @ basis[i] for i in range(len(basis))]) - np.asarray(Kv, float) * s
+    # einsum, not W[:, i] @ basis[i]: a BLAS dot of 5^6 terms was ~7x slower with two
+    # threads on a loaded 2-core machine (measured)
+    return np.einsum("pi,ip->i", W, np.asarray(basis)) - np.asarray(Kv, float) * s
 
 
 def rbf_smc_weights_dot(s: ArrayLike, basis: list[Array], W: Array, Gamma: float,

@@ -82,6 +82,13 @@ class ModelDynamics:
     def _q(self, q: ArrayLike) -> None:
         self.plant.SetPositions(self._ctx, np.asarray(q, float))
 
+    def _bias_at_set_q(self, v: Array) -> Array:
+        self.plant.SetVelocities(self._ctx, v)
+        return self.plant.CalcBiasTerm(self._ctx)
+
+    def _coriolis_at_set_q(self, v: Array, w: Array) -> Array:
+        return 0.25 * (self._bias_at_set_q(v + w) - self._bias_at_set_q(v - w))
+
     def mass_matrix(self, q: ArrayLike) -> Array:
         """M(q) of eq. (1), shape (n, n)."""
         self._q(q)
@@ -95,8 +102,7 @@ class ModelDynamics:
     def bias(self, q: ArrayLike, v: ArrayLike) -> Array:
         """Drake's bias term ``b(q, v) = C(q, v) v`` (Coriolis, centrifugal, gyroscopic)."""
         self._q(q)
-        self.plant.SetVelocities(self._ctx, np.asarray(v, float))
-        return self.plant.CalcBiasTerm(self._ctx)
+        return self._bias_at_set_q(np.asarray(v, float))
 
     def coriolis_times(self, q: ArrayLike, v: ArrayLike, w: ArrayLike) -> Array:
         r"""``C(q, v) w`` with the Christoffel-form C of eq. (1), for any vector w.
@@ -129,13 +135,16 @@ class ModelDynamics:
         acceleration with no applied force, so gravity, joint damping and other
         force elements are not in it.
         """
-        v, w = np.asarray(v, float), np.asarray(w, float)
-        return 0.25 * (self.bias(q, v + w) - self.bias(q, v - w))
+        self._q(q)
+        return self._coriolis_at_set_q(np.asarray(v, float), np.asarray(w, float))
 
     def __call__(self, q: ArrayLike, qdot: ArrayLike,
                  w: ArrayLike) -> tuple[Array, Array, Array]:
-        """``(M(q), C(q, qdot) w, G(q))``."""
-        return self.mass_matrix(q), self.coriolis_times(q, qdot, w), self.gravity(q)
+        """``(M(q), C(q, qdot) w, G(q))``, setting q once."""
+        self._q(q)
+        M = self.plant.CalcMassMatrix(self._ctx)
+        G = -self.plant.CalcGravityGeneralizedForces(self._ctx)
+        return M, self._coriolis_at_set_q(np.asarray(qdot, float), np.asarray(w, float)), G
 
 
 def model_dynamics(plant: MultibodyPlant, context: Context | None = None) -> ModelDynamics:
