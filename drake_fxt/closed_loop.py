@@ -62,8 +62,8 @@ from .compiled import pack_plant
 from .config import Config, ConfigError, choose_implementation
 from .math import disturbance as disturbance_rule
 from .math.control import ControlParams
-from .math.plant_model import PAPER_P
 from .plant.arm import apply_mismatch, lumped_parameters, simulated_arm
+from .plant.dynamics import model_plant
 from .plant.model import load_model
 from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
 from .systems.compiled import CompiledClosedLoop, CompiledFixedTimeController
@@ -176,8 +176,7 @@ def _model_plant(config: Config, mass_scale: float) -> tuple[MultibodyPlant, Con
     if config.scenario.model.file.startswith("python://"):
         raise ConfigError(f"controller.kind: {config.controller.kind} needs a model of the arm "
                           f"built from scenario.model; a plant built in Python has none")
-    arm, ctx = simulated_arm(config.scenario.model, [mass_scale], 0.0)
-    return arm.plant, ctx
+    return model_plant(config, mass_scale)
 
 
 def _paper(builder: DiagramBuilder, config: Config, impl: str, state: OutputPort,
@@ -305,10 +304,8 @@ def _error_feedback(make_system):
 
 def _smc(config: Config) -> SlidingModeController:
     b = config.controller.smc_boundary_layer
-    if not config.arm.closed_form:
-        raise ConfigError(f"controller.kind: smc_boundary_layer uses the closed-form 2-link "
-                          f"model; model {config.arm.label} is not that arm")
-    return SlidingModeController(b.Lambda, b.K, b.KD, b.boundary_layer, PAPER_P)
+    return SlidingModeController(b.Lambda, b.K, b.KD, b.boundary_layer,
+                                 *_model_plant(config, 1.0))
 
 
 def _rbf(config: Config) -> RbfSmcController:

@@ -554,7 +554,13 @@ def _resolve_model(cfg: "Config", base_dir: Path) -> None:
     except ModelError as e:
         raise ConfigError(str(e)) from None
     except RuntimeError as e:  # Drake refused the environment (e.g. DRAKE_ALLOW_NETWORK)
-        raise ConfigError(f"scenario.model: Drake could not load the model: {e}") from None
+        import os
+
+        hint = ""
+        if os.environ.get("DRAKE_ALLOW_NETWORK") is not None:
+            hint = (f" (DRAKE_ALLOW_NETWORK={os.environ['DRAKE_ALLOW_NETWORK']!r} stops "
+                    f"Drake's Parser; unset it)")
+        raise ConfigError(f"scenario.model: Drake could not load the model: {e}{hint}") from None
     cfg.scenario.model = dc.replace(info.resolved)
 
 
@@ -705,6 +711,25 @@ def _vector(cfg_section: object, section: str, name: str, n: int, *, positive: b
     return val
 
 
+def _values(cfg_section: object, section: str, name: str, *, positive: bool = True) -> None:
+    """The values of a list whose length does not matter here (its controller does not run)."""
+    val = np.asarray(getattr(cfg_section, name), float)
+    field = f"{section}.{name}"
+    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {val.tolist()}")
+    if positive:
+        _require(bool(np.all(val > 0)), field, f"every value must be > 0, got {val.tolist()}")
+
+
+def _gains(cfg_section: object, section: str, names: tuple[str, ...], n: int, label: str,
+           active: bool) -> None:
+    """Per-joint gains: n positive values where they are used, positive values anyway."""
+    for name in names:
+        if active:
+            _vector(cfg_section, section, name, n, model=label)
+        else:
+            _values(cfg_section, section, name)
+
+
 def desired_at_zero(cfg: "Config") -> np.ndarray:
     """q_d(0) of the configured trajectory (the sinusoid or the first waypoint)."""
     qd = cfg.scenario.q_desired
@@ -767,10 +792,9 @@ def validate(cfg: Config) -> None:
     else:
         for name in ("offset", "cos_amplitude", "sin_amplitude", "frequency"):
             _vector(sc.q_desired, "scenario.q_desired", name, n, positive=False, model=label)
-    paper_gains = ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "eta")
-    for name in (*(paper_gains if c.kind == "paper" else ()),
-                 "k1", "k2", "sigma0", "sigma_inf", "varpi"):
-        _vector(c, "controller", name, n, model=label)
+    _gains(c, "controller", ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "eta"), n,
+           label, c.kind == "paper")
+    _gains(c, "controller", ("k1", "k2", "sigma0", "sigma_inf", "varpi"), n, label, True)
     _require(bool(np.all(np.asarray(c.sigma0) > np.asarray(c.sigma_inf))), "controller.sigma0",
              f"must exceed sigma_inf elementwise (17), got {c.sigma0} vs {c.sigma_inf}")
     centres = np.asarray(c.rbf_centers, float)
@@ -801,20 +825,14 @@ def validate(cfg: Config) -> None:
     # validates each variant), so an unused block never forces a length.
     for block in ("computed_torque", "computed_torque_mismatched"):
         b = getattr(c, block)
-        if c.kind == block:
-            for name in ("kp", "kd"):
-                _vector(b, f"controller.{block}", name, n, model=label)
+        _gains(b, f"controller.{block}", ("kp", "kd"), n, label, c.kind == block)
         _number(b.model_mass_scale, f"controller.{block}.model_mass_scale")
-    if c.kind == "pd_gravity":
-        for name in ("kp", "kd"):
-            _vector(c.pd_gravity, "controller.pd_gravity", name, n, model=label)
-    if c.kind == "smc_boundary_layer":
-        for name in ("Lambda", "K", "KD"):
-            _vector(c.smc_boundary_layer, "controller.smc_boundary_layer", name, n, model=label)
+    _gains(c.pd_gravity, "controller.pd_gravity", ("kp", "kd"), n, label,
+           c.kind == "pd_gravity")
+    _gains(c.smc_boundary_layer, "controller.smc_boundary_layer", ("Lambda", "K", "KD"), n,
+           label, c.kind == "smc_boundary_layer")
     _number(c.smc_boundary_layer.boundary_layer, "controller.smc_boundary_layer.boundary_layer")
-    if c.kind == "rbf_smc":
-        for name in ("Lambda", "Kv"):
-            _vector(c.rbf_smc, "controller.rbf_smc", name, n, model=label)
+    _gains(c.rbf_smc, "controller.rbf_smc", ("Lambda", "Kv"), n, label, c.kind == "rbf_smc")
     for name in ("Gamma", "kappa"):
         _number(getattr(c.rbf_smc, name), f"controller.rbf_smc.{name}")
     _number(o.log_period, "output.log_period")

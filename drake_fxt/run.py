@@ -6,7 +6,8 @@ is logged: where the loop says it needs one (``ClosedLoop.needs_monitor``: the
 NumPy systems and the baselines) a per-step monitor stops it cleanly; the
 compiled systems raise from inside (the envelope at any evaluation, a bad state
 at every accepted step or logged sample) and :func:`simulate` catches it.
-Another exception from the integrator ends it as ``failed``.  Either way the samples logged so far are kept.
+Another exception from the integrator ends it as ``failed``.  Either way the
+samples logged so far are kept.
 """
 
 from __future__ import annotations

@@ -414,7 +414,8 @@ def test_ablated_reference_diagram_drops_its_systems(short_cfg):
     cfg.controller.implementation = "reference"
     loop = make_closed_loop(cfg)
     names = {s.get_name() for s in loop.diagram.GetSystems()}
-    assert "auxiliary_system" not in names and "hbar_zero" in names and loop.auxiliary is None
+    assert "auxiliary_system" not in names and "hbar_zero" in names
+    assert "auxiliary_system" not in loop.systems and "hbar" not in loop.layout
 
 
 def _v_from_the_math(res, rows, *, hbar=None, theta_hat=None, tau_hat=None):
@@ -483,9 +484,10 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
     loop = make_closed_loop(with_mismatch(variant(short_cfg, "computed_torque")))
     ctx = loop.diagram.CreateDefaultContext()
     loop.set_initial_conditions(ctx)
-    pctx = loop.plant.GetMyContextFromRoot(ctx)
-    loop.plant.SetPositions(loop.plant.GetMyMutableContextFromRoot(ctx), [0.0, 0.0])
-    g_true = -loop.plant.CalcGravityGeneralizedForces(pctx)
+    plant = loop.systems["plant"]
+    pctx = plant.GetMyContextFromRoot(ctx)
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), [0.0, 0.0])
+    g_true = -plant.CalcGravityGeneralizedForces(pctx)
     g_model = gravity_vector([0.0, 0.0])
     from drake_fxt.compare import MISMATCH
 
@@ -494,7 +496,7 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
     assert g_true[1] == pytest.approx(scale * g_model[1] + payload * 9.8 * 1.0)
     assert scale != 1.0 and payload > 0
     # the controller's model is still the nominal arm
-    model = loop.parts["model"]
+    model = loop.systems["model"]
     mctx = model.CreateDefaultContext()
     np.testing.assert_allclose(-model.CalcGravityGeneralizedForces(mctx), g_model)
 

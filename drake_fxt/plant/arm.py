@@ -245,7 +245,12 @@ def arm_info(model, base_dir: Path | None = None) -> ArmInfo:
                              f"Python in another process; it cannot be rebuilt from a file "
                              f"(build the loop again with add_closed_loop)")
         return _PYTHON_ARMS[name]
-    return _arm_info(_model_key(model), str(Path.cwd() if base_dir is None else base_dir))
+    base = Path.cwd() if base_dir is None else Path(base_dir)
+    relative = not (model.file.startswith("package://") or Path(model.file).is_absolute()) or any(
+        not Path(v).is_absolute() and (base / v).is_dir() for v in model.package_map.values())
+    # A resolved block (absolute paths, as a loaded config holds) is the same model from
+    # any folder: load it once.
+    return _arm_info(_model_key(model), str(base) if relative else "")
 
 
 #: Arms built in Python, by name: ``scenario.model.file: python://<name>``.
