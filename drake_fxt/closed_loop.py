@@ -582,6 +582,14 @@ def add_closed_loop(builder: DiagramBuilder, plant: MultibodyPlant, config: Conf
     if not config.scenario.model.file.startswith("python://"):
         raise ConfigError("scenario.model.file: add_closed_loop needs the config of a plant "
                           "built in Python; make it with drake_fxt.config.config_for_plant")
+    clamped = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()
+               if np.isfinite(plant.get_joint_actuator(i).effort_limit())]
+    if clamped:
+        raise ConfigError(
+            f"plant: actuator(s) {', '.join(clamped)} have a finite effort limit, at which a "
+            f"continuous MultibodyPlant clamps the torque silently, under the Saturation "
+            f"block; before plant.Finalize(), set_effort_limit(math.inf) on each, and give "
+            f"the limits as scenario.u_max")
     impl, reason = _implementation(config)
     if impl == "fused":
         impl, reason = "compiled", ("a plant built in Python: compiled (the fused loop "

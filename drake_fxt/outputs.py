@@ -115,14 +115,29 @@ def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = No
     return metrics, warnings
 
 
-def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
+def model_entry(config: Config) -> dict[str, Any]:
+    """The manifest's ``model``: the arm that ran, its SHA-256, whether a folder can rebuild it.
+
+    A plant built in Python (``python://<name>``) cannot be rebuilt from the
+    run folder; its n, joint names and effort limits are kept so that the
+    folder still loads (:func:`read_run`).
+    """
+    info = config.arm
+    return {"file": config.scenario.model.file, "resolved_file": info.file,
+            "sha256": info.sha256, "n": info.n, "joint_names": list(info.joint_names),
+            "effort_limits": list(info.effort_limits), "tip_frame": info.tip_frame,
+            "rebuildable": not config.scenario.model.file.startswith("python://")}
+
+
+def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool = False,
                   force: bool = False) -> tuple[RunResult, dict[str, Any] | None]:
     """Simulate ``config`` and write the whole run folder ``out_dir``.
 
     Parameters
     ----------
-    config : Config
-        A validated configuration.
+    config : Config or ClosedLoop
+        A validated configuration, or a loop already built for one (e.g. by
+        :func:`drake_fxt.closed_loop.add_closed_loop` around your own plant).
     out_dir : Path
         The run folder, under the folder rule of :func:`drake_fxt.io.prepare_folder`.
     progress : bool
@@ -144,16 +159,20 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
         If the closed loop cannot be built; the manifest then says ``failed``
         with the reason.
     """
+    loop = config if isinstance(config, ClosedLoop) else None
+    config = loop.config if loop is not None else config
     kept = kept_files_warning(out_dir) if force else []
     out_dir = prepare_folder(out_dir, force=force)
     config_text = dump_config(config)
     write_text(out_dir / "config.yaml", config_text)
     files = ["config.yaml"]
+    model = {"model": model_entry(config)}
     write_manifest(out_dir, status="incomplete", reason="started; the run has not finished",
-                   config_text=config_text, files=files)
+                   config_text=config_text, files=files, extra=model)
     workers = None
     try:
-        loop = build_closed_loop(config)
+        if loop is None:
+            loop = build_closed_loop(config)
         # Forked now, they load matplotlib while the run uses another core (figures.py).
         workers = FigureWorkers.start(config)
         res = simulate(config, progress=progress, loop=loop)
@@ -164,11 +183,15 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
         raise
     except BuildError as e:
         write_manifest(out_dir, status="failed", reason=str(e), config_text=config_text,
-                       files=files)
+                       files=files, extra=model)
         raise
+    except ConfigError as e:  # found when the run starts (q0 against the connected q_d)
+        write_manifest(out_dir, status="failed", reason=str(e), config_text=config_text,
+                       files=files, extra=model)
+        raise BuildError(str(e), internal=False) from e
     except BaseException as e:  # keep the folder honest on any crash, then re-raise
         write_manifest(out_dir, status="failed", reason=f"{type(e).__name__}: {e}",
-                       config_text=config_text, files=files)
+                       config_text=config_text, files=files, extra=model)
         raise
     finally:
         if workers is not None and sys.exc_info()[0] is not None:
@@ -182,8 +205,35 @@ def run_and_write(config: Config, out_dir: Path, *, progress: bool = False,
     warnings = kept + warnings
     write_manifest(out_dir, status=res.status, reason=res.reason, config_text=config_text,
                    files=files, extra={"t_end": res.t_end, "t_final": config.scenario.t_final,
-                                       "wall_time_s": res.wall_time, "warnings": warnings})
+                                       "wall_time_s": res.wall_time, "warnings": warnings,
+                                       "implementation": loop.implementation,
+                                       "implementation_reason": loop.implementation_reason,
+                                       **model})
     return res, metrics
+
+
+def _register_python_model(manifest: dict[str, Any]) -> None:
+    """Make a run's plant built in Python known by name again, from its manifest, so it loads.
+
+    Only its n, joint names and effort limits come back: the plant itself
+    cannot be rebuilt (commands that need it say so).
+    """
+    m = manifest.get("model")
+    if not m or m.get("rebuildable", True):
+        return
+    from .plant.arm import ArmInfo, register_arm_info
+    from .plant.model import ModelConfig
+
+    n = int(m["n"])
+    inf = (float("inf"),) * n
+    register_arm_info(ArmInfo(
+        n=n, joint_names=tuple(m["joint_names"]),
+        effort_limits=tuple(float("inf") if x is None else float(x)
+                            for x in m["effort_limits"]),
+        position_lower=tuple(-x for x in inf), position_upper=inf, velocity_upper=inf,
+        label=m["file"], file=m["file"], sha256="", tip_frame=m.get("tip_frame", ""),
+        closed_form=False, closed_form_reason="a plant built in Python", paper_arm=False,
+        resolved=ModelConfig(file=m["file"], gravity=[])))
 
 
 def read_run(run_dir: Path) -> RunResult:
@@ -198,8 +248,9 @@ def read_run(run_dir: Path) -> RunResult:
     for f in ("trajectory.npz", "config.yaml", "manifest.json"):
         if not (run_dir / f).exists():
             raise FileNotFoundError(f"{run_dir}: no {f}; is this a 'drake-fxt simulate' folder?")
-    cfg = load_config(run_dir / "config.yaml")
     man = json.loads((run_dir / "manifest.json").read_text())
+    _register_python_model(man)
+    cfg = load_config(run_dir / "config.yaml")
     with np.load(run_dir / "trajectory.npz") as d:
         arrays = {k: d[k] for k in d.files}
     t, arrays, t_start, start = split_arrays(arrays)
