@@ -175,8 +175,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fps", metavar="N", type=float, default=None,
                    help="frames per second of the animation (default: 30)")
 
-    sub.add_parser("config", help="print the default (paper) config as YAML",
-                   description="Print the shipped paper config, to copy and edit.")
+    cf = sub.add_parser("config", help="print a shipped config (default: paper) as YAML",
+                        description="Print a shipped config, to copy and edit; --list names "
+                                    "them.")
+    cf.add_argument("name", nargs="?", default=None,
+                    help="a shipped config's name (default: paper)")
+    cf.add_argument("--list", action="store_true", help="list the shipped configs")
 
     d = sub.add_parser("diagram", help="export the closed-loop diagram (.dot and .svg)",
                        description="Write <name>.dot and <name>.svg of the closed-loop "
@@ -418,6 +422,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     default = RUNS / (f"compare-{config_name(args.config)}"
                       + ("-mismatch" if args.mismatch else ""))
     title = f"Comparison: {tag} ({'mismatched' if args.mismatch else 'nominal'} plant)"
+    if args.mismatch:
+        from .compare import mismatch_text
+
+        title += f"; mismatch: {mismatch_text(cfg)}"
     try:
         out = _target(args.out, default)
     except OSError as e:
@@ -448,8 +456,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    """``drake-fxt config``: the shipped YAML file as it is (no config module, no pydrake)."""
-    sys.stdout.write(paper_config_path().read_text(encoding="utf-8"))
+    """``drake-fxt config``: a shipped YAML file as it is (no config module, no pydrake)."""
+    from .names import configs_dir, shipped_configs
+
+    if args.list:
+        for name in shipped_configs():
+            first = (configs_dir() / f"{name}.yaml").read_text(encoding="utf-8").splitlines()
+            about = first[0].lstrip("# ").strip() if first else ""
+            print(f"{name:16s} {about}")
+        return EXIT_OK
+    if args.name is None:
+        sys.stdout.write(paper_config_path().read_text(encoding="utf-8"))
+        return EXIT_OK
+    if args.name not in shipped_configs():
+        return _error(f"config: no shipped config {args.name!r}; shipped configs: "
+                      f"{', '.join(shipped_configs())}")
+    sys.stdout.write((configs_dir() / f"{args.name}.yaml").read_text(encoding="utf-8"))
     return EXIT_OK
 
 

@@ -59,7 +59,7 @@ from pydrake.systems.primitives import (
 )
 
 from .compiled import pack_plant
-from .config import Config, ConfigError, choose_implementation
+from .config import Config, ConfigError, choose_implementation, validate
 from .math import disturbance as disturbance_rule
 from .math.control import ControlParams
 from .plant.arm import apply_mismatch, lumped_parameters, simulated_arm
@@ -521,6 +521,7 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
     ConfigError
         The controller cannot run on this model.
     """
+    validate(config)  # a config changed in Python (compare's variants) is checked again
     impl, reason = _implementation(config)
     if impl == "fused":
         return _make_fused(config, reason, log)
@@ -582,6 +583,7 @@ def add_closed_loop(builder: DiagramBuilder, plant: MultibodyPlant, config: Conf
     if not config.scenario.model.file.startswith("python://"):
         raise ConfigError("scenario.model.file: add_closed_loop needs the config of a plant "
                           "built in Python; make it with drake_fxt.config.config_for_plant")
+    validate(config)
     clamped = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()
                if np.isfinite(plant.get_joint_actuator(i).effort_limit())]
     if clamped:

@@ -48,7 +48,16 @@ from .run import RunResult
 # ``--controllers`` accepts) live in drake_fxt.names, read by the CLI's parser.
 
 #: The plant mismatch of ``--mismatch``: heavier links and a payload at the tip.
-MISMATCH = {"link_mass_scale": [1.1, 1.1], "payload_mass": 0.1}
+MISMATCH = {"link_mass_scale": 1.1, "payload_mass": 0.1}
+
+
+def mismatch_text(config: Config) -> str:
+    """What ``--mismatch`` simulates on ``config``'s model, in words."""
+    info = config.arm
+    return (f"the child link of each of the {info.n} controlled joints "
+            f"({', '.join(info.joint_names)}) x{MISMATCH['link_mass_scale']:g} in mass and "
+            f"inertia, and a {MISMATCH['payload_mass']:g} kg point mass at tip frame "
+            f"'{info.tip_frame}' of {info.label}; the controllers keep the nominal model")
 
 
 def variant(config: Config, name: str) -> Config:
@@ -71,8 +80,15 @@ def variant(config: Config, name: str) -> Config:
 
 
 def with_mismatch(config: Config) -> Config:
-    """``config`` with the plant of :data:`MISMATCH`."""
-    pm = dataclasses.replace(config.scenario.plant_mismatch, **MISMATCH)
+    """``config`` with the plant of :data:`MISMATCH`, on any model.
+
+    The child link of every controlled joint is 1.1 times heavier (its inertia
+    scaled with it) and a 0.1 kg point mass sits at ``scenario.model.tip_frame``
+    (:func:`mismatch_text` says so in words); the controllers keep the nominal model.
+    """
+    pm = dataclasses.replace(config.scenario.plant_mismatch,
+                             link_mass_scale=[MISMATCH["link_mass_scale"]] * config.n,
+                             payload_mass=MISMATCH["payload_mass"])
     return dataclasses.replace(config,
                                scenario=dataclasses.replace(config.scenario, plant_mismatch=pm))
 
