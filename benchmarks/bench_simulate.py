@@ -22,13 +22,30 @@ factor (simulated s per wall s).
 
     python benchmarks/bench_simulate.py [--t-final 20] [--repeats 3] [--skip-slow]
         [--scipy-rtol 1e-4] [--json docs/bench_simulate.json] [--markdown FILE]
+        [--before DIR] [--only-versions]
+
+``--before DIR`` adds, in the same invocation, the default paper run of an
+earlier checkout (its C extension built in place) against this one, each run
+as a fresh ``python -c`` process with ``PYTHONPATH`` set, alternating run by
+run (medians of ``--repeats``), and rows per joint count: wall time,
+derivative evaluations and microseconds per evaluation of the paper
+controller at n = 2 (fused and compiled) and n = 3 (the shipped 3-link
+config), beside the floor of a bare MultibodyPlant of the same model fed by
+a ``ConstantVectorSource`` with the same integrator.  ``--only-versions``
+skips the big table.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import os
 import platform
+import statistics
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 from _common import median_runs, median_scipy, paper, run_once, scheme_config, write_rows
@@ -107,6 +124,105 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+_RUN = """
+import json, sys, time
+from drake_fxt.config import load_config
+from drake_fxt.run import simulate
+cfg = load_config(sys.argv[1] if sys.argv[1] != "-" else None)
+if sys.argv[2] != "-":
+    cfg.controller.implementation = sys.argv[2]
+if sys.argv[3] != "-":
+    cfg.scenario.t_final = float(sys.argv[3])
+r = simulate(cfg)
+print(json.dumps(dict(wall=r.wall_time, evals=r.stats.get("num_derivative_evaluations"),
+                      status=r.status, t_end=r.t_end, n=cfg.n)))
+"""
+
+_FLOOR = """
+import json, sys, time
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+from drake_fxt.config import load_config
+from drake_fxt.plant.model import load_model
+from pathlib import Path
+cfg = load_config(sys.argv[1])
+b = DiagramBuilder()
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+plant, _ = AddMultibodyPlantSceneGraph(b, 0.0)
+arm = load_model(cfg.scenario.model, Path.cwd(), plant)
+src = b.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuators())))
+b.Connect(src.get_output_port(), plant.get_actuation_input_port())
+d = b.Build()
+sim = Simulator(d)
+ApplySimulatorConfig(cfg.simulator, sim)
+ctx = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
+q = plant.GetPositions(ctx); q[list(arm.position_indices)] = cfg.scenario.q0
+plant.SetPositions(ctx, q)
+sim.Initialize()
+t0 = time.perf_counter(); sim.AdvanceTo(float(sys.argv[2])); wall = time.perf_counter() - t0
+ev = sim.get_integrator().get_num_derivative_evaluations()
+print(json.dumps(dict(wall=wall, evals=ev, n=arm.n)))
+"""
+
+
+def _python(code: str, args: list[str], path: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(path))
+    r = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
+                       text=True, check=False)
+    if r.returncode != 0:
+        raise SystemExit(f"benchmark run failed ({path}): {r.stderr[-2000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def versions(before: str | None, repeats: int, t_final: float) -> tuple[list[dict], str]:
+    """The before/after default run and the per-n rows (see the module docstring)."""
+    here = Path(__file__).resolve().parents[1]
+    cases = [("paper default", "-", "-", str(t_final))]
+    rows = []
+    walls: dict[str, list[dict]] = {}
+    trees = [("this commit", here)] + ([("before", Path(before).resolve())] if before else [])
+    for _ in range(repeats):
+        for tag, tree in trees:
+            walls.setdefault(tag, []).append(_python(_RUN, list(cases[0][1:]), tree))
+    for tag, runs in walls.items():
+        med = statistics.median(r["wall"] for r in runs)
+        rows.append(dict(label=f"{tag}: paper default, 20 s", wall_median=med,
+                         walls=[r["wall"] for r in runs], evals=runs[0]["evals"],
+                         us_per_eval=1e6 * med / runs[0]["evals"]))
+    per_n = [("n = 2, fused (paper)", "-", "fused", "5.0", None),
+             ("n = 2, compiled (paper)", "-", "compiled", "5.0", None)]
+    three = here / "drake_fxt" / "configs" / "three_link.yaml"
+    if three.exists():
+        per_n.append(("n = 3, compiled (three_link)", str(three), "-", "2.0", str(three)))
+    for label, cfg, impl, tf, floor_cfg in per_n:
+        runs = [_python(_RUN, [cfg, impl, tf], here) for _ in range(repeats)]
+        med = statistics.median(r["wall"] for r in runs)
+        fl_cfg = floor_cfg or str(here / "drake_fxt" / "configs" / "paper.yaml")
+        floors = [_python(_FLOOR, [fl_cfg, tf], here) for _ in range(repeats)]
+        fmed = statistics.median(f["wall"] for f in floors)
+        rows.append(dict(label=label, t_final=float(tf), wall_median=med,
+                         evals=runs[0]["evals"], us_per_eval=1e6 * med / runs[0]["evals"],
+                         status=runs[0]["status"],
+                         floor_us_per_eval=1e6 * fmed / floors[0]["evals"],
+                         floor_evals=floors[0]["evals"]))
+    lines = [f"load average {os.getloadavg()[0]:.2f}", "",
+             "| run | simulated (s) | wall median (s) | derivative evals | µs per eval "
+             "| bare MultibodyPlant floor (µs per eval) |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r.get('t_final', t_final):g} | {r['wall_median']:.3f} "
+                     f"| {r['evals']} | {r['us_per_eval']:.1f} | "
+                     f"{r['floor_us_per_eval']:.1f} |" if "floor_us_per_eval" in r else
+                     f"| {r['label']} | {t_final:g} | {r['wall_median']:.3f} | {r['evals']} "
+                     f"| {r['us_per_eval']:.1f} | |")
+    if before:
+        ratio = rows[0]["wall_median"] / rows[1]["wall_median"]
+        lines += ["", f"this commit / before, default run: {ratio:.3f}x (medians of {repeats}, "
+                      f"alternating)"]
+    return rows, "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-final", type=float, default=20.0)
@@ -116,7 +232,19 @@ def main() -> None:
     ap.add_argument("--scipy-rtol", type=float, default=1e-4)
     ap.add_argument("--json", default=None, help="also write the rows to this JSON file")
     ap.add_argument("--markdown", default=None, help="also write the table to this file")
+    ap.add_argument("--before", default=None, metavar="DIR",
+                    help="an earlier checkout to time beside this one (module docstring)")
+    ap.add_argument("--only-versions", action="store_true",
+                    help="only the before/after and per-n rows")
+    ap.add_argument("--versions-json", default=None, help="write those rows to this file")
     args = ap.parse_args()
+    if args.before or args.only_versions:
+        vrows, vtable = versions(args.before, args.repeats, args.t_final)
+        print(vtable)
+        if args.versions_json:
+            Path(args.versions_json).write_text(json.dumps(vrows, indent=2) + "\n")
+        if args.only_versions:
+            return
     if args.repeats < 1:
         ap.error(f"--repeats must be at least 1, got {args.repeats}")
     if args.t_final <= 5.0:

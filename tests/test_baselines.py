@@ -491,7 +491,7 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
     g_model = gravity_vector([0.0, 0.0])
     from drake_fxt.compare import MISMATCH
 
-    scale, payload = MISMATCH["link_mass_scale"][1], MISMATCH["payload_mass"]
+    scale, payload = MISMATCH["link_mass_scale"], MISMATCH["payload_mass"]
     # link 2 horizontal: its gravity torque scales, the payload adds m g (1 m lever)
     assert g_true[1] == pytest.approx(scale * g_model[1] + payload * 9.8 * 1.0)
     assert scale != 1.0 and payload > 0
