@@ -164,11 +164,8 @@ class Motion:
 
 
 def _model_of(config: Config) -> ModelConfig:
-    """The model of a run's config: ``scenario.model`` where the config has it, else the paper's."""
-    from .plant.model import paper_model
-
-    model = getattr(config.scenario, "model", None)
-    return paper_model() if model is None else model
+    """The model of a run's config (``scenario.model``, resolved when the config loaded)."""
+    return config.scenario.model
 
 
 # --- Meshcat ------------------------------------------------------------------------
@@ -691,6 +688,11 @@ def _display_scene(config: Config, run_dir: Path):
     from .plant.model import ModelError, load_model
 
     model = _model_of(config)
+    if model.file.startswith("python://"):
+        raise ReplayError(
+            f"{run_dir}: the run's plant was built in Python ({model.file}); the command line "
+            f"cannot rebuild it: call drake_fxt.replay.write_replay(run_dir, diagram=..., "
+            f"plant=...) with your diagram and plant")
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
     try:

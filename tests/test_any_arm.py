@@ -164,3 +164,21 @@ def test_mismatch_on_any_model_is_stated(three):
     assert m.scenario.plant_mismatch.link_mass_scale == [1.1] * 3
     text = mismatch_text(three)
     assert "3 controlled joints" in text and "'tip'" in text and "three_link_arm.urdf" in text
+
+
+def test_sweep_feasibility_uses_the_models_gravity():
+    # 3-link arm held horizontal (q_d = 0): g (m1 l1/2 + m2 (l1 + l2/2) + m3 (l1 + l2 + l3/2))
+    # and so on, with the URDF's masses 3, 2, 1 kg and lengths 0.6, 0.5, 0.4 m, g = 9.81.
+    from drake_fxt.sweep.feasibility import gravity_margin
+
+    import yaml
+
+    base = yaml.safe_load(THREE)
+    base["scenario"].update(q0=0.0, q_desired={"offset": 0.0, "cos_amplitude": 0.0,
+                                               "sin_amplitude": 0.0, "frequency": 1.0})
+    cfg = config_from_yaml_text(yaml.safe_dump(base))
+    g = 9.81
+    hand = g * np.array([3 * 0.3 + 2 * 0.85 + 1 * 1.3, 2 * 0.25 + 1 * 0.7, 1 * 0.2])
+    m = gravity_margin(cfg)
+    np.testing.assert_allclose(m.peak_gravity, hand, rtol=1e-9)
+    np.testing.assert_allclose(m.per_joint, [80.0, 40.0, 15.0] - hand, rtol=1e-9)

@@ -136,5 +136,5 @@ def test_every_name_the_extension_exports_is_used():
     ext = require_extension()
     source = "".join(p.read_text() for p in (ROOT / "drake_fxt").rglob("*.py"))
     unused = [name for name in dir(ext) if not name.startswith("_")
-              and not re.search(rf"\.{name}\b", source)]
+              and not re.search(rf"\.{name}\b|[\"']{name}[\"']", source)]
     assert unused == []

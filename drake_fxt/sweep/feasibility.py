@@ -46,14 +46,6 @@ class GravityMargin:
     peak_time: np.ndarray
 
 
-@functools.cache
-def _plant():
-    """The simulated arm's plant, parsed once (each :func:`gravity_margin` makes a context)."""
-    from ..plant.arm import make_arm_plant
-
-    return make_arm_plant()
-
-
 def sample_times(t_final: float, period: float) -> np.ndarray:
     """``0, period, 2 period, ...`` up to ``t_final``: the loggers' sample times."""
     k = int(np.floor(t_final / period * (1 + 1e-12)))
@@ -93,36 +85,53 @@ def gravity_margin(config: Config) -> GravityMargin:
 def _gravity_key(config: Config) -> str:
     """What the gravity torque along q_d depends on, as JSON: the plant and the path.
 
-    The simulated plant (``scenario.plant_mismatch``, and ``scenario.model`` when
-    the config has one), the desired trajectory, ``t_final`` and ``log_period``.
+    The simulated plant (``scenario.model`` and ``scenario.plant_mismatch``), the
+    desired trajectory, ``t_final`` and ``log_period``.
     """
     sc = config.scenario
     parts = {"plant_mismatch": dc.asdict(sc.plant_mismatch),
              "q_desired": dc.asdict(sc.q_desired), "t_final": sc.t_final,
              "log_period": config.output.log_period}
-    if dc.is_dataclass(getattr(sc, "model", None)):
-        parts["model"] = dc.asdict(sc.model)
+    parts["model"] = dc.asdict(sc.model)
     return json.dumps(parts, sort_keys=True)
+
+
+def desired_positions(q_desired, t: np.ndarray, n: int) -> np.ndarray:
+    """q_d at the times ``t`` (rows) of a ``scenario.q_desired`` block: sinusoid or waypoints."""
+    from ..math.trajectory import sinusoidal_reference
+    from ..trajectories import waypoint_trajectory
+
+    wp = q_desired.waypoints
+    if len(wp.times):
+        traj = waypoint_trajectory(wp.times, wp.positions, n=n)
+        return np.array([traj.value(float(ti)).ravel() for ti in t])
+    return sinusoidal_reference(t[:, None], q_desired.offset, q_desired.cos_amplitude,
+                                q_desired.sin_amplitude, q_desired.frequency)[0]
 
 
 @functools.lru_cache(maxsize=4096)
 def _peak_gravity(key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``(max_t |G_i(q_d(t))|, a time of it)`` per joint for a :func:`_gravity_key`."""
-    from ..math.trajectory import sinusoidal_reference
-    from ..plant.arm import set_arm_parameters
+    from ..config import DesiredTrajectoryConfig
+    from ..plant.arm import simulated_arm
+    from ..plant.model import ModelConfig
+    from ..trajectories import WaypointsConfig
 
     k = json.loads(key)
-    pm, qd_cfg = k["plant_mismatch"], k["q_desired"]
-    plant = _plant()
-    ctx = plant.CreateDefaultContext()
-    set_arm_parameters(plant, ctx, pm["link_mass_scale"], pm["payload_mass"])
+    pm, qd_raw = k["plant_mismatch"], dict(k["q_desired"])
+    qd_raw["waypoints"] = WaypointsConfig(**qd_raw["waypoints"])
+    arm, ctx = simulated_arm(ModelConfig(**k["model"]), pm["link_mass_scale"],
+                             pm["payload_mass"])
+    plant = arm.plant
     t = sample_times(k["t_final"], k["log_period"])
-    qd = sinusoidal_reference(t[:, None], qd_cfg["offset"], qd_cfg["cos_amplitude"],
-                              qd_cfg["sin_amplitude"], qd_cfg["frequency"])[0]
+    qd = desired_positions(DesiredTrajectoryConfig(**qd_raw), t, arm.n)
     gravity = np.empty_like(qd)
-    for i, q in enumerate(qd):
+    q = plant.GetPositions(ctx)
+    pos, vel = list(arm.position_indices), list(arm.velocity_indices)
+    for i, qi in enumerate(qd):
+        q[pos] = qi
         plant.SetPositions(ctx, q)
-        gravity[i] = -plant.CalcGravityGeneralizedForces(ctx)
+        gravity[i] = -plant.CalcGravityGeneralizedForces(ctx)[vel]
     peak_index = np.argmax(np.abs(gravity), axis=0)
     peak = np.abs(gravity[peak_index, np.arange(gravity.shape[1])])
     return tuple(peak.tolist()), tuple(t[peak_index].tolist())

@@ -138,28 +138,20 @@ def absolute_model_paths(mapping: dict[str, Any], folder: Path) -> None:
 # Canonical form and ids
 
 
-def _model_file_path(model: dict[str, Any]) -> Path:
-    """The file that ``scenario.model.file`` names (a path, or a ``package://`` URI)."""
-    file = model["file"]
-    if not file.startswith("package://"):
-        return Path(file).expanduser()
-    package, _, rest = file[len("package://"):].partition("/")
-    from ..plant.model import MODELS_DIR, PACKAGE  # the shipped models' package
+def _model_sha256(model: dict[str, Any]) -> str:
+    """SHA-256 of the file ``scenario.model`` names, found as the model loader finds it.
 
-    folders = {PACKAGE: str(MODELS_DIR), **(model.get("package_map") or {})}
-    if package not in folders or not Path(folders[package]).is_dir():
-        raise SpecError(f"{MODEL_FILE_KEY}: cannot find the folder of package {package!r} "
-                        f"to hash {file}; give the file as a path or map the package to a "
-                        f"folder in {PACKAGE_MAP_KEY}")
-    return Path(folders[package]) / rest
+    Paths, ``package://`` URIs and ``package_map`` entries (folders or installed
+    distributions) resolve exactly as when the config loads
+    (:func:`drake_fxt.plant.arm.arm_info`).
+    """
+    from ..plant.arm import arm_info
+    from ..plant.model import ModelConfig, ModelError
 
-
-def _file_sha256(path: Path) -> str:
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as e:
-        raise SpecError(f"{MODEL_FILE_KEY}: cannot read the model file {str(path)!r}: "
-                        f"{e.strerror}") from None
+        return arm_info(ModelConfig(**model)).sha256
+    except (ModelError, TypeError) as e:
+        raise SpecError(f"{MODEL_FILE_KEY}: cannot load the model to hash it: {e}") from None
 
 
 def canonical_json(mapping: dict[str, Any]) -> str:
@@ -176,7 +168,7 @@ def canonical_json(mapping: dict[str, Any]) -> str:
             for k, v in obj.items():
                 p = f"{path}.{k}" if path else str(k)
                 if p == MODEL_FILE_KEY and isinstance(v, str):
-                    out[str(k)] = {"sha256": _file_sha256(_model_file_path(obj))}
+                    out[str(k)] = {"sha256": _model_sha256(obj)}
                 else:
                     out[str(k)] = walk(v, p)
             return out
