@@ -4,7 +4,6 @@ import dataclasses
 import hashlib
 import logging
 import xml.etree.ElementTree as ET
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -449,16 +448,7 @@ def test_a_missing_distribution_names_its_install_command(monkeypatch):
 
 # --- the Panda of example-robot-data --------------------------------------------------
 
-def _installed(name: str) -> bool:
-    try:
-        metadata.distribution(name)
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_models = pytest.mark.skipif(not _installed("example-robot-data"),
-                                  reason="needs the models extra: pip install -e '.[models]'")
+from _helpers import needs_models  # noqa: E402
 
 PANDA = ModelConfig(
     file="package://example-robot-data/robots/panda_description/urdf/panda.urdf",

@@ -47,18 +47,8 @@ PANDA = ModelConfig(
 )
 
 
-def _installed(name: str) -> bool:
-    from importlib import metadata
+from _helpers import needs_models  # noqa: E402
 
-    try:
-        metadata.distribution(name)
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_models = pytest.mark.skipif(not _installed("example-robot-data"),
-                                  reason="needs the models extra: pip install -e '.[models]'")
 CHROMIUM = shutil.which("chromium")
 needs_chromium = pytest.mark.skipif(
     CHROMIUM is None, reason="needs headless Chromium: apt-get install -y chromium (Debian's "
