@@ -39,6 +39,8 @@ Array = NDArray[np.float64]
 #: Per-joint parameter vectors, in the order of ``enum V_*`` in ``_fxt.c``.
 VECTORS = ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "k1", "k2",
            "sigma0", "sigma_inf", "varpi", "eta",
+           "rbf_q_offset", "rbf_v_offset", "rbf_q_half_range", "rbf_v_half_range",
+           "rbf_factor_max",
            "qd_offset", "qd_cos_amplitude", "qd_sin_amplitude", "qd_frequency")
 #: Scalars, in the order of ``enum S_*`` in ``_fxt.c``.
 SCALARS = ("m1", "n1", "p1", "q1", "m2", "n2", "p2", "q2", "m3", "n3", "p3", "q3",
@@ -131,9 +133,14 @@ def pack_params(P: ControlParams, trajectory: Trajectory | None = None, *,
         traj = {"qd_offset": trajectory.offset, "qd_cos_amplitude": trajectory.cos_amplitude,
                 "qd_sin_amplitude": trajectory.sin_amplitude,
                 "qd_frequency": trajectory.frequency}
+    # the RBF input map (2n values, or one for all) split into its q and qdot halves
+    offset = np.broadcast_to(np.asarray(P.rbf_offset, float), (2 * n,))
+    half = np.broadcast_to(np.asarray(P.rbf_half_range, float), (2 * n,))
+    rbf = {"rbf_q_offset": offset[:n], "rbf_v_offset": offset[n:],
+           "rbf_q_half_range": half[:n], "rbf_v_half_range": half[n:]}
     blocks = []
     for name in VECTORS:
-        val = traj[name] if name in traj else getattr(P, name)
+        val = traj[name] if name in traj else rbf[name] if name in rbf else getattr(P, name)
         arr = np.broadcast_to(np.asarray(val, float), (n,))
         blocks.append(arr)
     extra = {"auxiliary": auxiliary, "adaptation": adaptation,

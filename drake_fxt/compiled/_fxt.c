@@ -25,6 +25,10 @@
 enum {
     V_M0, V_H1, V_H2, V_LAMBDA1, V_LAMBDA2, V_K1, V_K2, V_k1, V_k2,
     V_SIGMA0, V_SIGMA_INF, V_VARPI, V_ETA,
+    /* the RBF input map Zhat = (Z - offset) / half_range, for q then qdot, and the
+       divisor of each factor (paper's form: 0, 1, 1; scaled form: rbf.scaled_input_map,
+       rbf.rbf_factor_max) */
+    V_RBF_Q_OFFSET, V_RBF_V_OFFSET, V_RBF_Q_HALF, V_RBF_V_HALF, V_RBF_FMAX,
     V_QD_OFFSET, V_QD_COS, V_QD_SIN, V_QD_FREQ, NVEC
 };
 /* scalars, in this order */
@@ -132,17 +136,24 @@ static int evaluate(const Params *P, double t, const double *x, const double *xc
         for (int k = 0; k < 3 * n; ++k)
             if (!isfinite(desired[k])) code = FXT_DESIRED_NONFINITE;
 
-    /* rbf.rbf_sq_norm with Z = [q; qdot]: prod_k sum_c exp(-2 (Z_k - c)^2 / eta^2) */
+    /* rbf.rbf_sq_norm with Z = [q; qdot] (control.regressor_sq_norm):
+       prod_k sum_c exp(-2 (Zhat_k - c)^2 / eta^2) / fmax, Zhat = (Z - offset) / half_range */
+    double zhat[2 * MAX_JOINTS];
+    for (int k = 0; k < n; ++k) {
+        zhat[k] = (x[k] - V[V_RBF_Q_OFFSET][k]) / V[V_RBF_Q_HALF][k];
+        zhat[n + k] = (x[n + k] - V[V_RBF_V_OFFSET][k]) / V[V_RBF_V_HALF][k];
+    }
     for (int i = 0; i < n; ++i) {
         const double scale = -2.0 / (V[V_ETA][i] * V[V_ETA][i]);
+        const double fmax = V[V_RBF_FMAX][i];
         double prod = 1.0;
         for (int k = 0; k < 2 * n; ++k) {
             double sum = 0.0;
             for (int j = 0; j < P->c; ++j) {
-                const double d = x[k] - P->centres[j];
+                const double d = zhat[k] - P->centres[j];
                 sum += exp(scale * (d * d));
             }
-            prod *= sum;
+            prod *= sum / fmax;
         }
         o[O_RBF][i] = prod;
     }

@@ -28,6 +28,9 @@ class ControlParams:
     q3, kN`` (41), ``kd, r1..r4`` (42)-(43), ``k1, k2`` (16),
     ``sigma0, sigma_inf, varpi`` (17), ``eta, rbf_centers`` (14), ``U`` (2).
     ``sign_width`` > 0 replaces sign(x) by tanh(x / sign_width).
+    ``rbf_offset``, ``rbf_half_range`` (2n each) and ``rbf_factor_max`` (n) are
+    the scaled form of the regressor (:func:`~drake_fxt.math.rbf.rbf_sq_norm`,
+    ``controller.rbf.form: scaled``); their defaults 0, 1, 1 are the paper's (14).
     ``prescribed_performance = False`` (an ablation) drops the transform (20):
     S1 = z1, h = 1 and Psi = Psi_dot = 0.
     """
@@ -68,11 +71,31 @@ class ControlParams:
     U: float = 0.0
     sign_width: float = 0.0
     prescribed_performance: bool = True
+    rbf_offset: Array | float = 0.0
+    rbf_half_range: Array | float = 1.0
+    rbf_factor_max: Array | float = 1.0
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return int(self.M0.size)
+
+    @property
+    def rbf_scaled(self) -> bool:
+        """Whether the regressor is the scaled form (any input map or divisor not the paper's)."""
+        return not (np.all(np.asarray(self.rbf_offset) == 0.0)
+                    and np.all(np.asarray(self.rbf_half_range) == 1.0)
+                    and np.all(np.asarray(self.rbf_factor_max) == 1.0))
+
+
+def regressor_sq_norm(q: ArrayLike, qdot: ArrayLike, P: ControlParams) -> Array:
+    """``phi_i(Z)^T phi_i(Z)`` of (41)-(42) per joint at ``Z = [q; qdot]``, in P's form.
+
+    The paper's (14) by default, the scaled form when ``P`` carries its input
+    map (:func:`drake_fxt.math.rbf.rbf_sq_norm`, docs/paper-notes.md).
+    """
+    return rbf_sq_norm(np.concatenate([np.asarray(q, float), np.asarray(qdot, float)]),
+                       P.rbf_centers, P.eta, P.rbf_offset, P.rbf_half_range, P.rbf_factor_max)
 
 
 def control_law(
@@ -99,7 +122,8 @@ def control_law(
     - U sign(hbar) - (kN/2) theta_hat s phi^T phi - tau_hat sign(s)``
 
     with ``phi_dot(S1) = phi'(S1) H S2`` from (23) and ``phi^T phi`` taken per
-    joint (``rbf_sq``, one value per joint).
+    joint (``rbf_sq``, one value per joint; the scaled form's ``phi_bar^T phi_bar``
+    when ``controller.rbf.form`` is scaled, :func:`regressor_sq_norm`).
     """
     s = np.asarray(s, float)
     S1 = np.asarray(S1, float)
@@ -164,7 +188,7 @@ def controller_signals(
         S1, h, psi, psi_dot = z1, np.ones_like(z1), np.zeros_like(z1), np.zeros_like(z1)
     S2 = s2_error(z1, z2, psi)
     s = sliding_surface(S1, S2, hbar, P.Lambda1, P.Lambda2, P.m2, P.n2, P.p2, P.q2, P.mu)
-    rbf_sq = rbf_sq_norm(np.concatenate([q, qdot]), P.rbf_centers, P.eta)
+    rbf_sq = regressor_sq_norm(q, qdot, P)
     v = control_law(s, S1, S2, h, z1, z2, psi, psi_dot, qd_ddot, hbar, theta_hat, tau_hat,
                     rbf_sq, P)
     return ControllerSignals(sigma=sigma, z1=z1, z2=z2, S1=S1, S2=S2, h=h, s=s,

@@ -1,4 +1,4 @@
-"""Gaussian RBF network on a tensor grid, Section 2.3 eq. (14).
+"""Gaussian RBF network on a tensor grid, Section 2.3 eq. (14), and its scaled form.
 
 Only ``phi(Z)^T phi(Z)`` enters the controller (41) and the adaptive law (42).
 For Gaussians ``phi_j(Z) = exp(-||Z - xi_j||^2 / eta^2)`` whose centres
@@ -7,16 +7,35 @@ For Gaussians ``phi_j(Z) = exp(-||Z - xi_j||^2 / eta^2)`` whose centres
     sum_j phi_j(Z)^2 = prod_k sum_{c in C} exp(-2 (Z_k - c)^2 / eta^2)
 
 which costs ``O(d |C|)`` instead of ``O(|C|^d)``.
+
+The paper's form (``controller.rbf.form: paper``) grows like about
+``4.5^(2n)`` with the number of joints n.  The scaled form
+(``controller.rbf.form: scaled``, docs/paper-notes.md) evaluates the same
+network at the normalised input ``Zhat_k = (Z_k - m_k) / r_k`` (``m_k`` the
+midpoint and ``r_k`` the half-range of input k, from the joint position and
+velocity limits) and divides each of the 2n factors by its maximum
+``S_max(eta)`` over the real line, so that
+
+    phi_bar^T phi_bar = prod_k S(Zhat_k; eta) / S_max(eta)  in (0, 1]
+
+for any n.  :func:`rbf_sq_norm` computes both forms (the paper's is the map
+``m = 0``, ``r = 1``, ``S_max = 1``, evaluated with the same arithmetic).
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+
+#: The input range an input without a finite limit keeps in the scaled form: the
+#: paper's grid, ``rbf_centers`` in [-1, 1] (rad for angles, rad/s for velocities).
+FALLBACK_HALF_RANGE = 1.0
 
 
 def rbf_grid(centers_1d: ArrayLike, dim: int) -> Array:
@@ -42,27 +61,185 @@ def rbf_sq_norm_bruteforce(Z: ArrayLike, centers_1d: ArrayLike, eta: float) -> f
     return float(b @ b)
 
 
-def rbf_sq_norm(Z: ArrayLike, centers_1d: ArrayLike, eta: ArrayLike) -> Array:
+def rbf_factor(x: ArrayLike, centers_1d: ArrayLike, eta: float) -> Array:
+    """One factor of the factorisation: ``S(x; eta) = sum_c exp(-2 (x - c)^2 / eta^2)``.
+
+    Parameters
+    ----------
+    x : array_like
+        Input values (any shape).
+    centers_1d : array_like, shape (c,)
+        The 1-D centres.
+    eta : float
+        The Gaussian width.
+
+    Returns
+    -------
+    ndarray, shape like ``x``
+    """
+    x = np.asarray(x, float)
+    c = np.asarray(centers_1d, float)
+    return np.sum(np.exp(-2.0 / (eta * eta) * (x[..., None] - c) ** 2), axis=-1)
+
+
+def rbf_factor_max(centers_1d: ArrayLike, eta: ArrayLike) -> Array:
+    """``S_max(eta) = max_x S(x; eta)`` over the real line, one value per width.
+
+    The maximum lies in ``[min c, max c]`` (outside it every term of
+    :func:`rbf_factor` decreases away from the centres).  It is found on a
+    4097-point grid of that interval plus the centres, then refined by a
+    golden-section search between the grid neighbours of the best point;
+    the result is at least every sampled value, and within about 1e-15
+    (relative) of the maximum for widths above 1e-3 of the centres' span.
+
+    Parameters
+    ----------
+    centers_1d : array_like, shape (c,)
+        The 1-D centres (``controller.rbf_centers``).
+    eta : float or array_like, shape (n,)
+        Gaussian widths (``controller.eta``), in the units of the centres.
+
+    Returns
+    -------
+    ndarray, shape like ``eta`` (at least 1-D)
+        The divisor of each factor in the scaled form; ``>= 1`` (the term of
+        the nearest centre alone is 1 there).
+    """
+    c = tuple(float(v) for v in np.asarray(centers_1d, float).ravel())
+    etas = np.atleast_1d(np.asarray(eta, float))
+    return np.array([_factor_max(c, float(e)) for e in etas.ravel()]).reshape(etas.shape)
+
+
+@functools.lru_cache(maxsize=256)
+def _factor_max(centers: tuple[float, ...], eta: float) -> float:
+    """:func:`rbf_factor_max` for one width (cached: configs ask for it at every build)."""
+    c = np.asarray(centers)
+    x = np.unique(np.concatenate([np.linspace(c.min(), c.max(), 4097), c]))
+    invphi = (math.sqrt(5.0) - 1.0) / 2.0
+    vals = rbf_factor(x, c, eta)
+    j = int(np.argmax(vals))
+    a, b = x[max(j - 1, 0)], x[min(j + 1, x.size - 1)]
+    for _ in range(80):  # golden section: (b - a) shrinks by 0.618 per step
+        x1, x2 = b - invphi * (b - a), a + invphi * (b - a)
+        if rbf_factor(x1, c, eta) >= rbf_factor(x2, c, eta):
+            b = x2
+        else:
+            a = x1
+    return max(float(vals[j]), float(rbf_factor(0.5 * (a + b), c, eta)))
+
+
+def scaled_input_map(position_lower: ArrayLike, position_upper: ArrayLike,
+                     velocity_max: ArrayLike) -> tuple[Array, Array]:
+    """Midpoints ``m`` and half-ranges ``r`` of the 2n inputs ``Z = [q; qdot]``.
+
+    ``m_k = (lower_k + upper_k) / 2``, ``r_k = (upper_k - lower_k) / 2`` for the
+    angles and ``m = 0``, ``r = velocity_max`` for the velocities, so that the
+    normalised input ``Zhat = (Z - m) / r`` maps the joint's position range and
+    velocity range onto [-1, 1], the span of the paper's centres.
+
+    Parameters
+    ----------
+    position_lower, position_upper : array_like, shape (n,)
+        Finite joint position limits, ``lower < upper`` (rad or m).
+    velocity_max : array_like, shape (n,)
+        Finite positive joint velocity limits (rad/s or m/s).
+
+    Returns
+    -------
+    offset, half_range : ndarray, shape (2n,)
+
+    Raises
+    ------
+    ValueError
+        If a limit is not finite, ``lower >= upper`` or ``velocity_max <= 0``.
+    """
+    lo = np.asarray(position_lower, float)
+    hi = np.asarray(position_upper, float)
+    vm = np.asarray(velocity_max, float)
+    if not (lo.shape == hi.shape == vm.shape and lo.ndim == 1):
+        raise ValueError(f"limits: expected three vectors of n values, got shapes "
+                         f"{lo.shape}, {hi.shape}, {vm.shape}")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(np.isfinite(vm))):
+        raise ValueError("limits: every limit must be finite (resolve_input_ranges gives "
+                         "the fallback for infinite ones)")
+    if np.any(hi <= lo) or np.any(vm <= 0):
+        raise ValueError(f"limits: need lower < upper and velocity_max > 0, got {lo.tolist()}, "
+                         f"{hi.tolist()}, {vm.tolist()}")
+    return np.concatenate([0.5 * (lo + hi), np.zeros_like(vm)]), \
+        np.concatenate([0.5 * (hi - lo), vm])
+
+
+def resolve_input_ranges(position_lower: ArrayLike, position_upper: ArrayLike,
+                         velocity_upper: ArrayLike) -> tuple[Array, Array, Array, list[str]]:
+    """A model's limits as finite input ranges, with the stated fallback for infinite ones.
+
+    A joint whose position limit is infinite on either side gets the paper's
+    range ``[-FALLBACK_HALF_RANGE, FALLBACK_HALF_RANGE]`` (rad), and one whose
+    velocity limit is infinite gets ``FALLBACK_HALF_RANGE`` (rad/s): its inputs
+    keep the paper's centres and widths unscaled.
+
+    Parameters
+    ----------
+    position_lower, position_upper, velocity_upper : array_like, shape (n,)
+        The model's limits (``cfg.arm.position_lower`` ...; infinite where the
+        model gives none).
+
+    Returns
+    -------
+    lower, upper, velocity_max : ndarray, shape (n,)
+        Finite ranges.
+    fallbacks : list of str
+        ``"position i"`` / ``"velocity i"`` (0-based joint ``i``) for every
+        input that took the fallback.
+    """
+    lo = np.array(position_lower, float)
+    hi = np.array(position_upper, float)
+    vm = np.array(velocity_upper, float)
+    fallbacks = []
+    for i in range(lo.size):
+        if not (math.isfinite(lo[i]) and math.isfinite(hi[i])):
+            lo[i], hi[i] = -FALLBACK_HALF_RANGE, FALLBACK_HALF_RANGE
+            fallbacks.append(f"position {i}")
+        if not math.isfinite(vm[i]):
+            vm[i] = FALLBACK_HALF_RANGE
+            fallbacks.append(f"velocity {i}")
+    return lo, hi, vm, fallbacks
+
+
+def rbf_sq_norm(Z: ArrayLike, centers_1d: ArrayLike, eta: ArrayLike,
+                offset: ArrayLike = 0.0, half_range: ArrayLike = 1.0,
+                factor_max: ArrayLike = 1.0) -> Array:
     """``phi(Z)^T phi(Z)`` by the exact factorisation, one value per width.
+
+    The paper's form with the defaults; the scaled form with the map of
+    :func:`scaled_input_map` and ``factor_max`` of :func:`rbf_factor_max`.
 
     Parameters
     ----------
     Z : array_like, shape (d,)
         Network input; here ``Z = [q; qdot]`` (docs/paper-notes.md).
     centers_1d : array_like, shape (c,)
-        The 1-D centres whose ``d``-fold product is the grid.
+        The 1-D centres whose ``d``-fold product is the grid (in units of
+        each input's half-range in the scaled form).
     eta : float or array_like, shape (n,)
         Gaussian widths; joint ``i`` uses ``eta[i]``.
+    offset, half_range : float or array_like, shape (d,)
+        The input map ``Zhat = (Z - offset) / half_range`` (paper: 0 and 1).
+    factor_max : float or array_like, shape like ``eta``
+        The divisor of each of the d factors (paper: 1; scaled: ``S_max(eta)``).
 
     Returns
     -------
     ndarray, shape like ``eta``
-        ``prod_k sum_c exp(-2 (Z_k - c)^2 / eta^2)`` for each width.
+        ``prod_k S(Zhat_k; eta) / factor_max`` for each width: (14)'s
+        ``phi^T phi`` for the paper's form (bit for bit the unscaled sum), and
+        a value in (0, 1] for the scaled form.
     """
-    Z = np.asarray(Z, float)
+    Zhat = (np.asarray(Z, float) - np.asarray(offset, float)) / np.asarray(half_range, float)
     c = np.asarray(centers_1d, float)
     eta = np.asarray(eta, float)
-    d2 = (Z[:, None] - c[None, :]) ** 2  # (d, c)
+    d2 = (Zhat[:, None] - c[None, :]) ** 2  # (d, c)
     scale = -2.0 / (eta * eta)  # shape like eta
     terms = np.exp(np.multiply.outer(scale, d2))  # eta.shape + (d, c)
-    return np.prod(np.sum(terms, axis=-1), axis=-1)
+    sums = np.sum(terms, axis=-1) / np.asarray(factor_max, float)[..., None]
+    return np.prod(sums, axis=-1)
