@@ -7,6 +7,7 @@ would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
 """
 
 import dataclasses as dc
+import logging
 import math
 import re
 import typing
@@ -19,6 +20,7 @@ from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
+from .math.rbf import rbf_factor_max, rbf_sq_norm, resolve_input_ranges, scaled_input_map
 from .math.trajectory import sinusoidal_reference
 from .names import (  # noqa: F401  (re-exported)
     IMPLEMENTATION_CHOICES,
@@ -170,6 +172,38 @@ class RbfSmcConfig:
     kappa: float = 0.01
 
 
+#: ``controller.rbf.form`` values: the paper's regressor (14), or the scaled one.
+RBF_FORMS = ("paper", "scaled")
+#: The input-range keys of ``controller.rbf`` (one value, n values, or ``model``).
+RBF_RANGE_KEYS = ("position_lower", "position_upper", "velocity_max")
+
+
+@dc.dataclass
+class RbfConfig:
+    """The form of the paper controller's RBF regressor phi(Z), Z = [q; qdot] (14).
+
+    ``form: paper`` (the default) is the paper's network: the grid of
+    ``controller.rbf_centers`` in every input, width ``controller.eta[i]``;
+    its phi^T phi grows like about 4.5^(2n).  ``form: scaled`` evaluates that
+    network at ``Zhat = (Z - m) / r``, each input's range mapped onto [-1, 1],
+    and divides each of its 2n factors by the factor's maximum, so that
+    phi^T phi lies in (0, 1] for any n (:mod:`drake_fxt.math.rbf`;
+    docs/paper-notes.md derives what that does to (41), (42), (47) and
+    Theorem 3).  The ranges: angle i in ``[position_lower[i],
+    position_upper[i]]``, velocity i in ``[-velocity_max[i], velocity_max[i]]``;
+    each key is one value, n values, or ``model`` (the default, written ``[]``
+    here): the model's joint position and velocity limits, read when the
+    config loads and stored as numbers.  A joint the model gives no finite
+    limit keeps the paper's range, [-1, 1] rad or rad/s (logged when the
+    config loads).  The ranges are used by the scaled form only.
+    """
+
+    form: str = "paper"
+    position_lower: list[float] = dc.field(default_factory=list)
+    position_upper: list[float] = dc.field(default_factory=list)
+    velocity_max: list[float] = dc.field(default_factory=list)
+
+
 # IMPLEMENTATIONS (``controller.implementation``) and KINDS (``controller.kind``)
 # live in drake_fxt.names, which the command line reads without importing this module.
 
@@ -182,7 +216,8 @@ class ControllerConfig:
     lower/upper envelope coefficients of (16); ``sigma0``, ``sigma_inf`` and
     ``varpi`` define sigma(t) (17)/(56); ``eta`` is the RBF width per joint
     and ``rbf_centers`` the 1-D centres whose ``2n``-fold product is the RBF
-    grid (14); ``U`` is the bound of ``|u - v|`` in (2), (24), (41);
+    grid (14); ``rbf`` chooses the paper's regressor or the scaled one
+    (:class:`RbfConfig`); ``U`` is the bound of ``|u - v|`` in (2), (24), (41);
     ``sign_width > 0`` replaces sign(x) by tanh(x / sign_width).
     ``implementation`` (kind ``paper`` only, docs/performance.md): ``fused``
     runs the whole loop, the arm in closed form included, as one compiled
@@ -227,6 +262,7 @@ class ControllerConfig:
     varpi: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
     eta: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])
     rbf_centers: list[float] = dc.field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
+    rbf: RbfConfig = dc.field(default_factory=RbfConfig)
     U: float = 0.0
     sign_width: float = 0.0
     kind: str = "paper"
@@ -256,7 +292,23 @@ class ControllerConfig:
         if not self.ablation.fixed_time_surface:
             kw.update(m2=1, n2=1, p2=1, q2=1)
         kw["prescribed_performance"] = self.ablation.prescribed_performance
+        kw.update(self._rbf_params())
         return ControlParams(**kw)
+
+    def _rbf_params(self) -> dict[str, typing.Any]:
+        """The scaled form's input map and divisors for :class:`ControlParams` (paper: none)."""
+        r = self.rbf
+        if r.form != "scaled":
+            return {}
+        missing = [k for k in RBF_RANGE_KEYS if len(getattr(r, k)) != len(self.M0)]
+        if missing:
+            raise ConfigError(f"controller.rbf.{missing[0]}: the scaled form needs one value per "
+                              f"joint; model is resolved when the config loads (load_config, "
+                              f"config_from_yaml_text), so a config changed in Python must give "
+                              f"numbers")
+        offset, half = scaled_input_map(r.position_lower, r.position_upper, r.velocity_max)
+        return {"rbf_offset": offset, "rbf_half_range": half,
+                "rbf_factor_max": rbf_factor_max(self.rbf_centers, self.eta)}
 
 
 @dc.dataclass
@@ -328,7 +380,7 @@ _PAPER_ONLY = frozenset({"controller.M0", "controller.H1", "controller.H2",
                          "controller.Lambda1", "controller.Lambda2", "controller.K1",
                          "controller.K2", "controller.eta"})
 #: List fields that also take one number, meaning the same value on every joint.
-_ONE_OR_PER_JOINT = frozenset(PER_JOINT_FIELDS)
+_ONE_OR_PER_JOINT = frozenset(PER_JOINT_FIELDS) | {f"controller.rbf.{k}" for k in RBF_RANGE_KEYS}
 
 
 def _fields_of(schema: type) -> dict[str, type]:
@@ -457,8 +509,9 @@ def _prepare_raw(raw: dict) -> None:
     ``scenario.u_max: model`` becomes ``[]`` (the effort limits of the model);
     a ``scenario.model`` block that names another file than the paper's arm and
     gives no ``gravity`` gets Drake's default gravity (the field's default, the
-    paper's arm, has the paper's 9.8).
+    paper's arm, has the paper's 9.8).  The ``controller.rbf`` ranges: :func:`_prepare_rbf`.
     """
+    _prepare_rbf(raw)
     scen = raw.get("scenario")
     if not isinstance(scen, dict):
         return
@@ -473,6 +526,23 @@ def _prepare_raw(raw: dict) -> None:
     if isinstance(model, dict) and "gravity" not in model \
             and model.get("file", PAPER_MODEL_FILE) != PAPER_MODEL_FILE:
         model["gravity"] = []
+
+
+def _prepare_rbf(raw: dict) -> None:
+    """``controller.rbf.<range key>: model`` becomes ``[]`` (the model's limits, resolved later)."""
+    c = raw.get("controller")
+    r = c.get("rbf") if isinstance(c, dict) else None
+    if not isinstance(r, dict):
+        return
+    for key in RBF_RANGE_KEYS:
+        if key not in r:
+            continue
+        if r[key] == "model":
+            r[key] = []
+        elif r[key] == [] or isinstance(r[key], str):
+            raise ConfigError(f"controller.rbf.{key}: expected a number or a list of numbers "
+                              f"(one per joint), or model (the model's joint limits); got "
+                              f"{r[key]!r}")
 
 
 def _get(cfg: object, path: str) -> object:
@@ -564,6 +634,95 @@ def _resolve_model(cfg: "Config", base_dir: Path) -> None:
     cfg.scenario.model = dc.replace(info.resolved)
 
 
+def _resolve_rbf(cfg: "Config") -> None:
+    """Give the ``controller.rbf`` ranges n numbers: one value broadcast, ``model`` read.
+
+    ``model`` (``[]``) is resolved only for the scaled form, which uses the
+    ranges: the model's limits, an infinite one replaced by the paper's range
+    (:func:`drake_fxt.math.rbf.resolve_input_ranges`, logged once).
+    """
+    r, info = cfg.controller.rbf, cfg.arm
+    n, label = info.n, info.label
+    for key in RBF_RANGE_KEYS:
+        val = list(getattr(r, key))
+        if len(val) not in (0, 1, n):
+            raise ConfigError(f"controller.rbf.{key}: {len(val)} values, but model {label} has "
+                              f"{n} controlled joints; give one value, {n} values or model")
+        if len(val) == 1:
+            setattr(r, key, val * n)
+    if r.form != "scaled" or all(len(getattr(r, k)) == n for k in RBF_RANGE_KEYS):
+        return
+    lo, hi, vm, fallback = resolve_input_ranges(info.position_lower, info.position_upper,
+                                                info.velocity_upper)
+    model = {"position_lower": lo, "position_upper": hi, "velocity_max": vm}
+    taken = np.zeros(2 * n, bool)
+    for key in RBF_RANGE_KEYS:
+        if not getattr(r, key):
+            setattr(r, key, [float(x) for x in model[key]])
+            half = slice(n, 2 * n) if key == "velocity_max" else slice(0, n)
+            taken[half] |= fallback[half]
+    used = [f"{info.joint_names[k % n]} {'velocity' if k >= n else 'position'}"
+            for k in np.flatnonzero(taken)]
+    if used:
+        _log_once(f"controller.rbf: model {label} gives no finite limit for {', '.join(used)}; "
+                  f"the scaled form keeps the paper's range [-1, 1] (rad, rad/s) for these "
+                  f"inputs; set controller.rbf.position_lower/position_upper/velocity_max to "
+                  f"give them a range")
+
+
+#: Messages logged once per process (:func:`_log_once`).
+_LOGGED: set[str] = set()
+_LOG = logging.getLogger(__name__)
+#: The paper's start: kN phi^T phi at Z = [q0; qdot0] of the Section 4 defaults, both joints.
+_PAPER_START: dict[str, float] = {}
+
+
+def _log_once(msg: str) -> None:
+    """``logging`` warning on ``drake_fxt.config`` (stderr by default), once per process."""
+    if msg not in _LOGGED:
+        _LOGGED.add(msg)
+        _LOG.warning(msg)
+
+
+def rbf_start_gain(cfg: "Config") -> float:
+    """``max_i kN phi_i(Z0)^T phi_i(Z0)`` at the start ``Z0 = [q0; qdot0]`` (41)-(42).
+
+    The gain of the RBF terms of (41) and (42) when the run starts, in the
+    config's own form; :func:`warn_rbf_start` compares it with the paper's.
+    """
+    P = cfg.controller.params()
+    z0 = np.concatenate([np.asarray(cfg.scenario.q0, float), np.asarray(cfg.scenario.qdot0, float)])
+    sq = rbf_sq_norm(z0, P.rbf_centers, P.eta, P.rbf_offset, P.rbf_half_range, P.rbf_factor_max)
+    return float(P.kN * np.max(sq))
+
+
+def warn_rbf_start(cfg: "Config") -> float | None:
+    """Log a warning when the paper's form starts more than ten times stiffer than the paper.
+
+    With ``controller.rbf.form: paper`` (and the paper controller adapting),
+    if :func:`rbf_start_gain` exceeds ten times the paper's value (the
+    Section 4 defaults at their q0), a ``logging`` warning names the scaled
+    form and its key, once per process: phi^T phi grows like 4.5^(2n), and a
+    7-joint run at the paper's kN takes steps of about 1e-11 s.  Returns the
+    ratio when it warned, else None.
+    """
+    c = cfg.controller
+    if c.kind != "paper" or not c.ablation.adaptation or c.rbf.form != "paper":
+        return None
+    if not _PAPER_START:
+        _PAPER_START["value"] = rbf_start_gain(Config())
+    paper, here = _PAPER_START["value"], rbf_start_gain(cfg)
+    ratio = here / paper
+    if not ratio > 10.0:
+        return None
+    _log_once(f"controller.rbf.form: paper on model {cfg.arm.label} ({cfg.n} joints): "
+              f"kN phi^T phi at the start is {here:.3g}, {ratio:.3g} times the paper's "
+              f"{paper:.3g} (phi^T phi grows like 4.5^(2n)); the adaptive law (42) will be "
+              f"stiff and the run may crawl. Set controller.rbf.form: scaled (phi^T phi in "
+              f"(0, 1] for any n; docs/paper-notes.md), or lower controller.kN")
+    return ratio
+
+
 def config_from_yaml_text(text: str, source: str = "config text",
                           base_dir: str | Path | None = None) -> Config:
     """Parse, type-check and validate a config given as YAML text.
@@ -591,7 +750,9 @@ def config_from_yaml_text(text: str, source: str = "config text",
     cfg = _load_mapping(raw, Config, Config(), "")
     _resolve_model(cfg, Path.cwd() if base_dir is None else Path(base_dir))
     _fit_joints(cfg, given)
+    _resolve_rbf(cfg)
     validate(cfg)
+    warn_rbf_start(cfg)
     return cfg
 
 
@@ -652,6 +813,9 @@ def dump_config(cfg: Config) -> str:
         text = re.sub(r"^(  u_max: )\[([^,\]]+)\]$", r"\1\2", text, count=1, flags=re.M)
     elif not cfg.scenario.u_max:
         text = re.sub(r"^(  u_max: )\[\]$", r"\1model", text, count=1, flags=re.M)
+    for key in RBF_RANGE_KEYS:  # the rbf block's unresolved ranges
+        if not getattr(cfg.controller.rbf, key):
+            text = re.sub(rf"^(    {key}: )\[\]$", r"\1model", text, count=1, flags=re.M)
     return text
 
 
@@ -765,6 +929,27 @@ def _odd(x: int) -> bool:
     return x % 2 == 1
 
 
+def _validate_rbf(r: RbfConfig, n: int, label: str) -> None:
+    """``controller.rbf``: the form; n finite ranges where given or the scaled form needs them."""
+    _require(r.form in RBF_FORMS, "controller.rbf.form",
+             f"must be one of {', '.join(RBF_FORMS)}; got {r.form!r}")
+    vals = {}
+    for key in RBF_RANGE_KEYS:
+        field = f"controller.rbf.{key}"
+        if r.form == "scaled" and not getattr(r, key):
+            raise ConfigError(f"{field}: the scaled form needs the ranges; model is resolved "
+                              f"when the config loads, so a config changed in Python must give "
+                              f"{n} numbers")
+        if getattr(r, key):
+            vals[key] = _vector(r, "controller.rbf", key, n, positive=key == "velocity_max",
+                                model=label)
+    if "position_lower" in vals and "position_upper" in vals:
+        lo, hi = vals["position_lower"], vals["position_upper"]
+        _require(bool(np.all(lo < hi)), "controller.rbf.position_upper",
+                 f"must exceed position_lower joint by joint, got {hi.tolist()} vs "
+                 f"{lo.tolist()}")
+
+
 def validate(cfg: Config) -> None:
     """Check ranges, shapes and the paper's conditions; raise :class:`ConfigError`."""
     sc, c, o, sim = cfg.scenario, cfg.controller, cfg.output, cfg.simulator
@@ -800,6 +985,7 @@ def validate(cfg: Config) -> None:
     centres = np.asarray(c.rbf_centers, float)
     _require(centres.ndim == 1 and centres.size >= 1 and bool(np.all(np.isfinite(centres))),
              "controller.rbf_centers", "expected a non-empty list of finite numbers")
+    _validate_rbf(c.rbf, n, label)
     for k in (1, 2, 3):
         m, nn, p, q = (getattr(c, f"{x}{k}") for x in "mnpq")
         for x in "mnpq":

@@ -170,7 +170,7 @@ def scaled_input_map(position_lower: ArrayLike, position_upper: ArrayLike,
 
 
 def resolve_input_ranges(position_lower: ArrayLike, position_upper: ArrayLike,
-                         velocity_upper: ArrayLike) -> tuple[Array, Array, Array, list[str]]:
+                         velocity_upper: ArrayLike) -> tuple[Array, Array, Array, Array]:
     """A model's limits as finite input ranges, with the stated fallback for infinite ones.
 
     A joint whose position limit is infinite on either side gets the paper's
@@ -188,22 +188,16 @@ def resolve_input_ranges(position_lower: ArrayLike, position_upper: ArrayLike,
     -------
     lower, upper, velocity_max : ndarray, shape (n,)
         Finite ranges.
-    fallbacks : list of str
-        ``"position i"`` / ``"velocity i"`` (0-based joint ``i``) for every
-        input that took the fallback.
+    fallback : ndarray of bool, shape (2n,)
+        Which inputs of ``Z = [q; qdot]`` took the fallback.
     """
     lo = np.array(position_lower, float)
     hi = np.array(position_upper, float)
     vm = np.array(velocity_upper, float)
-    fallbacks = []
-    for i in range(lo.size):
-        if not (math.isfinite(lo[i]) and math.isfinite(hi[i])):
-            lo[i], hi[i] = -FALLBACK_HALF_RANGE, FALLBACK_HALF_RANGE
-            fallbacks.append(f"position {i}")
-        if not math.isfinite(vm[i]):
-            vm[i] = FALLBACK_HALF_RANGE
-            fallbacks.append(f"velocity {i}")
-    return lo, hi, vm, fallbacks
+    pos = ~(np.isfinite(lo) & np.isfinite(hi))
+    vel = ~np.isfinite(vm)
+    lo[pos], hi[pos], vm[vel] = -FALLBACK_HALF_RANGE, FALLBACK_HALF_RANGE, FALLBACK_HALF_RANGE
+    return lo, hi, vm, np.concatenate([pos, vel])
 
 
 def rbf_sq_norm(Z: ArrayLike, centers_1d: ArrayLike, eta: ArrayLike,
