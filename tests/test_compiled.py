@@ -30,6 +30,7 @@ from drake_fxt.math.control import controller_signals
 from drake_fxt.math.envelope import performance_function
 from drake_fxt.math.plant_model import PAPER_G, PAPER_P
 from drake_fxt.math.plant_model import forward_dynamics as np_forward_dynamics
+from drake_fxt.math.rbf import rbf_factor_max, rbf_sq_norm, scaled_input_map
 from drake_fxt.math.trajectory import sinusoidal_reference
 from drake_fxt.plant.arm import lumped_parameters, make_arm_plant, set_arm_parameters
 
@@ -827,3 +828,39 @@ def test_fused_named_outputs_are_the_other_implementations_ports(paper_config, r
             got, want = fused.signal(name, fctx), mbp.signal(name, mctx)
             assert got.shape == want.shape, name
             _close(got, want)
+
+
+def _scaled(P, rng):
+    """P with the scaled RBF form (controller.rbf.form: scaled) over random joint ranges."""
+    n = P.n
+    lo = rng.uniform(-3.0, 0.0, n)
+    offset, half = scaled_input_map(lo, lo + rng.uniform(0.5, 5.0, n), rng.uniform(0.5, 5.0, n))
+    return dataclasses.replace(P, rbf_offset=offset, rbf_half_range=half,
+                               rbf_factor_max=rbf_factor_max(P.rbf_centers, P.eta))
+
+
+@pytest.mark.parametrize("form", ["paper", "scaled"])
+@pytest.mark.parametrize("n", [2, 3, 7])
+def test_rbf_forms_agree_with_the_numpy_math(paper_config, rng, n, form):
+    """phi^T phi in C equals rbf_sq_norm to 1e-12 in both forms, and so does the chain on it.
+
+    n = 2 with the paper form is the default config's own ControlParams.
+    """
+    P0 = paper_config.controller.params()
+    P = P0 if n == 2 else _params_for(P0, n, rng)
+    if form == "scaled":
+        P = _scaled(P, rng)
+    assert P.rbf_scaled == (form == "scaled")
+    params = pack_params(P)
+    u_max = rng.uniform(20.0, 80.0, n)
+    for _ in range(100):
+        t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
+        c = evaluate(params, t, np.r_[q, qdot], np.r_[hbar, theta, tau], u=None, umax=u_max,
+                     desired=d)
+        want = rbf_sq_norm(np.r_[q, qdot], P.rbf_centers, P.eta, P.rbf_offset,
+                           P.rbf_half_range, P.rbf_factor_max)
+        _close(c["rbf_sq"], want)
+        if form == "scaled":  # the map and the divisors were used, and phi^T phi <= 1
+            assert not np.allclose(want, rbf_sq_norm(np.r_[q, qdot], P.rbf_centers, P.eta))
+            assert np.all(c["rbf_sq"] <= 1.0)
+        _assert_matches_math(c, P, t, q, qdot, d, hbar, theta, tau, None, u_max)
