@@ -169,9 +169,9 @@ def test_mismatch_on_any_model_is_stated(three):
 def test_sweep_feasibility_uses_the_models_gravity():
     # 3-link arm held horizontal (q_d = 0): g (m1 l1/2 + m2 (l1 + l2/2) + m3 (l1 + l2 + l3/2))
     # and so on, with the URDF's masses 3, 2, 1 kg and lengths 0.6, 0.5, 0.4 m, g = 9.81.
-    from drake_fxt.sweep.feasibility import gravity_margin
-
     import yaml
+
+    from drake_fxt.sweep.feasibility import gravity_margin
 
     base = yaml.safe_load(THREE)
     base["scenario"].update(q0=0.0, q_desired={"offset": 0.0, "cos_amplitude": 0.0,
