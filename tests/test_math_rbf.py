@@ -39,3 +39,23 @@ def test_factorised_for_one_and_three_joints(rng):
         Z = rng.uniform(-1, 1, d)
         assert rbf_sq_norm(Z, CENTRES[::2], 1.5) == pytest.approx(
             rbf_sq_norm_bruteforce(Z, CENTRES[::2], 1.5), rel=1e-12)
+
+
+def _paper_formula(Z, centres, eta):
+    """(14)'s phi^T phi as the factorisation was written before the scaled form existed."""
+    d2 = (np.asarray(Z)[:, None] - centres[None, :]) ** 2
+    return np.prod(np.sum(np.exp(np.multiply.outer(-2.0 / (eta * eta), d2)), axis=-1), axis=-1)
+
+
+@pytest.mark.parametrize("n", [2, 3, 7])
+def test_default_form_is_the_papers_sum_bit_for_bit(n, rng, P):
+    """The default (paper) form adds an identity map and a divisor of 1: no bit changes."""
+    eta = rng.uniform(0.5, 6.0, n)
+    for _ in range(20):
+        Z = rng.uniform(-3.0, 3.0, 2 * n)
+        np.testing.assert_array_equal(rbf_sq_norm(Z, CENTRES, eta), _paper_formula(Z, CENTRES, eta))
+    from drake_fxt.math.control import regressor_sq_norm
+
+    q, qdot = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
+    np.testing.assert_array_equal(regressor_sq_norm(q, qdot, P),
+                                  _paper_formula(np.r_[q, qdot], P.rbf_centers, P.eta))

@@ -10,7 +10,9 @@ closed form (1) whose parameters are read off the MultibodyPlant, the
 saturation (2), the disturbance and the sinusoidal reference of Section 4: one
 Python callback per derivative evaluation.  The per-equation systems of
 :mod:`drake_fxt.systems.paper_systems` are the ``reference`` implementation;
-tests check that all three give the same run to within rounding.
+tests check that all three give the same run to within rounding.  Both RBF forms
+of ``controller.rbf`` (the paper's and the scaled one) run in the compiled code;
+the params vector carries the form's input map and divisors.
 """
 
 from __future__ import annotations

@@ -84,7 +84,8 @@ class AdaptiveLaws(LeafSystem):
     """The adaptive laws (42)-(43), with continuous state ``[theta_hat, tau_hat]``.
 
     Inputs ``sliding_surface`` (s) and ``regressor_sq_norm`` (phi_i(Z)^T phi_i(Z)
-    per joint, from the controller, which computes it for (41) anyway).
+    per joint, in the form of ``controller.rbf``, from the controller, which
+    computes it for (41) anyway).
     Outputs ``theta_hat`` and ``tau_hat`` depend on state only.
     """
 
@@ -120,7 +121,8 @@ class FixedTimeController(LeafSystem):
     Inputs: ``plant_state`` [q; qdot], ``desired_state`` [q_d; q_d_dot;
     q_d_ddot], ``hbar``, ``theta_hat``, ``tau_hat``.  Outputs:
     ``commanded_torque`` (v, 41), ``sliding_surface`` (s, 29),
-    ``regressor_sq_norm`` (phi_i^T phi_i of (14), per joint),
+    ``regressor_sq_norm`` (phi_i^T phi_i of (14) per joint, the paper's or the
+    scaled form: :func:`~drake_fxt.math.control.regressor_sq_norm`),
     ``tracking_error`` (z1), ``transformed_error`` (S1, 20) and
     ``performance_bound`` (sigma, 56).  All outputs depend on time and every
     input; the chain is evaluated once per context in a cache entry.
