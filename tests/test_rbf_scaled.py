@@ -316,3 +316,26 @@ def test_scaled_form_without_limits_is_the_paper_run_with_kn_times_the_constant(
     c = simulate(weak, dense_start=0.0)
     assert np.max(np.abs(c.signals["q"] - a.signals["q"])) > 1e-2
     assert np.max(np.abs(c.signals["theta_hat"] - a.signals["theta_hat"])) > 1.0
+
+
+def test_scaled_form_runs_alike_in_the_compiled_and_reference_implementations():
+    """The compiled chain and the NumPy systems read the same controller.rbf block."""
+    from drake_fxt.run import simulate
+
+    runs = {}
+    for impl in ("compiled", "reference"):
+        cfg = config_from_yaml_text(THREE.replace("KN", "300.0").replace(
+            "RBF", f"{{form: scaled}}, implementation: {impl}"))
+        assert cfg.controller.params().rbf_scaled
+        runs[impl] = simulate(cfg, dense_start=0.0)
+    a, b = runs["compiled"], runs["reference"]
+    assert a.status == b.status == "complete"
+    assert np.max(a.signals["theta_hat"]) > 1e-3  # the adaptive law ran
+    # error control and sign(s) turn rounding differences into ~1e-8 rad
+    np.testing.assert_allclose(a.signals["q"], b.signals["q"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(a.signals["theta_hat"], b.signals["theta_hat"], rtol=1e-4)
+    # while a tenth of the gain is another run
+    other = simulate(config_from_yaml_text(THREE.replace("KN", "30.0").replace(
+        "RBF", "{form: scaled}, implementation: compiled")), dense_start=0.0)
+    assert np.max(np.abs(other.signals["theta_hat"] - a.signals["theta_hat"])) > 1e-2 * np.max(
+        a.signals["theta_hat"])
