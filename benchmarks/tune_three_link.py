@@ -1,0 +1,275 @@
+"""Gain search of the shipped 3-link config, drake_fxt/configs/three_link.yaml.
+
+Every candidate runs the scenario of ``three_link.yaml`` (the 3-link arm, its
+effort limits through the Saturation block, tau_d = 0.3 sin t, the config's
+sinusoid and q0) with the paper's controller in its exact form (eq. 14 RBF
+term, exact sign), and only the searched gains replaced.
+
+Objective: the fewest derivative evaluations E among the runs that track,
+i.e. that complete, stay inside the envelope (16) and keep
+Z = max over joints of max |z1| on the window within ``TOL`` = 1e-3 rad, a
+third of the paper's own 2-link run (3.1e-3 rad on [5, 20] s).  Ties break
+on the smaller Z; a run that does not track ranks after every run that does,
+by Z.  (A first search minimised E * Z instead; it kept rewarding stiffer
+surfaces at the grid's edge, docs/three_link.md.)
+
+Search: a coordinate search from the paper's values (kN = 5, kd = 15,
+Lambda1 = Lambda2 = 5, K1 = K2 = 8; M0 = diag M(q) at the trajectory's
+offset, since the paper's M0 belongs to its arm), one coordinate at a time
+over its grid (``GRID``, in the order ``ORDER``); each coordinate keeps its
+best value, and passes over all coordinates repeat until one changes nothing
+(at most ``MAX_PASSES``).  Each searched gain has one value for all joints.
+Screening runs last ``SCREEN_T`` = 2 s (window [1, 2] s).  The best
+screened candidates and the paper's start point are then run for the
+config's 5 s (window [2, 5] s); the best of those by the same rule is the choice.
+
+Before the search the script checks the trajectory: q_d within the joints'
+position limits and the torques gravity and inverse dynamics need along it
+against the effort limits.
+
+    python benchmarks/tune_three_link.py [--json docs/three_link.json] [--no-paper-final]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import time
+
+import numpy as np
+import yaml
+
+from drake_fxt.config import Config, config_from_yaml_text
+from drake_fxt.math.trajectory import sinusoidal_reference
+from drake_fxt.metrics import compute_metrics
+from drake_fxt.names import configs_dir
+from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.run import simulate
+
+CONFIG = configs_dir() / "three_link.yaml"
+SCREEN_T, SCREEN_WINDOW = 2.0, (1.0, 2.0)
+FINAL_WINDOW_START = 2.0
+#: Tracking tolerance of the objective: max |z1| on the window, every joint (rad).
+TOL = 1e-3
+#: The paper's Section 4 values of the searched gains (M0 as a scale of diag M(offset)).
+START = {"kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0, "M0_scale": 1.0}
+GRID = {
+    "kN": (5.0, 1.0, 0.225, 0.05, 0.01),
+    "kd": (15.0, 5.0, 1.0, 0.2),
+    "Lambda": (3.0, 5.0, 10.0, 20.0, 40.0),
+    "K": (8.0, 20.0, 50.0),
+    "M0_scale": (0.25, 0.5, 1.0, 2.0),
+}
+ORDER = ("kN", "kd", "Lambda", "K", "M0_scale")
+#: Passes over ``ORDER``: the search stops after a pass that changes nothing, or after these.
+MAX_PASSES = 3
+#: How many screened candidates (besides the paper's start) get the full-length run.
+N_FINAL = 3
+
+
+def base_raw() -> dict:
+    """The shipped config as a YAML mapping."""
+    return yaml.safe_load(CONFIG.read_text())
+
+
+def model_inertia_diagonal(raw: dict) -> np.ndarray:
+    """diag M(q) at the trajectory's offset, to 2 significant digits (the M0 of scale 1)."""
+    cfg = config_from_yaml_text(yaml.safe_dump(raw), base_dir=CONFIG.parent)
+    dyn = model_dynamics(*model_plant(cfg))
+    d = np.diag(dyn.mass_matrix(cfg.scenario.q_desired.offset))
+    return np.array([float(f"{x:.2g}") for x in d])
+
+
+def candidate_config(raw: dict, cand: dict, m0_diag: np.ndarray, t_final: float) -> Config:
+    """The shipped config with the candidate's gains and ``t_final``."""
+    r = copy.deepcopy(raw)
+    r["scenario"]["t_final"] = t_final
+    c = r["controller"]
+    c["kN"], c["kd"] = cand["kN"], cand["kd"]
+    c["Lambda1"] = c["Lambda2"] = cand["Lambda"]
+    c["K1"] = c["K2"] = cand["K"]
+    c["M0"] = (cand["M0_scale"] * m0_diag).tolist()
+    return config_from_yaml_text(yaml.safe_dump(r), source=f"candidate {cand}",
+                                 base_dir=CONFIG.parent)
+
+
+def path_check(raw: dict, t_end: float = 20.0, dt: float = 1e-3) -> dict:
+    """q_d's range and the torques along it: max |G(q_d)|, max |M q_d'' + C q_d' + G|."""
+    cfg = config_from_yaml_text(yaml.safe_dump(raw), base_dir=CONFIG.parent)
+    dyn = model_dynamics(*model_plant(cfg))
+    qd = cfg.scenario.q_desired
+    qs, grav, tau = [], [], []
+    for t in np.arange(0.0, t_end + dt / 2, dt):
+        q, v, a = sinusoidal_reference(t, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
+                                       qd.frequency)
+        M, Cv, G = dyn(q, v, v)
+        qs.append(q)
+        grav.append(G)
+        tau.append(M @ a + Cv + G)
+    qs, grav, tau = np.array(qs), np.abs(grav), np.abs(tau)
+    arm = cfg.arm
+    return {"t_range": [0.0, t_end], "q_min": qs.min(0).tolist(), "q_max": qs.max(0).tolist(),
+            "position_lower": list(arm.position_lower),
+            "position_upper": list(arm.position_upper),
+            "max_abs_gravity": grav.max(0).tolist(),
+            "max_abs_inverse_dynamics": tau.max(0).tolist(),
+            "u_max": cfg.u_max().tolist()}
+
+
+def evaluate(raw: dict, cand: dict, m0_diag: np.ndarray, t_final: float,
+             window: tuple[float, float]) -> dict:
+    """Run one candidate; the row of the search table."""
+    cfg = candidate_config(raw, cand, m0_diag, t_final)
+    start = time.perf_counter()
+    res = simulate(cfg)
+    wall = time.perf_counter() - start
+    m = compute_metrics(res)
+    t, z1 = res.t, res.signals["z1"]
+    win = (t >= window[0]) & (t <= window[1])
+    ok = res.status == "complete" and m["envelope_held"]
+    max_z1 = np.abs(z1[win]).max(axis=0).tolist() if ok and win.any() else None
+    evals = m["integrator"].get("num_derivative_evaluations")
+    worst = max(max_z1) if max_z1 is not None else math.inf
+    return {"candidate": dict(cand), "M0": cfg.controller.M0, "t_final": t_final,
+            "window": list(window), "status": res.status, "t_end": res.t_end,
+            "envelope_held": m["envelope_held"], "max_abs_z1": max_z1,
+            "evals": evals, "steps": m["integrator"].get("num_steps_taken"),
+            "worst_z1": worst, "tracks": worst <= TOL, "wall_s": wall,
+            "us_per_eval": 1e6 * wall / evals if evals else None,
+            "settling_time": m["settling_time"], "saturated_fraction": m["saturated_fraction"],
+            "max_abs_v": m["max_abs_v"], "theta_hat_final": m["theta_hat_final"],
+            "tau_hat_final": m["tau_hat_final"]}
+
+
+def rank(row: dict) -> tuple:
+    """The objective as a sort key: tracking runs first, by evaluations, then by Z."""
+    if row["tracks"]:
+        return (0, row["evals"], row["worst_z1"])
+    return (1, row["worst_z1"], row["evals"])
+
+
+def _json_row(row: dict) -> dict:
+    """``row`` for JSON: an infinite Z (a run that is out) becomes null."""
+    return {**row, "worst_z1": row["worst_z1"] if math.isfinite(row["worst_z1"]) else None}
+
+
+def _key(cand: dict) -> tuple:
+    return tuple(cand[k] for k in START)
+
+
+def _fmt(xs) -> str:
+    return "—" if xs is None else ", ".join("never" if x is None else f"{x:.3g}" for x in xs)
+
+
+def print_row(stage: str, row: dict) -> None:
+    c = row["candidate"]
+    print(f"{stage:6s} kN={c['kN']:<6g} kd={c['kd']:<5g} Lambda={c['Lambda']:<4g} "
+          f"K={c['K']:<4g} M0x{c['M0_scale']:<4g} {row['status']:9s} "
+          f"env={row['envelope_held']!s:5s} max|z1|={_fmt(row['max_abs_z1'])} "
+          f"evals={row['evals']} tracks={row['tracks']!s:5s} wall={row['wall_s']:.1f}", flush=True)
+
+
+def markdown(rows: list[dict], chosen: dict | None = None) -> str:
+    """The rows as a Markdown table (docs/three_link.md)."""
+    w = rows[0]["window"]
+    head = (f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | status | envelope held | "
+            f"max\\|z1\\| [{w[0]:g}, {w[1]:g}] j1, j2, j3 (rad) | tracks (≤ {TOL:g}) | "
+            f"evaluations | wall (s) |")
+    lines = [head, "|" + "---|" * 11]
+    for r in rows:
+        c = r["candidate"]
+        mark = " **(chosen)**" if chosen is not None and _key(c) == _key(chosen) else ""
+        lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
+                     f"{c['M0_scale']:g} × diag M{mark} | {r['status']} | "
+                     f"{'yes' if r['envelope_held'] else 'no'} | {_fmt(r['max_abs_z1'])} | "
+                     f"{'yes' if r['tracks'] else 'no'} | {r['evals']} | {r['wall_s']:.1f} |")
+    return "\n".join(lines)
+
+
+def final_markdown(rows: list[dict], chosen: dict) -> str:
+    """The full-length rows with their run metrics as a Markdown table."""
+    w = rows[0]["window"]
+    lines = [f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | max\\|z1\\| [{w[0]:g}, {w[1]:g}] (rad) | "
+             f"settle < 0.02 rad (s) | saturated fraction | max\\|v\\| (N m) | evaluations | "
+             f"wall (s) | µs / evaluation |", "|" + "---|" * 12]
+    for r in rows:
+        c = r["candidate"]
+        mark = " **(chosen)**" if _key(c) == _key(chosen) else ""
+        lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
+                     f"{c['M0_scale']:g} × diag M{mark} | {_fmt(r['max_abs_z1'])} | "
+                     f"{_fmt(r['settling_time']['0.02'])} | {_fmt(r['saturated_fraction'])} | "
+                     f"{_fmt(r['max_abs_v'])} | {r['evals']} | {r['wall_s']:.1f} | "
+                     f"{r['us_per_eval']:.1f} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None, help="write every row here (docs/three_link.json)")
+    ap.add_argument("--no-paper-final", action="store_true",
+                    help="skip the full-length run at the paper's gains (minutes)")
+    args = ap.parse_args()
+    raw = base_raw()
+    final_t = float(raw["scenario"]["t_final"])
+    path = path_check(raw)
+    print("path:", json.dumps(path), flush=True)
+    m0_diag = model_inertia_diagonal(raw)
+    print("diag M(offset), 2 digits:", m0_diag.tolist(), flush=True)
+
+    screened: dict[tuple, dict] = {}
+
+    def screen(cand: dict) -> dict:
+        k = _key(cand)
+        if k not in screened:
+            screened[k] = evaluate(raw, cand, m0_diag, SCREEN_T, SCREEN_WINDOW)
+            print_row("screen", screened[k])
+        return screened[k]
+
+    best = dict(START)
+    screen(best)
+    for n_pass in range(1, MAX_PASSES + 1):
+        before = dict(best)
+        for coord in ORDER:
+            for value in GRID[coord]:
+                cand = {**best, coord: value}
+                if rank(screen(cand)) < rank(screened[_key(best)]):
+                    best = cand
+            print(f"pass {n_pass}, after {coord}: {best}", flush=True)
+        if best == before:
+            break
+
+    ranked = sorted(screened.values(), key=rank)
+    finals_c = [r["candidate"] for r in ranked[:N_FINAL] if r["tracks"]]
+    if not args.no_paper_final and _key(START) not in {_key(c) for c in finals_c}:
+        finals_c.append(dict(START))
+    window = (FINAL_WINDOW_START, final_t)
+    finals = []
+    for cand in finals_c:
+        finals.append(evaluate(raw, cand, m0_diag, final_t, window))
+        print_row("final", finals[-1])
+    chosen = min(finals, key=rank)["candidate"]
+
+    shipped = candidate_config(raw, chosen, m0_diag, final_t).controller
+    cur = config_from_yaml_text(CONFIG.read_text(), base_dir=CONFIG.parent).controller
+    same = all(getattr(shipped, k) == getattr(cur, k)
+               for k in ("kN", "kd", "Lambda1", "Lambda2", "K1", "K2", "M0"))
+    print(f"CHOSEN {chosen}; M0 = {shipped.M0}; three_link.yaml has these gains: {same}")
+    print(f"\nScreening ({SCREEN_T:g} s):\n" + markdown(list(screened.values()), chosen))
+    print(f"\nFull length ({final_t:g} s):\n" + markdown(finals, chosen))
+    print("\n" + final_markdown(finals, chosen))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"objective": "fewest derivative evaluations among the runs that "
+                                    "complete inside (16) with max_j max|z1_j| on the window "
+                                    f"<= {TOL:g} rad; ties: smaller max|z1|",
+                       "start": START, "grid": GRID, "order": ORDER, "max_passes": MAX_PASSES,
+                       "m0_diag": m0_diag.tolist(),
+                       "path": path, "screen": [_json_row(r) for r in screened.values()],
+                       "final": [_json_row(r) for r in finals],
+                       "chosen": chosen, "config_matches": same}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
