@@ -6,6 +6,7 @@ import io
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -545,9 +546,10 @@ def test_verify_runs_on_a_baseline(tmp_path, capsys):
     ("controller:\n  ablation: {fixed_time_surface: false}\n", {"ablations": THEOREM1}, None),
     ("controller:\n  kind: pd_gravity\n", {"paper_run": True},
      "controller.kind is 'pd_gravity', not the paper controller"),
-    ("scenario:\n  plant_mismatch: {payload_mass: 0.1}\n", {"nominal_arm": True},
-     "scenario.plant_mismatch is set, and the check uses the nominal arm's closed form"),
-    ("scenario:\n  plant_mismatch: {payload_mass: 0.1}\n", {"paper_run": True}, None),
+    # the loop's checks use the simulated (mismatched) MultibodyPlant, so a mismatch
+    # no longer rules them out
+    ("scenario:\n  plant_mismatch: {payload_mass: 0.1}\n",
+     {"ablations": THEOREM3, "paper_run": True}, None),
 ])
 def test_why_a_check_does_not_apply(text, kwargs, reason):
     cfg = config_from_yaml_text(text)
@@ -567,3 +569,311 @@ def test_importing_the_report_leaves_matplotlib_alone():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["False", "False"]
+
+
+# ---------------------------------------------------------------- the model's plant, any n
+def _drake_qddot(dyn, q, qdot, tau):
+    """Drake's own forward dynamics of ``dyn``'s plant: EvalTimeDerivatives, joint order."""
+    plant = dyn.plant
+    ctx = dyn.context.Clone()
+    x = np.zeros(plant.num_positions())
+    x[dyn.position_indices] = q
+    v = np.zeros(plant.num_velocities())
+    v[dyn.velocity_indices] = qdot
+    plant.SetPositions(ctx, x)
+    plant.SetVelocities(ctx, v)
+    # generalized force B tau through the actuation input (B is a 0/1 map on these arms)
+    plant.get_actuation_input_port().FixValue(ctx, np.linalg.lstsq(
+        plant.MakeActuationMatrix(), _embed(dyn, dyn.B @ tau), rcond=None)[0])
+    return plant.EvalTimeDerivatives(ctx).CopyToVector()[plant.num_positions():][
+        dyn.velocity_indices]
+
+
+def _embed(dyn, joint_forces):
+    out = np.zeros(dyn.plant.num_velocities())
+    out[dyn.velocity_indices] = joint_forces
+    return out
+
+
+def test_loop_derivatives_on_the_paper_arm_equal_the_closed_form(short):
+    # the verifier's plant is the model's MultibodyPlant; on the paper's arm it must give
+    # the closed form of Section 4 (drake_fxt.math.plant_model) to rounding
+    from drake_fxt.math.disturbance import disturbance
+    from drake_fxt.math.trajectory import sinusoidal_reference
+    from drake_fxt.reference import closed_loop_rhs
+    from drake_fxt.verification.assumptions import lumped_uncertainty
+
+    res, d = short
+    cfg = res.config
+    P = cfg.controller.params()
+    n = P.n
+    f = closed_loop_rhs(cfg)
+    with np.errstate(all="ignore"):
+        want = np.array([f(t, x) for t, x in zip(res.t, d.x, strict=True)])
+    ok = np.all(np.isfinite(want), axis=1)
+    assert ok.mean() > 0.99
+    scale = np.abs(want[ok]).max(axis=0)
+    np.testing.assert_allclose(d.xdot[ok], want[ok], rtol=1e-9, atol=0)
+    assert np.all(np.abs(d.xdot[ok] - want[ok]) <= 1e-9 * scale)
+    Z, fz = lumped_uncertainty(res, d)
+    f_closed = (P.M0 * want[:, n:2 * n] - res.signals["u"]
+                - disturbance(res.t, cfg.scenario.disturbance_amplitude)[:, None])
+    np.testing.assert_allclose(fz[ok], f_closed[ok], rtol=1e-9,
+                               atol=1e-9 * np.abs(f_closed[ok]).max())
+    np.testing.assert_array_equal(Z, d.x[:, :2 * n])
+    # s_dot: the logged desired state moved by its logged rate, against the sinusoid
+    qd = cfg.scenario.q_desired
+    args = (qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency)
+    np.testing.assert_allclose(res.signals["q_des"], [sinusoidal_reference(t, *args)[0]
+                                                      for t in res.t], rtol=0, atol=1e-12)
+
+
+def test_derivatives_use_the_mismatched_plant(tmp_path):
+    # a payload at the tip: the derivatives are the simulated arm's, not the nominal closed form
+    from drake_fxt.plant.arm import simulated_arm
+    from drake_fxt.reference import closed_loop_rhs
+    from drake_fxt.verification.plant import from_arm
+
+    res = simulate(config_from_yaml_text(
+        "scenario:\n  t_final: 0.1\n  plant_mismatch: {payload_mass: 0.5, "
+        "link_mass_scale: [1.2, 0.9]}\n"))
+    d = derivatives(res)
+    n = 2
+    nominal = closed_loop_rhs(res.config)
+    k = len(res.t) // 2
+    assert not np.allclose(d.xdot[k, n:2 * n], nominal(res.t[k], d.x[k])[n:2 * n], rtol=1e-3)
+    pm = res.config.scenario.plant_mismatch
+    dyn = from_arm(*simulated_arm(res.config.scenario.model, pm.link_mass_scale,
+                                  pm.payload_mass))
+    from drake_fxt.math.disturbance import disturbance
+
+    for k in (1, len(res.t) // 3, len(res.t) - 1):
+        q, qdot = d.x[k, :n], d.x[k, n:2 * n]
+        u = np.clip(res.signals["v"][k], -50.0, 50.0)  # recomputed v = the logged one here
+        tau = u + disturbance(res.t[k], res.config.scenario.disturbance_amplitude)
+        np.testing.assert_allclose(d.xdot[k, n:2 * n], _drake_qddot(dyn, q, qdot, tau),
+                                   rtol=1e-6, atol=1e-8)
+    rep = verify(res, n_samples=200, sweep_points=1)
+    v = {x["check"]: x for x in rep["verdicts"]}
+    for check in ("V3 (52) along the run", "T3 (55)", "RBF fit: θ*, ε* (14)"):
+        assert v[check]["status"] in ("pass", "fail"), check
+    assert "payload_mass 0.5 kg" in rep["run"]["plant"]
+
+
+DAMPED_CHAIN = """<?xml version="1.0"?>
+<robot name="chain{n}">
+  <link name="world"/>
+{links}
+</robot>
+"""
+
+
+def _chain_urdf(n: int, damping: float) -> str:
+    """A serial chain of n revolute joints about x (a planar arm in the y-z plane)."""
+    parts, parent = [], "world"
+    for i in range(1, n + 1):
+        m, length = 1.0 + 0.2 * i, 0.3
+        ixx = m * length ** 2 / 12
+        parts.append(f"""  <link name="l{i}"><inertial><origin xyz="0 {length / 2} 0"/>
+    <mass value="{m}"/>
+    <inertia ixx="{ixx}" iyy="0.001" izz="{ixx}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>
+    <origin xyz="0 {length if i > 1 else 0} 0"/><axis xyz="1 0 0"/>
+    <limit effort="60" lower="-3" upper="3" velocity="5"/><dynamics damping="{damping}"/></joint>
+  <transmission name="t{i}"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="j{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="a{i}"><mechanicalReduction>1</mechanicalReduction></actuator>
+  </transmission>""")
+        parent = f"l{i}"
+    return DAMPED_CHAIN.format(n=n, links="\n".join(parts))
+
+
+def test_plant_forward_dynamics_with_damping_equal_drakes(tmp_path, rng):
+    # M qddot + C qdot + G + D qdot = tau: the damping is applied as the plant applies it
+    from drake_fxt.plant.model import ModelConfig, load_model
+    from drake_fxt.verification.plant import from_arm
+
+    path = tmp_path / "chain.urdf"
+    path.write_text(_chain_urdf(3, damping=0.7))
+    dyn = from_arm(load_model(ModelConfig(file=str(path)), tmp_path))
+    np.testing.assert_array_equal(dyn.damping, [0.7, 0.7, 0.7])
+    for _ in range(10):
+        q, qdot, tau = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-5, 5, 3)
+        want = _drake_qddot(dyn, q, qdot, tau)
+        np.testing.assert_allclose(dyn.forward_dynamics(q, qdot, tau), want, rtol=1e-10,
+                                   atol=1e-10)
+        M, Cv, G = dyn.terms(q, qdot)
+        undamped = np.linalg.solve(M, tau - Cv - G)
+        assert np.abs(undamped - want).max() > 1e-3  # without D qdot the test would fail
+
+
+def test_the_rbf_fit_has_a_stated_feature_cap(P):
+    from drake_fxt.verification.assumptions import (
+        MAX_RBF_FEATURES,
+        fit_weights,
+        rbf_features,
+        why_no_fit,
+    )
+
+    assert rbf_features(P) == 5 ** 4 and why_no_fit(P) is None
+    seven = dataclasses.replace(P, rbf_centers=np.linspace(-1, 1, 7))  # 2401 features
+    eight = dataclasses.replace(P, rbf_centers=np.linspace(-1, 1, 8))  # 4096 features
+    assert rbf_features(seven) <= MAX_RBF_FEATURES < rbf_features(eight)
+    assert why_no_fit(seven) is None
+    assert why_no_fit(eight) == (f"8^(2n) = 8^4 = 4096 RBF features exceed the dense fit's "
+                                 f"cap of {MAX_RBF_FEATURES} (MAX_RBF_FEATURES)")
+    with pytest.raises(ValueError, match="4096 RBF features exceed the cap"):
+        fit_weights(np.zeros((3, 4)), np.zeros((3, 2)), eight.rbf_centers, P.eta)
+
+
+THREE_LINK = """
+scenario:
+  model: {file: "package://drake_fxt/three_link_arm.urdf"}
+  t_final: 0.3
+  q0: [0.3, 0.2, 0.1]
+  u_max: model
+  q_desired: {offset: [0.3, 0.2, 0.1], cos_amplitude: [0.0], sin_amplitude: [0.2]}
+controller:
+  M0: [1.0, 0.5, 0.2]
+  Lambda1: [5.0]
+  Lambda2: [5.0]
+  k1: [1.0]
+  k2: [1.0]
+  eta: [3.0]
+  kN: 0.225
+"""
+
+
+def test_verify_runs_on_the_three_link_arm(tmp_path):
+    from drake_fxt.math.disturbance import disturbance
+    from drake_fxt.verification.plant import model_dynamics
+
+    res = simulate(config_from_yaml_text(THREE_LINK))
+    assert res.status == "complete" and res.signals["q"].shape[1] == 3
+    d = derivatives(res)
+    dyn, why = model_dynamics(res.config, 3)
+    assert why is None and dyn.source.startswith("model three_link_arm.urdf")
+    u_max = np.array([80.0, 40.0, 15.0])  # the URDF's effort limits (u_max: model)
+    for k in (0, len(res.t) // 2, len(res.t) - 1):
+        q, qdot = d.x[k, :3], d.x[k, 3:6]
+        tau = np.clip(res.signals["v"][k], -u_max, u_max) + disturbance(res.t[k], 0.3)
+        np.testing.assert_allclose(d.xdot[k, 3:6], _drake_qddot(dyn, q, qdot, tau),
+                                   rtol=1e-8, atol=1e-10)
+    rep = verify(res, tmp_path / "ver", n_samples=300, sweep_points=1)
+    v = {x["check"]: x for x in rep["verdicts"]}
+    fit_na = ("5^(2n) = 5^6 = 15625 RBF features exceed the dense fit's cap of 2500 "
+              "(MAX_RBF_FEATURES)")
+    assert v["RBF fit: θ*, ε* (14)"] == {**v["RBF fit: θ*, ε* (14)"], "status": "not applicable",
+                                         "key": fit_na}
+    for check in ("T3 (55)", "V3 (52) along the run"):
+        assert v[check]["status"] == "not applicable"
+        assert v[check]["key"] == ("needs θ*, ε* from the RBF fit, which is not applicable: "
+                                   + fit_na)
+    others = set(RULES) - {"RBF fit: θ*, ε* (14)", "T3 (55)", "V3 (52) along the run"}
+    for check in others:
+        assert v[check]["status"] in ("pass", "fail"), (check, v[check]["key"])
+    assert len(rep["assumptions"]["saturation"]["max_abs_u_minus_v"]) == 3
+    md = (tmp_path / "ver" / "verification.md").read_text()
+    assert f"not applicable: {fit_na}" in md and "| max \\|u − v\\|, joint 3 (N m) |" in md
+    assert unquoted_verdict_numbers(md) == {}
+
+
+def _synthetic_run(cfg, t):
+    """A RunResult whose signals are the paper controller's along a made-up motion."""
+    from drake_fxt.math.control import controller_signals
+    from drake_fxt.math.trajectory import sinusoidal_reference
+    from drake_fxt.run import RunResult
+
+    P = cfg.controller.params()
+    n = P.n
+    qd = cfg.scenario.q_desired
+    ref = [sinusoidal_reference(tk, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
+                                qd.frequency) for tk in t]
+    e = 0.02 * np.exp(-t)[:, None] * np.cos(np.outer(t, np.arange(1, n + 1)))
+    q = np.array([r[0] for r in ref]) + e
+    qdot = np.array([r[1] for r in ref]) - e
+    hbar = 0.01 * e
+    theta, tau = 0.1 * t, 0.05 * t
+    sg = [controller_signals(tk, q[k], qdot[k], *ref[k], hbar[k], theta[k], tau[k], P)
+          for k, tk in enumerate(t)]
+    v = np.array([x.v for x in sg])
+    signals = {"q": q, "qdot": qdot, "q_des": np.array([r[0] for r in ref]),
+               "qdot_des": np.array([r[1] for r in ref]),
+               "qddot_des": np.array([r[2] for r in ref]),
+               "z1": np.array([x.z1 for x in sg]), "S1": np.array([x.S1 for x in sg]),
+               "s": np.array([x.s for x in sg]), "v": v, "u": np.clip(v, -50.0, 50.0),
+               "hbar": hbar, "theta_hat": theta, "tau_hat": tau,
+               "sigma": np.array([x.sigma[0] for x in sg]),
+               "sigma_joints": np.array([x.sigma for x in sg])}
+    return RunResult(config=cfg, t=t, signals=signals, status="complete", reason=None,
+                     t_end=float(t[-1]), wall_time=0.0)
+
+
+def test_verify_on_seven_joints_says_why_the_fit_does_not_apply(tmp_path):
+    # a 7-joint chain with the Panda's joint damping, written here (no model package needed)
+    from drake_fxt.verification.plant import model_dynamics
+
+    path = tmp_path / "chain7.urdf"
+    path.write_text(_chain_urdf(7, damping=0.003))
+    cfg = config_from_yaml_text(f"""
+scenario:
+  model: {{file: "{path}"}}
+  q0: [0.6, 0.3, 0.2, 0.1, 0.0, -0.1, -0.2]
+  q_desired: {{offset: [0.6, 0.3, 0.2, 0.1, 0.0, -0.1, -0.2], cos_amplitude: [0.0],
+              sin_amplitude: [0.1]}}
+controller:
+  M0: [1.0]
+  Lambda1: [5.0]
+  Lambda2: [5.0]
+  k1: [1.0]
+  k2: [1.0]
+  eta: [3.0]
+  kN: 1.0e-5
+""")
+    assert cfg.n == 7
+    res = _synthetic_run(cfg, np.linspace(0.0, 0.5, 51))
+    dyn, why = model_dynamics(cfg, 7)
+    assert why is None and np.all(dyn.damping == 0.003)
+    d = derivatives(res)
+    assert d.xdot.shape == (51, 23) and np.all(np.isfinite(d.xdot))
+    rep = verify(res, tmp_path / "ver", n_samples=200, sweep_points=1)
+    v = {x["check"]: x for x in rep["verdicts"]}
+    assert v["RBF fit: θ*, ε* (14)"]["key"] == (
+        "5^(2n) = 5^14 = 6103515625 RBF features exceed the dense fit's cap of 2500 "
+        "(MAX_RBF_FEATURES)")
+    applicable = {c for c, x in v.items() if x["status"] != "not applicable"}
+    assert applicable == set(RULES) - {"RBF fit: θ*, ε* (14)", "T3 (55)",
+                                       "V3 (52) along the run"}
+    assert "0.003, 0.003" in rep["run"]["plant"]
+    assert (tmp_path / "ver" / "verification.md").read_text().count("**Verdict") == len(RULES)
+
+
+def test_a_plant_built_in_python_is_passed_to_verify(short, short_report):
+    # a run folder cannot rebuild a plant built in Python: the checks that need it say so,
+    # and verify(..., plant=) runs them, with the same numbers as the model's plant
+    from drake_fxt.plant.arm import make_arm_plant
+    from drake_fxt.verification.plant import PYTHON_PLANT
+
+    res, _ = short
+    cfg = res.config
+    py = dataclasses.replace(res, config=dataclasses.replace(cfg, scenario=dataclasses.replace(
+        cfg.scenario, model=dataclasses.replace(cfg.scenario.model, file="python://my_arm"))))
+    rep = verify(py, n_samples=2000, sweep_points=1)
+    v = {x["check"]: x for x in rep["verdicts"]}
+    assert PYTHON_PLANT == "the plant was built in Python; pass plant= to verify()"
+    for check in ("V3 (52) along the run", "T3 (55)", "RBF fit: θ*, ε* (14)"):
+        assert v[check]["status"] == "not applicable" and v[check]["key"] == PYTHON_PLANT
+    assert v["V1 (28) along the run"]["status"] in ("pass", "fail")
+    plant = make_arm_plant()
+    rep = verify(py, n_samples=2000, sweep_points=1, plant=plant)
+    _, want, _, _ = short_report
+    assert rep["assumptions"]["rbf_fit"]["theta_star"] == pytest.approx(
+        want["assumptions"]["rbf_fit"]["theta_star"], rel=1e-6)
+    assert rep["decrease_trajectory"][2]["violations"] == want["decrease_trajectory"][2][
+        "violations"]
+    assert rep["run"]["plant"].startswith("M, C, G of the MultibodyPlant of the plant passed")
+    from drake_fxt.plant.model import ModelConfig, load_model
+
+    three = load_model(ModelConfig(file="package://drake_fxt/three_link_arm.urdf"), Path.cwd())
+    with pytest.raises(ValueError, match=r"^plant: has 3 positions.*the run has 2 joints"):
+        verify(py, n_samples=200, sweep_points=1, plant=three.plant)

@@ -2,8 +2,10 @@
 
     python verification/check_assumptions.py RUN_DIR
 
-The fit rebuilds q_ddot from the paper's closed loop, so it needs a run of the
-whole paper controller on the nominal arm; otherwise it says why not.
+The fit rebuilds q_ddot from the paper's closed loop with the run's plant (the
+MultibodyPlant of its model, with its plant mismatch), so it needs a run of the
+whole paper controller, a model that loads, and at most MAX_RBF_FEATURES RBF
+features; otherwise it says why not.
 """
 
 import json
@@ -11,12 +13,18 @@ import sys
 
 from drake_fxt.outputs import read_run
 from drake_fxt.verification.applicability import THEOREM3, why_not
-from drake_fxt.verification.assumptions import estimate_constants, saturation_defect
-from drake_fxt.verification.trajectory import STATE_SIGNALS, derivatives
+from drake_fxt.verification.assumptions import estimate_constants, saturation_defect, why_no_fit
+from drake_fxt.verification.plant import model_dynamics
+from drake_fxt.verification.trajectory import LOOP_SIGNALS, derivatives
 
 if __name__ == "__main__":
     res = read_run(sys.argv[1])
-    na = why_not(res.config, set(res.signals), STATE_SIGNALS, ablations=THEOREM3,
-                 paper_run=True, nominal_arm=True)
-    fit = estimate_constants(res, derivatives(res)) if na is None else {"not_applicable": na}
+    P = res.config.controller.params()
+    na = why_not(res.config, set(res.signals), LOOP_SIGNALS, ablations=THEOREM3,
+                 paper_run=True) or why_no_fit(P)
+    dyn = None
+    if na is None:
+        dyn, na = model_dynamics(res.config, P.n)
+    fit = (estimate_constants(res, derivatives(res, dyn)) if dyn is not None
+           else {"not_applicable": na})
     print(json.dumps({"saturation": saturation_defect(res), "rbf_fit": fit}, indent=2))

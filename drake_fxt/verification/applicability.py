@@ -3,10 +3,13 @@
 A check reads some signals of the run and is about one theorem of the paper.
 It does not apply when a signal it reads is absent from the run (a baseline or
 an ablation has no hbar, theta_hat, tau_hat, ...), when the run is not the
-system the theorem is about (another controller, a switched-off part), or when
-it rebuilds derivatives from the nominal arm's closed form and the simulated
-arm is mismatched.  :func:`why_not` returns the reason as the report prints it
-after "not applicable: ".
+system the theorem is about (another controller, a switched-off part).
+:func:`why_not` returns the reason as the report prints it after "not
+applicable: ".  Two more rules are stated where they arise: a check that
+rebuilds the closed loop needs the run's plant (:func:`.plant.model_dynamics`:
+not applicable when the plant was built in Python and not passed to
+``verify``), and the RBF fit has a cap on its dense feature matrix
+(:func:`.assumptions.why_no_fit`).
 """
 
 from __future__ import annotations
@@ -24,8 +27,7 @@ THEOREM3 = ("auxiliary", "prescribed_performance", "adaptation", "fixed_time_sur
 
 
 def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterable[str] = (),
-            *, ablations: Iterable[str] = (), paper_run: bool = False,
-            nominal_arm: bool = False) -> str | None:
+            *, ablations: Iterable[str] = (), paper_run: bool = False) -> str | None:
     """The reason a check does not apply, or None if it does.
 
     Parameters
@@ -41,9 +43,6 @@ def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterab
         The ``controller.ablation`` switches that must be on.
     paper_run : bool
         The run must be of the paper controller (``controller.kind`` paper).
-    nominal_arm : bool
-        The simulated arm must be the nominal one (no ``scenario.plant_mismatch``),
-        because the check uses its closed form.
 
     Returns
     -------
@@ -61,8 +60,4 @@ def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterab
     off = [a for a in ablations if not getattr(c.ablation, a)]
     if off:
         return f"controller.ablation.{', '.join(off)} off"
-    pm = cfg.scenario.plant_mismatch
-    if nominal_arm and (any(x != 1.0 for x in pm.link_mass_scale) or pm.payload_mass != 0.0):
-        return ("scenario.plant_mismatch is set, and the check uses the nominal arm's "
-                "closed form")
     return None

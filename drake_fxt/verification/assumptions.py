@@ -4,6 +4,13 @@ The ideal weights W* of (14) are unknown; they are estimated by a ridge-regulari
 least-squares fit (cvxpy) of the lumped uncertainty ``f(Z) = M0 qddot - u - tau_d``
 of (15) on trajectory samples, joint i on its own network of width eta_i.  From the
 fit, ``theta* = ||W*||_F^2 / kN`` (Remark 1) and ``eps* = max ||f - W*^T phi||``.
+The plant's accelerations in f come from the run's MultibodyPlant
+(:func:`~.trajectory.derivatives`).
+
+The fit is dense: its matrix has one column per RBF feature, ``|C|^(2n)`` of
+them for ``|C|`` centres per input (625 on the paper's arm, 15 625 for n = 3,
+6.1e9 for n = 7).  It is not applicable above :data:`MAX_RBF_FEATURES`
+(:func:`why_no_fit`).
 """
 
 from __future__ import annotations
@@ -13,10 +20,40 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
+from ..math.control import ControlParams
 from ..math.disturbance import disturbance
 from ..math.rbf import rbf_basis, rbf_grid
 from ..run import RunResult
 from .trajectory import Derivatives
+
+#: The most RBF features (columns of the dense fit) for which the fit is run.
+#: Measured with OSQP on one core: 625 features (the paper's arm) take about
+#: 3 s per joint and fitting set on the paper run's 2001 samples, 2401
+#: features 91 s on 500 samples, and 15 625 (n = 3) did not finish in 15 min;
+#: the cost grows faster than the matrix (docs/verification.md).
+MAX_RBF_FEATURES = 2500
+
+
+def rbf_features(P: ControlParams) -> int:
+    """The number of RBF features of (14): ``|C|^(2n)``, the grid of centres over Z = [q; qdot]."""
+    return len(P.rbf_centers) ** (2 * P.n)
+
+
+def why_no_fit(P: ControlParams) -> str | None:
+    """Why the dense RBF fit does not apply (too many features), or None if it does.
+
+    Returns
+    -------
+    str or None
+        For example ``"5^(2n) = 5^14 = 6103515625 RBF features exceed the dense fit's
+        cap of 2500 (MAX_RBF_FEATURES)"``.
+    """
+    k = rbf_features(P)
+    if k <= MAX_RBF_FEATURES:
+        return None
+    c = len(P.rbf_centers)
+    return (f"{c}^(2n) = {c}^{2 * P.n} = {k} RBF features exceed the dense fit's cap of "
+            f"{MAX_RBF_FEATURES} (MAX_RBF_FEATURES)")
 
 
 def saturation_defect(res: RunResult) -> dict[str, Any]:
@@ -46,7 +83,15 @@ def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.nd
     """Least-squares RBF weights, one column per joint: ``min ||Phi w - f||^2 + ridge ||w||^2``.
 
     Returns the weight vectors and the (N, n) residuals on the fitting samples.
+
+    Raises
+    ------
+    ValueError
+        The grid has more than :data:`MAX_RBF_FEATURES` features.
     """
+    k = len(centers_1d) ** Z.shape[1]
+    if k > MAX_RBF_FEATURES:
+        raise ValueError(f"fit_weights: {k} RBF features exceed the cap of {MAX_RBF_FEATURES}")
     grid = rbf_grid(centers_1d, Z.shape[1])
     weights, resid = [], np.empty_like(f)
     for i in range(f.shape[1]):

@@ -23,7 +23,7 @@ from ..io import write_figure, write_json, write_text
 from ..metrics import settling_time
 from ..run import RunResult
 from .applicability import THEOREM1, THEOREM2, THEOREM3, why_not
-from .assumptions import estimate_constants, saturation_defect
+from .assumptions import estimate_constants, saturation_defect, why_no_fit
 from .bounds import (
     Rates,
     aux_rates,
@@ -35,6 +35,7 @@ from .bounds import (
     theorem3_infimum,
     theorem3_residual,
 )
+from .plant import model_dynamics, saturation_bound
 from .sampled import (
     PointwiseCheck,
     aux_pointwise,
@@ -45,7 +46,7 @@ from .sampled import (
 )
 from .sweeps import aux_sweep, surface_sweep
 from .trajectory import (
-    STATE_SIGNALS,
+    LOOP_SIGNALS,
     V1_SIGNALS,
     V2_SIGNALS,
     DecreaseCheck,
@@ -463,6 +464,12 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
 
 
 # ---------------------------------------------------------------- verify
+def _plant_text(dyn: Any) -> str:
+    """What the derivatives along the run were computed with, for the report."""
+    damping = ", ".join(f"{x:g}" for x in dyn.damping)
+    return f"M, C, G of the MultibodyPlant of {dyn.source}; joint damping (N m s/rad): {damping}"
+
+
 def _rate_bounds(printed: Rates, corrected: Rates) -> dict[str, float]:
     """Printed, corrected (Lemma 1) and tight settling-time bounds of one inequality."""
     return {"printed": printed.lemma1, "corrected": corrected.lemma1, "tight": corrected.tight}
@@ -477,7 +484,8 @@ def _lp(p: PointwiseCheck, rates: Rates) -> dict[str, Any]:
 
 def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_000,
            sweep_points: int = 2, fit_stride: int = 10, seed: int = 0,
-           progress: bool = False) -> dict[str, Any]:
+           progress: bool = False, plant: Any = None, plant_context: Any = None
+           ) -> dict[str, Any]:
     """Run every check on ``res``; write the report into ``out_dir`` if given.
 
     Parameters
@@ -498,6 +506,19 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
         Seed of the sampled states.
     progress : bool
         Print one line per step, with its duration, to stderr.
+    plant : MultibodyPlant or drake_fxt.plant.model.Arm, optional
+        The run's plant, for the checks that rebuild the closed loop (1) (V3,
+        the RBF fit, T3).  Default: the MultibodyPlant of the run's
+        ``scenario.model`` with its ``scenario.plant_mismatch``, built once
+        here; a run whose plant was built in Python
+        (``scenario.model.file: python://...``) needs it passed, else those
+        checks are not applicable.  A bare MultibodyPlant must have the run's
+        n joints as its q, v and actuation, in order
+        (:func:`~.plant.from_plant`).
+    plant_context : Context, optional
+        A context of ``plant`` whose parameters are the simulated arm's (for
+        example the plant's context in the run's diagram); it is cloned.
+        Default: ``plant``'s default context.
 
     Returns
     -------
@@ -510,18 +531,30 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
     present = set(res.signals)
     rng = np.random.default_rng(seed)
     prog = _Progress(progress, total=8 if out_dir is not None else 7)
-    na_loop = why_not(cfg, present, STATE_SIGNALS, ablations=THEOREM3, paper_run=True,
-                      nominal_arm=True)
+    na_loop = why_not(cfg, present, LOOP_SIGNALS, ablations=THEOREM3, paper_run=True)
+    dyn = None
+    if na_loop is None:  # the loop's checks need the plant: built once, here
+        dyn, na_loop = model_dynamics(cfg, P.n, plant, plant_context)
+    if dyn is not None:
+        try:
+            saturation_bound(cfg, dyn)
+        except ValueError as e:
+            dyn, na_loop = None, str(e)
+    # the RBF fit needs the loop and a grid of at most MAX_RBF_FEATURES features;
+    # T3 and V3 need the fit's theta*, eps*
+    na_fit = na_loop or why_no_fit(P)
+    na_t3 = na_loop or (f"needs θ*, ε* from the RBF fit, which is not applicable: {na_fit}"
+                        if na_fit else None)
     na_t1 = why_not(cfg, ablations=THEOREM1)
     na_t2 = why_not(cfg, ablations=THEOREM1 + THEOREM2)
     na_s2 = why_not(cfg, ablations=THEOREM2)
 
     d = est = None
     with prog.step("closed-loop derivatives along the run", skip=na_loop):
-        if na_loop is None:
-            d = derivatives(res)
-    with prog.step("RBF fit of f(Z): theta*, eps* (14)-(15)", skip=na_loop):
-        if d is not None:
+        if dyn is not None:
+            d = derivatives(res, dyn)
+    with prog.step("RBF fit of f(Z): theta*, eps* (14)-(15)", skip=na_fit):
+        if d is not None and na_fit is None:
             est = estimate_constants(res, d, stride=fit_stride)
 
     # 1. bounds
@@ -547,7 +580,7 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
                             "tau_star": tau_star, "theta_star": est["theta_star"],
                             "eps_star": est["eps_star"]}
         else:
-            bounds["T3"] = {_NA: na_loop}
+            bounds["T3"] = {_NA: na_t3}
 
     # 2. decrease along the trajectory
     with prog.step("Lyapunov decrease along the run (28), (37), (52)"):
@@ -559,7 +592,7 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
               if d is not None and est is not None else None)
         trajectory = [c.summary() if c is not None else {"inequality": name, _NA: reason}
                       for c, name, reason in ((c1, "V1: (28)", na_v1), (c2, "V2: (37)", na_v2),
-                                              (c3, "V3: (52)", na_loop))]
+                                              (c3, "V3: (52)", na_t3))]
         measured = measured_times(res, c3, residuals)
 
     # 3. sampled states and the LP
@@ -591,7 +624,8 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
 
     report: dict[str, Any] = {
         "run": {"status": res.status, "t_end": res.t_end, "samples": int(len(res.t)),
-                "controller": cfg.controller.kind, "signals": sorted(present)},
+                "controller": cfg.controller.kind, "signals": sorted(present),
+                "joints": P.n, "plant": _plant_text(dyn) if dyn is not None else None},
         "bounds": bounds, "measured": measured,
         "decrease_trajectory": trajectory,
         "decrease_sampled": {"V1": pointwise(p1, na_t1), "V2_phi": pointwise(p2_phi, na_s2),
@@ -601,7 +635,7 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
                                             "t": [0.0, cfg.scenario.t_final]}},
         "lp": lp,
         "assumptions": {"saturation": saturation_defect(res),
-                        "rbf_fit": est if est is not None else {_NA: na_loop}},
+                        "rbf_fit": est if est is not None else {_NA: na_fit}},
         "sweep": sw,
     }
     report["verdicts"] = verdicts(report)
@@ -700,7 +734,9 @@ def _section_bounds(r: dict[str, Any]) -> list[str]:
     t3 = b["T3"]
     lines += [""]
     if _NA in t3:
-        lines += [f"T3 (55): not applicable: {t3[_NA]}.", ""]
+        # a table row, like every not-applicable row: the verdict's numbers are in a table
+        lines += ["| bound | T3 (55) |", "|---|---|", f"| T3 (55) | not applicable: {t3[_NA]} |",
+                  ""]
     else:
         v3max = r["decrease_trajectory"][2].get("max_V")
         entry = m["T3_V3_in_residual_set"]
@@ -789,7 +825,8 @@ def _section_assumptions(r: dict[str, Any]) -> list[str]:
               f"({_pct(sat['fraction_exceeding_U'])} %) |", ""]
     fit = r["assumptions"]["rbf_fit"]
     if _NA in fit:
-        lines += [f"RBF fit of f(Z): not applicable: {fit[_NA]}.", ""]
+        lines += ["| fit | RBF fit of f(Z) (14)-(15) |", "|---|---|",
+                  f"| RBF fit of f(Z) | not applicable: {fit[_NA]} |", ""]
     else:
         lines += ["| fitting set | ridge | samples | θ* | ε* | RMS residual |",
                   "|---|---|---|---|---|---|"]
@@ -836,6 +873,9 @@ def render_markdown(r: dict[str, Any]) -> str:
              f"Run: status `{run['status']}`, controller `{run['controller']}`, "
              f"{run['samples']} samples to t = {run['t_end']:g} s. Every number below is "
              "computed by `drake_fxt.verification`.", ""]
+    if run.get("plant"):
+        lines += [f"The closed loop along the run (V3, the RBF fit, T3) is rebuilt with the "
+                  f"{run['plant']}.", ""]
     if run["controller"] != "paper":
         lines += ["The bounds, the sampled states and the sweeps are those of the paper "
                   "controller with this config's gains; the checks on the run need the paper "

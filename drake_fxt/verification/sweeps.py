@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -62,7 +63,11 @@ def aux_settling_time_exact(P: ControlParams, x0: float, tol: float = 1e-6) -> f
     """The same settling time by quadrature of each component's scalar ODE.
 
     ``|x_i|`` falls as ``-H1_i |x|^(m1/n1) - H2_i |x|^(p1/q1)``; the answer is
-    the last instant at which a component reaches ``tol |d_i|``.
+    the last instant at which a component reaches ``tol |d_i|``.  The integral
+    ``int dx / (H1_i x^a + H2_i x^b)`` from ``tol |d_i|`` to ``x0 |d_i|`` is
+    taken in ``u = ln x``, where the integrand ``1 / (H1_i e^((a-1)u) +
+    H2_i e^((b-1)u))`` is smooth, so quadrature stays accurate over any number
+    of decades and any direction d (in x it failed to converge for some d).
     """
     d = _direction(P.n)
     a, b = P.m1 / P.n1, P.p1 / P.q1
@@ -73,8 +78,9 @@ def aux_settling_time_exact(P: ControlParams, x0: float, tol: float = 1e-6) -> f
             times.append(0.0)
             continue
         h1, h2 = float(P.H1[i]), float(P.H2[i])
-        val, _ = quad(lambda x, h1=h1, h2=h2: 1.0 / (h1 * x ** a + h2 * x ** b), lo, hi,
-                      limit=200)
+        val, _ = quad(lambda u, h1=h1, h2=h2: 1.0 / (h1 * math.exp((a - 1.0) * u)
+                                                      + h2 * math.exp((b - 1.0) * u)),
+                      math.log(lo), math.log(hi), limit=200)
         times.append(val)
     return max(times)
 

@@ -2,9 +2,10 @@
 
 Every derivative is computed from the package's math functions: (24) at the
 logged hbar, u, v for hbar; (23) for S1; and for V3 the closed-loop
-right-hand side :func:`drake_fxt.reference.closed_loop_rhs` (which composes
-(1), (2), (24), (41)-(43)) with a central difference of the surface (29) along
-it for s.  Each derivative is then cross-checked against finite differences of
+right-hand side :func:`drake_fxt.reference.closed_loop_xdot` (which composes
+(1), (2), (24), (41)-(43)), with the plant's M, C, G and joint damping from the
+run's MultibodyPlant (:mod:`.plant`), and a central difference of the surface
+(29) along it for s.  Each derivative is then cross-checked against finite differences of
 the logged V.  Every logged sample is tested.
 """
 
@@ -19,16 +20,20 @@ from ..math.auxiliary import hbar_dot
 from ..math.control import controller_signals
 from ..math.envelope import performance_function, psi_terms, s2_error, transform_gain
 from ..math.lyapunov import v1_decrease, v2_decrease, v3_decrease
-from ..math.trajectory import sinusoidal_reference
-from ..reference import closed_loop_rhs
+from ..reference import closed_loop_xdot
 from ..run import RunResult
 from .bounds import Rates, aux_rates, theorem3_constants, violates
+from .plant import PlantDynamics, model_dynamics, saturation_bound
 
 #: The signals each check along the run reads; :func:`derivatives` needs the
 #: closed-loop state.
 V1_SIGNALS = ("hbar", "u", "v")
 V2_SIGNALS = ("z1", "qdot", "qdot_des", "S1", "s")
 STATE_SIGNALS = ("q", "qdot", "hbar", "theta_hat", "tau_hat")
+#: The logged desired state, which :func:`derivatives` reads.
+DESIRED_SIGNALS = ("q_des", "qdot_des", "qddot_des")
+#: Everything the checks of the whole loop read (derivatives, f(Z) of (15)).
+LOOP_SIGNALS = STATE_SIGNALS + DESIRED_SIGNALS + ("u",)
 
 
 @dataclass
@@ -123,30 +128,66 @@ class Derivatives:
     s_dot: np.ndarray
 
 
-def derivatives(res: RunResult, eps: float = 1e-7) -> Derivatives:
-    """``x_dot`` from the closed-loop RHS and ``s_dot`` by central differences along it."""
+def derivatives(res: RunResult, dynamics: PlantDynamics | None = None, eps: float = 1e-7
+                ) -> Derivatives:
+    """``x_dot`` from the closed loop with the plant's dynamics; ``s_dot`` along it.
+
+    Parameters
+    ----------
+    res : RunResult
+        The run; it needs :data:`LOOP_SIGNALS`.
+    dynamics : PlantDynamics, optional
+        The simulated arm's M, C, G and damping (:mod:`.plant`); default: the
+        MultibodyPlant of the run's ``scenario.model`` with its
+        ``scenario.plant_mismatch`` (:func:`~.plant.model_dynamics`).
+    eps : float
+        The step of the central difference of s along ``x_dot`` (s).
+
+    Returns
+    -------
+    Derivatives
+        ``x_dot`` is :func:`drake_fxt.reference.closed_loop_xdot` at every
+        logged state, with the logged desired state (the trajectory that was
+        connected); ``s_dot`` is the central difference of the surface (29)
+        along it, q_d and its rate moved by their logged derivatives.
+
+    Raises
+    ------
+    ValueError
+        No dynamics were given and the run's model cannot give them (the reason).
+    """
     cfg = res.config
     P = cfg.controller.params()
     n = P.n
-    f = closed_loop_rhs(cfg)
-    qd = cfg.scenario.q_desired
-    ref_args = (qd.offset, qd.cos_amplitude, qd.sin_amplitude, qd.frequency)
+    if dynamics is None:
+        dynamics, why = model_dynamics(cfg, n)
+        if dynamics is None:
+            raise ValueError(f"derivatives: {why}")
+    u_max = saturation_bound(cfg, dynamics)
+    a = cfg.scenario.disturbance_amplitude
+    sg = res.signals
     X = states(res)
     Xdot = np.empty_like(X)
     s = np.empty((len(X), n))
     s_dot = np.empty((len(X), n))
 
-    def surface(t: float, x: np.ndarray) -> np.ndarray:
-        ref = sinusoidal_reference(t, *ref_args)
-        return controller_signals(t, x[:n], x[n:2 * n], *ref, x[2 * n:3 * n], x[3 * n],
-                                  x[3 * n + 1], P).s
+    zero = np.zeros(n)
+
+    def surface(t: float, x: np.ndarray, qd: np.ndarray, qd_dot: np.ndarray) -> np.ndarray:
+        # s of (29) reads q_d and q_d_dot only, not q_d_ddot
+        return controller_signals(t, x[:n], x[n:2 * n], qd, qd_dot, zero, x[2 * n:3 * n],
+                                  x[3 * n], x[3 * n + 1], P).s
 
     with np.errstate(all="ignore"):
         for k, (t, x) in enumerate(zip(res.t, X, strict=True)):
-            xd = f(t, x)
+            qd, qd_dot, qd_ddot = sg["q_des"][k], sg["qdot_des"][k], sg["qddot_des"][k]
+            xd = closed_loop_xdot(t, x, (qd, qd_dot, qd_ddot), P, u_max, a,
+                                  dynamics.forward_dynamics)
             Xdot[k] = xd
-            s[k] = surface(t, x)
-            s_dot[k] = (surface(t + eps, x + eps * xd) - surface(t - eps, x - eps * xd)) / (2 * eps)
+            s[k] = surface(t, x, qd, qd_dot)
+            s_dot[k] = (surface(t + eps, x + eps * xd, qd + eps * qd_dot, qd_dot + eps * qd_ddot)
+                        - surface(t - eps, x - eps * xd, qd - eps * qd_dot,
+                                  qd_dot - eps * qd_ddot)) / (2 * eps)
     return Derivatives(x=X, xdot=Xdot, s=s, s_dot=s_dot)
 
 
