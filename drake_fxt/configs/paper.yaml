@@ -56,6 +56,13 @@ controller:
   varpi: [1.0, 1.0]             # decay rate of sigma_i (1/s)
   eta: [3.0, 5.0]               # RBF width used by joint i (14)
   rbf_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]  # 1-D centres; the grid is their 2n-fold product
+  rbf:                          # the regressor's form (docs/paper-notes.md, "The RBF term for n joints")
+    form: paper                 # paper: phi^T phi of (14), about 4.5^(2n) | scaled: each input
+                                # mapped onto the centres by its range, each factor over its
+                                # maximum: phi^T phi in (0, 1] for any n
+    position_lower: model       # scaled only: the range of each q (rad): numbers, or model
+    position_upper: model       #   (the joint limits; none: [-1, 1], logged)
+    velocity_max: model         # scaled only: the range of each qdot is +-velocity_max (rad/s)
   U: 0.0                        # bound of |u - v| in (2), (24), (41); the paper gives none
   sign_width: 0.0               # 0: exact sign(); > 0: tanh(x / sign_width)
   kind: paper                   # paper | computed_torque | computed_torque_mismatched |
