@@ -1,0 +1,485 @@
+"""Gain search and speed measurements of the shipped Panda config, drake_fxt/configs/panda.yaml.
+
+Needs the ``models`` extra (``python -m pip install -e ".[models]"``).
+
+**Search** (``search``).  Every candidate runs the scenario of ``panda.yaml`` (the
+7-joint Panda, its effort limits through the Saturation block, tau_d = 0.3 sin t,
+the config's waypoints and q0) with the paper's controller, exact sign, the
+scaled RBF term (``controller.rbf.form: scaled``) and only the searched gains
+replaced.
+
+Objective: the fewest derivative evaluations among the runs that complete inside
+the envelope (16) and track, i.e. max over joints of max |z1| on the window is at
+most ``TOL`` = 0.01 rad (half the envelope's final width sigma_inf = 0.02 rad);
+ties and runs that do not track: the smaller max |z1|.  A run that needs more than
+``SCREEN_BUDGET`` seconds of wall time is stopped and is out.
+
+Search: a coordinate search from the paper's values (kd = 15, Lambda1 = Lambda2 = 5,
+K1 = K2 = 8, M0 = diag M(q) at the home pose; kN such that the scaled form starts
+with the paper's gain, kN max_i phi_i^T phi_i(Z0) = 2.2e3, the rule of
+docs/paper-notes.md), one coordinate at a time over its grid (``GRID``, in the
+order ``ORDER``), each coordinate keeping its best value; passes repeat until one
+changes nothing (at most ``MAX_PASSES``).  Screening runs last ``SCREEN_T`` = 3 s
+(window [2, 3] s).  The best screened candidates and the start are then run for the
+config's 10 s (window [5, 10] s, the metrics' window); the best by the same
+objective there is the choice.
+
+**Measurements** (``measure``): the shipped config's 10 s run (median wall time of 3),
+its accuracy against a converged run (the same config at accuracy 1e-5), the run at
+the paper's settings (paper RBF form, kN = 5, kd = 15, K = 8, Lambda = 5) and at the
+issue's hand-rescaled kN = 7.35e-6 in a fixed wall-time budget, runs with parts of
+the adaptation switched off, and the profile of the integrator's steps against time
+with the two candidate stiff terms along the run (docs/panda.md).
+
+    python benchmarks/tune_panda.py search [--json docs/panda_search.json]
+    python benchmarks/tune_panda.py measure [--json docs/panda_speed.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import signal
+import statistics
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+import yaml
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import EventStatus
+
+from drake_fxt.closed_loop import make_closed_loop
+from drake_fxt.config import Config, config_from_yaml_text, rbf_start_gain
+from drake_fxt.math.rbf import rbf_sq_norm
+from drake_fxt.metrics import compute_metrics
+from drake_fxt.names import configs_dir
+from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.run import simulate
+from drake_fxt.trajectories import waypoint_trajectory
+
+CONFIG = configs_dir() / "panda.yaml"
+SCREEN_T, SCREEN_WINDOW = 3.0, (2.0, 3.0)
+FINAL_WINDOW_START = 5.0
+#: Wall-time budgets (s) of one screening run and of one full-length run.
+SCREEN_BUDGET, FINAL_BUDGET = 40.0, 150.0
+#: A run tracks when max_j max |z1_j| on its window is at most this (rad).
+TOL = 0.01
+#: The paper's start gain kN max_i phi_i^T phi_i(Z0) (Section 4: 5 x 440.6).
+PAPER_START_GAIN = 2.2e3
+#: The paper's Section 4 values of the searched gains (kN: the paper's start gain, below).
+START = {"kN": None, "kd": 15.0, "Lambda": 5.0, "K": 8.0, "M0_scale": 1.0}
+GRID = {
+    "kN": ("start", 1000.0, 300.0, 100.0, 30.0, 10.0),
+    "kd": (15.0, 1.0, 0.3, 0.1, 0.03),
+    "Lambda": (3.0, 5.0, 10.0),
+    "K": (8.0, 20.0, 50.0),
+    "M0_scale": (0.5, 1.0, 2.0),
+}
+ORDER = ("kd", "kN", "Lambda", "K", "M0_scale")
+MAX_PASSES = 2
+#: How many screened candidates (besides the start) get the full-length run.
+N_FINAL = 3
+#: The paper's settings for the Panda (measure): its RBF form and its gains.
+PAPER_SETTINGS = {"rbf": {"form": "paper"}, "kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0}
+#: The wall-time budget (s) of the runs at the paper's settings.
+PAPER_BUDGET = 60.0
+#: The accuracy of the converged reference run.
+CONVERGED_ACCURACY = 1e-5
+
+
+# --- configs ----------------------------------------------------------------------------
+
+def base_raw() -> dict:
+    """The shipped config as a YAML mapping."""
+    return yaml.safe_load(CONFIG.read_text())
+
+
+def load(raw: dict, source: str = "panda.yaml variant") -> Config:
+    """Validate a config mapping as ``load_config`` would (relative to the shipped folder)."""
+    return config_from_yaml_text(yaml.safe_dump(raw), source=source, base_dir=CONFIG.parent)
+
+
+def home_inertia_diagonal(raw: dict) -> np.ndarray:
+    """diag M(q0) at the home pose, to 2 significant digits (the M0 of scale 1)."""
+    cfg = load(raw)
+    d = np.diag(model_dynamics(*model_plant(cfg)).mass_matrix(cfg.scenario.q0))
+    return np.array([float(f"{x:.2g}") for x in d])
+
+
+def start_kN(raw: dict) -> float:
+    """The scaled form's kN with the paper's start gain, 2.2e3 / max_i phi_i^T phi_i(Z0)."""
+    cfg = load(raw)
+    return float(f"{PAPER_START_GAIN * cfg.controller.kN / rbf_start_gain(cfg):.3g}")
+
+
+def variant(raw: dict, *, t_final: float | None = None, m0_diag: np.ndarray | None = None,
+            **gains) -> dict:
+    """The shipped mapping with ``gains`` (kN, kd, Lambda, K, M0_scale, rbf, ablation, ...)."""
+    r = copy.deepcopy(raw)
+    c = r["controller"]
+    if t_final is not None:
+        r["scenario"]["t_final"] = t_final
+    for key, value in gains.items():
+        if key == "Lambda":
+            c["Lambda1"] = c["Lambda2"] = value
+        elif key == "K":
+            c["K1"] = c["K2"] = value
+        elif key == "M0_scale":
+            c["M0"] = (value * m0_diag).tolist()
+        elif key in ("rbf", "ablation", "simulator"):
+            target = r if key == "simulator" else c
+            target[key] = {**target.get(key, {}), **value}
+        else:
+            c[key] = value
+    return r
+
+
+# --- running with a wall-time budget ----------------------------------------------------
+
+@contextmanager
+def wall_budget(seconds: float) -> Iterator[None]:
+    """Interrupt what runs inside after ``seconds`` of wall time.
+
+    The alarm raises KeyboardInterrupt, which :func:`drake_fxt.run.simulate` turns into
+    an ``incomplete`` run that stopped where it was (as Ctrl-C does).
+    """
+    def alarm(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def run_row(cfg: Config, window: tuple[float, float], budget: float) -> dict:
+    """Simulate ``cfg`` within ``budget`` seconds; its metrics and the window's max |z1|."""
+    with wall_budget(budget):
+        res = simulate(cfg)
+    m = compute_metrics(res)
+    t, z1 = res.t, res.signals["z1"]
+    win = (t >= window[0]) & (t <= window[1])
+    ok = res.status == "complete" and m["envelope_held"]
+    max_z1 = np.abs(z1[win]).max(axis=0).tolist() if ok and win.any() else None
+    it = m["integrator"]
+    evals = it.get("num_derivative_evaluations")
+    worst = max(max_z1) if max_z1 is not None else math.inf
+    return {"status": res.status, "reason": res.reason, "t_end": res.t_end,
+            "t_final": float(cfg.scenario.t_final), "window": list(window),
+            "envelope_held": m["envelope_held"], "max_abs_z1": max_z1, "worst_z1": worst,
+            "tracks": worst <= TOL, "evals": evals, "steps": it.get("num_steps_taken"),
+            "evals_per_sim_s": evals / res.t_end if evals and res.t_end > 0 else None,
+            "wall_s": res.wall_time, "realtime_ratio": m["realtime_ratio"],
+            "us_per_eval": 1e6 * res.wall_time / evals if evals else None,
+            "smallest_step": it.get("smallest_adapted_step_size_taken"),
+            "settling_time": m["settling_time"], "saturated_fraction": m["saturated_fraction"],
+            "max_abs_v": m["max_abs_v"], "max_abs_z1_window": m["max_abs_z1_window"],
+            "theta_hat_final": m["theta_hat_final"], "tau_hat_final": m["tau_hat_final"]}
+
+
+def rank(row: dict) -> tuple:
+    """The objective as a sort key: tracking runs first, by evaluations, then by max |z1|."""
+    if row["tracks"]:
+        return (0, row["evals"], row["worst_z1"])
+    return (1, row["worst_z1"], row["evals"] or 0)
+
+
+def _json(x):
+    """``x`` for JSON: an infinite or NaN float (a max |z1| of a run that is out) -> null."""
+    if isinstance(x, dict):
+        return {k: _json(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _fmt(xs, digits: int = 3) -> str:
+    if xs is None:
+        return "—"
+    return ", ".join("never" if x is None else f"{x:.{digits}g}" for x in xs)
+
+
+# --- the path -----------------------------------------------------------------------------
+
+def path_check(raw: dict, dt: float = 1e-3) -> dict:
+    """q_d's range against the joint limits, and the torque M q_d'' + C q_d' + G along it."""
+    cfg = load(raw)
+    wp = cfg.scenario.q_desired.waypoints
+    traj = waypoint_trajectory(wp.times, wp.positions, cfg.n)
+    dyn = model_dynamics(*model_plant(cfg))
+    qs, vs, tau = [], [], []
+    for t in np.arange(0.0, float(cfg.scenario.t_final) + dt / 2, dt):
+        q = traj.value(t).ravel()
+        v = traj.EvalDerivative(t, 1).ravel()
+        a = traj.EvalDerivative(t, 2).ravel()
+        M, Cv, G = dyn(q, v, v)
+        qs.append(q)
+        vs.append(v)
+        tau.append(M @ a + Cv + G)
+    qs, vs, tau = np.array(qs), np.abs(vs), np.abs(tau)
+    arm = cfg.arm
+    return {"q_min": qs.min(0).tolist(), "q_max": qs.max(0).tolist(),
+            "position_lower": list(arm.position_lower),
+            "position_upper": list(arm.position_upper),
+            "max_abs_qdot_d": vs.max(0).tolist(), "velocity_limit": list(arm.velocity_upper),
+            "max_abs_inverse_dynamics": tau.max(0).tolist(), "u_max": cfg.u_max().tolist()}
+
+
+# --- search ---------------------------------------------------------------------------------
+
+def _key(cand: dict) -> tuple:
+    return tuple(cand[k] for k in START)
+
+
+def print_row(stage: str, cand: dict, row: dict) -> None:
+    print(f"{stage:6s} kN={cand['kN']:<7g} kd={cand['kd']:<5g} Lambda={cand['Lambda']:<4g} "
+          f"K={cand['K']:<4g} M0x{cand['M0_scale']:<4g} {row['status']:10s} "
+          f"t={row['t_end']:.3g} env={row['envelope_held']!s:5s} "
+          f"max|z1|={_fmt(row['max_abs_z1'])} evals={row['evals']} "
+          f"tracks={row['tracks']!s:5s} wall={row['wall_s']:.1f} "
+          f"theta={row['theta_hat_final']} tau={row['tau_hat_final']}", flush=True)
+
+
+def search_table(rows: list[dict], chosen: dict) -> str:
+    """The rows as a Markdown table (docs/panda.md)."""
+    w = rows[0]["window"]
+    lines = [f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | status | t reached (s) | max\\|z1\\| on "
+             f"[{w[0]:g}, {w[1]:g}] over the joints (rad) | tracks | evaluations | θ̂, τ̂ at "
+             f"the end | wall (s) |", "|" + "---|" * 12]
+    for r in rows:
+        c = r["candidate"]
+        mark = " **(chosen)**" if _key(c) == _key(chosen) else ""
+        worst = "—" if not math.isfinite(r["worst_z1"]) else f"{r['worst_z1']:.3g}"
+        th = "—" if r["theta_hat_final"] is None else \
+            f"{r['theta_hat_final']:.3g}, {r['tau_hat_final']:.3g}"
+        lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
+                     f"{c['M0_scale']:g} × diag M{mark} | {r['status']} | {r['t_end']:.3g} | "
+                     f"{worst} | {'yes' if r['tracks'] else 'no'} | {r['evals']} | {th} | "
+                     f"{r['wall_s']:.1f} |")
+    return "\n".join(lines)
+
+
+def search(args: argparse.Namespace) -> None:
+    raw = base_raw()
+    path = path_check(raw)
+    print("path:", json.dumps(path), flush=True)
+    m0_diag = home_inertia_diagonal(raw)
+    kN0 = start_kN(raw)
+    print(f"diag M(q0), 2 digits: {m0_diag.tolist()}; start kN {kN0:g}", flush=True)
+    start = {**START, "kN": kN0}
+    grid = {k: tuple(kN0 if v == "start" else v for v in vals) for k, vals in GRID.items()}
+    final_t = float(raw["scenario"]["t_final"])
+
+    screened: dict[tuple, dict] = {}
+
+    def screen(cand: dict) -> dict:
+        k = _key(cand)
+        if k not in screened:
+            cfg = load(variant(raw, t_final=SCREEN_T, m0_diag=m0_diag, **cand), f"{cand}")
+            screened[k] = {"candidate": dict(cand),
+                           **run_row(cfg, SCREEN_WINDOW, SCREEN_BUDGET)}
+            print_row("screen", cand, screened[k])
+        return screened[k]
+
+    best = dict(start)
+    screen(best)
+    for n_pass in range(1, MAX_PASSES + 1):
+        before = dict(best)
+        for coord in ORDER:
+            for value in grid[coord]:
+                cand = {**best, coord: value}
+                if rank(screen(cand)) < rank(screened[_key(best)]):
+                    best = cand
+            print(f"pass {n_pass}, after {coord}: {best}", flush=True)
+        if best == before:
+            break
+
+    ranked = sorted(screened.values(), key=rank)
+    finals_c = [r["candidate"] for r in ranked[:N_FINAL] if r["tracks"]]
+    if _key(start) not in {_key(c) for c in finals_c}:
+        finals_c.append(dict(start))
+    finals = []
+    for cand in finals_c:
+        cfg = load(variant(raw, m0_diag=m0_diag, **cand), f"{cand}")
+        finals.append({"candidate": dict(cand),
+                       **run_row(cfg, (FINAL_WINDOW_START, final_t), FINAL_BUDGET)})
+        print_row("final", cand, finals[-1])
+    chosen = min(finals, key=rank)["candidate"]
+    shipped = load(variant(raw, m0_diag=m0_diag, **chosen)).controller
+    current = load(raw).controller
+    same = all(getattr(shipped, k) == getattr(current, k)
+               for k in ("kN", "kd", "Lambda1", "Lambda2", "K1", "K2", "M0"))
+    print(f"CHOSEN {chosen}; M0 = {shipped.M0}; panda.yaml has these gains: {same}")
+    print(f"\nScreening ({SCREEN_T:g} s):\n" + search_table(list(screened.values()), chosen))
+    print(f"\nFull length ({final_t:g} s):\n" + search_table(finals, chosen))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"objective": "fewest derivative evaluations among the runs that "
+                                    "complete inside (16) with max_j max|z1_j| on the window "
+                                    f"<= {TOL:g} rad; ties and the rest: smaller max|z1|",
+                       "start": start, "grid": grid, "order": ORDER, "max_passes": MAX_PASSES,
+                       "budgets_s": [SCREEN_BUDGET, FINAL_BUDGET], "m0_diag": m0_diag.tolist(),
+                       "path": path, "screen": [_json(r) for r in screened.values()],
+                       "final": [_json(r) for r in finals], "chosen": chosen,
+                       "config_matches": same}, f, indent=2)
+
+
+# --- measurements ------------------------------------------------------------------------
+
+def accuracy(row: dict, ref: dict) -> dict:
+    """The accuracy bar: max |z1| on [5, t_final] within 1 % and settling within 0.01 s."""
+    a, b = np.asarray(row["max_abs_z1_window"]), np.asarray(ref["max_abs_z1_window"])
+    rel = np.abs(a - b) / b
+    settle = {}
+    for th, vals in row["settling_time"].items():
+        settle[th] = [None if x is None or y is None else abs(x - y)
+                      for x, y in zip(vals, ref["settling_time"][th], strict=True)]
+    worst_settle = max(d for ds in settle.values() for d in ds if d is not None)
+    same_none = all((x is None) == (y is None) for th in settle
+                    for x, y in zip(row["settling_time"][th], ref["settling_time"][th],
+                                    strict=True))
+    return {"max_abs_z1_rel_diff": rel.tolist(), "worst_rel_diff": float(rel.max()),
+            "settling_abs_diff": settle, "worst_settling_diff": worst_settle,
+            "meets_bar": bool(rel.max() <= 0.01 and worst_settle <= 0.01 and same_none)}
+
+
+def profile(cfg: Config, bins: int = 20) -> dict:
+    """Every accepted step of a run, binned over time: step sizes, evaluations, switching.
+
+    Also, along the run, the two terms that can limit an explicit integrator's step:
+    the rate of the RBF damping of (41), kN theta_hat phi_i^T phi_i / (2 M_ii), and the
+    jump of joint i's acceleration when tau_hat sign(s_i) switches, 2 tau_hat / M_ii
+    (M_ii the diagonal of the arm's mass matrix at the current q).
+    """
+    loop = make_closed_loop(cfg)
+    sim = Simulator(loop.diagram)
+    ApplySimulatorConfig(cfg.simulator, sim)
+    ctx = sim.get_mutable_context()
+    loop.set_initial_conditions(ctx)
+    integ = sim.get_integrator()
+    n, P = loop.n, loop.params
+    dyn = model_dynamics(*model_plant(cfg))
+    times, evals, signs, extra = [], [], [], []
+
+    def monitor(root):
+        t = root.get_time()
+        x = loop.signal("plant_state", root)
+        s = loop.signal("sliding_surface", root)
+        th = float(loop.signal("theta_hat", root)[0])
+        tau = float(loop.signal("tau_hat", root)[0])
+        times.append(t)
+        evals.append(integ.get_num_derivative_evaluations())
+        signs.append(np.sign(s))
+        if len(times) % 50 == 1:  # the mass matrix every 50th step is enough for the rates
+            sq = rbf_sq_norm(x, P.rbf_centers, P.eta, P.rbf_offset, P.rbf_half_range,
+                             P.rbf_factor_max)
+            m_ii = np.diag(dyn.mass_matrix(x[:n]))
+            extra.append((t, 0.5 * P.kN * th * sq / m_ii, 2.0 * tau / m_ii))
+        return EventStatus.Succeeded()
+
+    sim.set_monitor(monitor)
+    start = time.perf_counter()
+    sim.Initialize()
+    sim.AdvanceTo(float(cfg.scenario.t_final))
+    wall = time.perf_counter() - start
+    t, ev, sg = np.array(times), np.array(evals), np.array(signs)
+    h = np.diff(t)
+    flips = np.diff(sg, axis=0) != 0
+    edges = np.linspace(0.0, float(cfg.scenario.t_final), bins + 1)
+    xt = np.array([e[0] for e in extra])
+    rate = np.array([e[1] for e in extra])
+    jump = np.array([e[2] for e in extra])
+    out = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        sel = (t[1:] > a) & (t[1:] <= b)
+        xs = (xt > a) & (xt <= b)
+        out.append({"t": [float(a), float(b)], "steps": int(sel.sum()),
+                    "evals": int(np.diff(ev)[sel].sum()),
+                    "median_step": float(np.median(h[sel])) if sel.any() else None,
+                    "min_step": float(h[sel].min()) if sel.any() else None,
+                    "sign_flips_per_joint": flips[sel].sum(axis=0).tolist(),
+                    "rbf_rate_max_per_joint": rate[xs].max(axis=0).tolist() if xs.any()
+                    else None,
+                    "sign_jump_max_per_joint": jump[xs].max(axis=0).tolist() if xs.any()
+                    else None})
+    return {"bins": out, "steps": int(len(h)), "evals": int(ev[-1]),
+            "wall_s_with_monitor": wall,
+            "steps_with_a_sign_flip": int(np.any(flips, axis=1).sum()),
+            "sign_flips_per_joint": flips.sum(axis=0).tolist()}
+
+
+def measure(args: argparse.Namespace) -> None:
+    raw = base_raw()
+    final_t = float(raw["scenario"]["t_final"])
+    window = (FINAL_WINDOW_START, final_t)
+    out: dict = {"config": str(CONFIG.name)}
+
+    runs = [run_row(load(raw), window, FINAL_BUDGET) for _ in range(3)]
+    shipped = dict(runs[0])
+    walls = [r["wall_s"] for r in runs]
+    shipped.update(wall_s_runs=walls, wall_s=statistics.median(walls),
+                   realtime_ratio=final_t / statistics.median(walls))
+    shipped["us_per_eval"] = 1e6 * shipped["wall_s"] / shipped["evals"]
+    out["shipped"] = shipped
+    print("shipped:", json.dumps(_json(shipped)), flush=True)
+
+    ref = run_row(load(variant(raw, simulator={"accuracy": CONVERGED_ACCURACY})), window,
+                  3600.0)
+    out["converged"] = {"accuracy": CONVERGED_ACCURACY, **ref}
+    out["accuracy_bar"] = accuracy(shipped, ref)
+    print("converged:", json.dumps(_json(ref)), flush=True)
+    print("bar:", json.dumps(out["accuracy_bar"]), flush=True)
+
+    m0_diag = home_inertia_diagonal(raw)
+    budgeted = {
+        "paper_settings": variant(raw, m0_diag=m0_diag, **PAPER_SETTINGS),
+        "paper_form_kN_7.35e-6": variant(raw, m0_diag=m0_diag,
+                                         **{**PAPER_SETTINGS, "kN": 7.35e-6}),
+        "scaled_paper_start_gain_kd_15": variant(raw, kN=start_kN(raw), kd=15.0),
+    }
+    for name, r in budgeted.items():
+        row = run_row(load(r, name), window, PAPER_BUDGET)
+        out[name] = {"budget_s": PAPER_BUDGET, **row}
+        print(f"{name}:", json.dumps(_json(row)), flush=True)
+
+    # Where the evaluations go: the shipped config with parts of the adaptation off.
+    parts = {
+        "no_adaptation": variant(raw, ablation={"adaptation": False}),
+        "kd_1e-6": variant(raw, kd=1e-6),
+        "kN_1e-6": variant(raw, kN=1e-6),
+        "kd_1": variant(raw, kd=1.0),
+    }
+    for name, r in parts.items():
+        row = run_row(load(r, name), window, FINAL_BUDGET)
+        out[name] = row
+        print(f"{name}:", json.dumps(_json(row)), flush=True)
+
+    out["profile"] = profile(load(raw))
+    print("profile:", json.dumps(out["profile"]), flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(_json(out), f, indent=2)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    for name, func in (("search", search), ("measure", measure)):
+        p = sub.add_parser(name)
+        p.add_argument("--json", default=None, help="write the results here (docs/)")
+        p.set_defaults(func=func)
+    args = ap.parse_args()
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
