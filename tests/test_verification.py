@@ -723,7 +723,7 @@ def test_the_rbf_fit_has_a_stated_feature_cap(P):
     assert why_no_fit(eight) == (f"8^(2n) = 8^4 = 4096 RBF features exceed the dense fit's "
                                  f"cap of {MAX_RBF_FEATURES} (MAX_RBF_FEATURES)")
     with pytest.raises(ValueError, match="4096 RBF features exceed the cap"):
-        fit_weights(np.zeros((3, 4)), np.zeros((3, 2)), eight.rbf_centers, P.eta)
+        fit_weights(np.zeros((3, 4)), np.zeros((3, 2)), eight)
 
 
 THREE_LINK = """
@@ -877,3 +877,23 @@ def test_a_plant_built_in_python_is_passed_to_verify(short, short_report):
     three = load_model(ModelConfig(file="package://drake_fxt/three_link_arm.urdf"), Path.cwd())
     with pytest.raises(ValueError, match=r"^plant: has 3 positions.*the run has 2 joints"):
         verify(py, n_samples=200, sweep_points=1, plant=three.plant)
+
+
+@pytest.mark.parametrize("form", ["paper", "scaled"])
+def test_the_fit_regresses_on_the_controllers_own_regressor(form, rng):
+    # phi_bar of the scaled form (its map and divisor) or phi of (14): the fit's basis has
+    # the squared norm the controller uses in (41)-(42)
+    from drake_fxt.math.control import regressor_sq_norm
+    from drake_fxt.math.rbf import rbf_grid
+    from drake_fxt.verification.assumptions import regressor_basis
+
+    cfg = config_from_yaml_text(THREE_LINK + f"  rbf: {{form: {form}}}\n")
+    P = cfg.controller.params()
+    assert P.rbf_scaled == (form == "scaled")
+    grid = rbf_grid(P.rbf_centers, 6)
+    for _ in range(3):
+        q, qdot = rng.uniform(-1.5, 1.5, 3), rng.uniform(-3, 3, 3)
+        want = regressor_sq_norm(q, qdot, P)
+        got = [float(b @ b) for b in (regressor_basis(np.r_[q, qdot], P, i, grid)
+                                      for i in range(3))]
+        np.testing.assert_allclose(got, want, rtol=1e-12)

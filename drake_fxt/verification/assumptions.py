@@ -3,7 +3,9 @@
 The ideal weights W* of (14) are unknown; they are estimated by a ridge-regularised
 least-squares fit (cvxpy) of the lumped uncertainty ``f(Z) = M0 qddot - u - tau_d``
 of (15) on trajectory samples, joint i on its own network of width eta_i.  From the
-fit, ``theta* = ||W*||_F^2 / kN`` (Remark 1) and ``eps* = max ||f - W*^T phi||``.
+fit, ``theta* = ||W*||_F^2 / kN`` (Remark 1) and ``eps* = max ||f - W*^T phi||``;
+with the scaled regressor (``controller.rbf.form: scaled``) the fit is on the
+controller's phi_bar, and gives theta_bar* and eps_bar* (docs/paper-notes.md).
 The plant's accelerations in f come from the run's MultibodyPlant
 (:func:`~.trajectory.derivatives`).
 
@@ -78,24 +80,59 @@ def lumped_uncertainty(res: RunResult, d: Derivatives) -> tuple[np.ndarray, np.n
     return d.x[:, :2 * n], f
 
 
-def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.ndarray,
-                ridge: float = 1e-6) -> tuple[list[np.ndarray], np.ndarray]:
+def regressor_basis(Z: np.ndarray, P: ControlParams, i: int,
+                    grid: np.ndarray | None = None) -> np.ndarray:
+    """The controller's regressor of joint i as a vector: phi_i(Z) of (14), or phi_bar_i(Z).
+
+    The paper's form is ``exp(-||Z - xi_j||^2 / eta_i^2)`` over the grid; the
+    scaled form (``controller.rbf.form: scaled``, docs/paper-notes.md) is the
+    same network at ``Zhat = (Z - offset) / half_range`` divided by
+    ``sqrt(kappa_i) = S_max(eta_i)^n``.  Its squared norm is the controller's
+    :func:`drake_fxt.math.control.regressor_sq_norm` (tested), so the fit's
+    weights are the W* (or W_bar*) of the controller's own network.  For the
+    paper's form the map (0, 1) and the divisor 1 change no bit.
+
+    Parameters
+    ----------
+    Z : numpy.ndarray, shape (2n,)
+        One input ``[q; qdot]``.
+    P : ControlParams
+        The controller's constants (centres, widths, the scaled form's map).
+    i : int
+        The joint, whose width ``eta_i`` is used.
+    grid : numpy.ndarray, optional
+        ``rbf_grid(P.rbf_centers, 2n)``, to reuse across calls.
+
+    Returns
+    -------
+    numpy.ndarray, shape (|C|^(2n),)
+    """
+    grid = rbf_grid(P.rbf_centers, Z.shape[-1]) if grid is None else grid
+    Zhat = (np.asarray(Z, float) - np.asarray(P.rbf_offset, float)) \
+        / np.asarray(P.rbf_half_range, float)
+    root_kappa = float(np.broadcast_to(np.asarray(P.rbf_factor_max, float), (P.n,))[i]) ** P.n
+    return rbf_basis(Zhat, grid, float(P.eta[i])) / root_kappa
+
+
+def fit_weights(Z: np.ndarray, f: np.ndarray, P: ControlParams, ridge: float = 1e-6
+                ) -> tuple[list[np.ndarray], np.ndarray]:
     """Least-squares RBF weights, one column per joint: ``min ||Phi w - f||^2 + ridge ||w||^2``.
 
-    Returns the weight vectors and the (N, n) residuals on the fitting samples.
+    ``Phi``'s rows are :func:`regressor_basis` at the samples.  Returns the
+    weight vectors and the (N, n) residuals on the fitting samples.
 
     Raises
     ------
     ValueError
         The grid has more than :data:`MAX_RBF_FEATURES` features.
     """
-    k = len(centers_1d) ** Z.shape[1]
+    k = len(P.rbf_centers) ** Z.shape[1]
     if k > MAX_RBF_FEATURES:
         raise ValueError(f"fit_weights: {k} RBF features exceed the cap of {MAX_RBF_FEATURES}")
-    grid = rbf_grid(centers_1d, Z.shape[1])
+    grid = rbf_grid(P.rbf_centers, Z.shape[1])
     weights, resid = [], np.empty_like(f)
     for i in range(f.shape[1]):
-        Phi = np.stack([rbf_basis(z, grid, float(eta[i])) for z in Z])
+        Phi = np.stack([regressor_basis(z, P, i, grid) for z in Z])
         w = cp.Variable(Phi.shape[1])
         scale = max(float(np.abs(f[:, i]).max()), 1e-12)
         obj = cp.sum_squares(Phi @ w - f[:, i] / scale) + ridge * cp.sum_squares(w)
@@ -107,12 +144,12 @@ def fit_weights(Z: np.ndarray, f: np.ndarray, centers_1d: np.ndarray, eta: np.nd
 
 
 def residual_norms(Z: np.ndarray, f: np.ndarray, weights: list[np.ndarray],
-                   centers_1d: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """``||f(Z_k) - W^T phi(Z_k)||`` at every sample."""
-    grid = rbf_grid(centers_1d, Z.shape[1])
+                   P: ControlParams) -> np.ndarray:
+    """``||f(Z_k) - W^T phi(Z_k)||`` at every sample (:func:`regressor_basis`)."""
+    grid = rbf_grid(P.rbf_centers, Z.shape[1])
     r = np.empty_like(f)
     for i, w in enumerate(weights):
-        r[:, i] = np.array([rbf_basis(z, grid, float(eta[i])) @ w for z in Z]) - f[:, i]
+        r[:, i] = np.array([regressor_basis(z, P, i, grid) @ w for z in Z]) - f[:, i]
     return np.linalg.norm(r, axis=1)
 
 
@@ -136,8 +173,8 @@ def estimate_constants(res: RunResult, d: Derivatives, stride: int = 10,
     fits = []
     for name, sel in sets.items():
         for ridge in (ridges if name == "every sample / stride" else ridges[:1]):
-            w, _ = fit_weights(Z[sel], f[sel], P.rbf_centers, P.eta, ridge)
-            eps = residual_norms(Z, f, w, P.rbf_centers, P.eta)
+            w, _ = fit_weights(Z[sel], f[sel], P, ridge)
+            eps = residual_norms(Z, f, w, P)
             fro2 = float(sum(wi @ wi for wi in w))
             fits.append({"set": name, "ridge": ridge, "samples": int(len(sel)),
                          "theta_star": fro2 / P.kN, "eps_star": float(eps.max()),
