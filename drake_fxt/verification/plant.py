@@ -20,8 +20,8 @@ A run folder whose plant was built in Python (its ``scenario.model.file`` starts
 with :data:`PYTHON_SCHEME`) cannot be rebuilt; :func:`model_dynamics` then says
 so, and the user can pass the plant to :func:`~.report.verify`.
 
-The Drake helper that turns a plant into these terms is private to the
-verifier for now (``drake_fxt.plant`` has none yet).
+M, C qdot and G are :class:`drake_fxt.plant.dynamics.ModelDynamics` (the terms the
+model-based baselines use), read in the order of the controlled joints.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ForceElementIndex
 
 from ..config import Config
+from ..plant.dynamics import ModelDynamics
 
 #: The ``scenario.model.file`` prefix of a run whose plant was built in Python.
 PYTHON_SCHEME = "python://"
@@ -50,8 +51,10 @@ class PlantDynamics:
     plant : MultibodyPlant
         The finalized continuous plant.
     context : Context
-        A context of ``plant`` owned by this object (its parameters: the
-        simulated arm's masses and payload).
+        A clone of the context it was given: the plant's parameters (the
+        simulated arm's masses and payload, the damping).
+    model : ModelDynamics
+        Its M, C qdot and G in the plant's order, with those parameters.
     position_indices, velocity_indices : numpy.ndarray
         Where joint i's angle is in the plant's q and its rate in the plant's v.
     B : numpy.ndarray
@@ -66,6 +69,7 @@ class PlantDynamics:
 
     plant: MultibodyPlant
     context: Any
+    model: ModelDynamics
     position_indices: np.ndarray
     velocity_indices: np.ndarray
     B: np.ndarray
@@ -78,28 +82,20 @@ class PlantDynamics:
         """The number of controlled joints."""
         return len(self.velocity_indices)
 
-    def _set(self, q: np.ndarray, qdot: np.ndarray) -> None:
-        x = np.empty(self.plant.num_positions())
-        x[self.position_indices] = q
-        v = np.empty(self.plant.num_velocities())
-        v[self.velocity_indices] = qdot
-        self.plant.SetPositions(self.context, x)
-        self.plant.SetVelocities(self.context, v)
-
     def terms(self, q: np.ndarray, qdot: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(M(q), C(q, qdot) qdot, G(q))`` of (1) in joint order.
 
-        Drake's ``CalcMassMatrix``, ``CalcBiasTerm`` and minus
-        ``CalcGravityGeneralizedForces`` (Drake returns the force of gravity,
-        eq. (1) has it on the left).
+        :class:`~drake_fxt.plant.dynamics.ModelDynamics`: Drake's
+        ``CalcMassMatrix``, bias term and minus ``CalcGravityGeneralizedForces``.
         """
-        self._set(q, qdot)
+        x = np.empty(self.plant.num_positions())
+        x[self.position_indices] = q
+        v = np.empty(self.plant.num_velocities())
+        v[self.velocity_indices] = qdot
         vi = self.velocity_indices
-        M = self.plant.CalcMassMatrix(self.context)[np.ix_(vi, vi)]
-        Cv = self.plant.CalcBiasTerm(self.context)[vi]
-        G = -self.plant.CalcGravityGeneralizedForces(self.context)[vi]
-        return M, Cv, G
+        return (self.model.mass_matrix(x)[np.ix_(vi, vi)], self.model.bias(x, v)[vi],
+                self.model.gravity(x)[vi])
 
     def forward_dynamics(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray
                          ) -> np.ndarray:
@@ -151,7 +147,7 @@ def from_arm(arm: Any, context: Any | None = None, source: str = "") -> PlantDyn
     ctx = (plant.CreateDefaultContext() if context is None else context).Clone()
     vi = np.asarray(arm.velocity_indices, int)
     B = (plant.MakeActuationMatrix() @ arm.actuation_matrix)[vi]
-    return PlantDynamics(plant=plant, context=ctx,
+    return PlantDynamics(plant=plant, context=ctx, model=ModelDynamics(plant, ctx),
                          position_indices=np.asarray(arm.position_indices, int),
                          velocity_indices=vi, B=B, damping=_damping(plant, ctx)[vi],
                          effort_limits=np.asarray(arm.effort_limits, float),
@@ -186,7 +182,8 @@ def from_plant(plant: MultibodyPlant, n: int, context: Any | None = None) -> Pla
                          "whose q, v and actuation are the run's joints")
     _check_forces(plant, "plant")
     ctx = (plant.CreateDefaultContext() if context is None else context).Clone()
-    return PlantDynamics(plant=plant, context=ctx, position_indices=np.arange(n),
+    return PlantDynamics(plant=plant, context=ctx, model=ModelDynamics(plant, ctx),
+                         position_indices=np.arange(n),
                          velocity_indices=np.arange(n), B=plant.MakeActuationMatrix(),
                          damping=_damping(plant, ctx), effort_limits=_effort_limits(plant),
                          source="the plant passed to verify()")
