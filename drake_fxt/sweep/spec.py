@@ -138,20 +138,42 @@ def absolute_model_paths(mapping: dict[str, Any], folder: Path) -> None:
 # Canonical form and ids
 
 
-def _model_sha256(model: dict[str, Any]) -> str:
-    """SHA-256 of the file ``scenario.model`` names, found as the model loader finds it.
+def _model_file_path(model: dict[str, Any]) -> Path:
+    """The file ``scenario.model.file`` names, found as the model loader finds it.
 
-    Paths, ``package://`` URIs and ``package_map`` entries (folders or installed
-    distributions) resolve exactly as when the config loads
-    (:func:`drake_fxt.plant.arm.arm_info`).
+    A path; a ``package://`` URI of ``drake_fxt`` (the shipped models) or of a
+    ``package_map`` entry, which is a folder or the name of an installed Python
+    distribution (its ``share/<package>`` folder, as the loader's rule says).
     """
-    from ..plant.arm import arm_info
-    from ..plant.model import ModelConfig, ModelError
+    from ..plant.model import MODELS_DIR, PACKAGE, _distribution_share
 
+    file = model["file"]
+    if not file.startswith("package://"):
+        return Path(file).expanduser()
+    package, _, rest = file[len("package://"):].partition("/")
+    value = {PACKAGE: str(MODELS_DIR), **(model.get("package_map") or {})}.get(package)
+    if value is not None and Path(value).expanduser().is_dir():
+        return Path(value).expanduser() / rest
+    if value is not None:
+        try:
+            folders = _distribution_share(value, package)[0]
+        except Exception:  # noqa: BLE001 - not a distribution either: the error below
+            folders = []
+        if len(folders) == 1:
+            return folders[0] / rest
+    raise SpecError(f"{MODEL_FILE_KEY}: cannot find the folder of package {package!r} "
+                    f"to hash {file}; give the file as a path or map the package to a "
+                    f"folder or an installed distribution in {PACKAGE_MAP_KEY}")
+
+
+def _model_sha256(model: dict[str, Any]) -> str:
+    """SHA-256 of the bytes of the file ``scenario.model.file`` names."""
+    path = _model_file_path(model)
     try:
-        return arm_info(ModelConfig(**model)).sha256
-    except (ModelError, TypeError) as e:
-        raise SpecError(f"{MODEL_FILE_KEY}: cannot load the model to hash it: {e}") from None
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as e:
+        raise SpecError(f"{MODEL_FILE_KEY}: cannot read the model file {str(path)!r}: "
+                        f"{e.strerror}") from None
 
 
 def canonical_json(mapping: dict[str, Any]) -> str:
