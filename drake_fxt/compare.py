@@ -60,6 +60,26 @@ def mismatch_text(config: Config) -> str:
             f"'{info.tip_frame}' of {info.label}; the controllers keep the nominal model")
 
 
+def left_out(config: Config) -> str | None:
+    """Why the controller of ``config`` does not run on its model, or None if it does.
+
+    The rule: ``rbf_smc`` holds one weight per RBF node and joint, and its grid
+    has ``len(rbf_centers) ** (2 n)`` nodes; above
+    :data:`~drake_fxt.math.baselines.RBF_SMC_MAX_FEATURES` per joint (n >= 4 with
+    the paper's 5 centres) it is left out.  Every other controller runs at any n.
+    """
+    from .math.baselines import RBF_SMC_MAX_FEATURES
+
+    if config.controller.kind != "rbf_smc":
+        return None
+    nodes = len(config.controller.rbf_centers) ** (2 * config.n)
+    if nodes <= RBF_SMC_MAX_FEATURES:
+        return None
+    return (f"rbf_smc needs {len(config.controller.rbf_centers)}^(2n) = {nodes} RBF nodes "
+            f"(and as many weights) per joint at n = {config.n}, above its cap of "
+            f"{RBF_SMC_MAX_FEATURES}; not run")
+
+
 def variant(config: Config, name: str) -> Config:
     """``config`` with controller ``name`` (a kind or an ablation of the paper's).
 
@@ -351,6 +371,13 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
     rows, results = [], {}
     interrupted = False
     for name, cfg in configs.items():
+        why = left_out(cfg)
+        if why is not None:  # a controller that cannot run at this n: a row that says why
+            rows.append({"controller": name, "status": "left out", "envelope_held": None,
+                         "reason": why})
+            if progress:
+                print(f"compare: {name} left out: {why}", flush=True)
+            continue
         if progress:
             print(f"compare: {name}", flush=True)
         try:

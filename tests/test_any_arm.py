@@ -182,3 +182,20 @@ def test_sweep_feasibility_uses_the_models_gravity():
     m = gravity_margin(cfg)
     np.testing.assert_allclose(m.peak_gravity, hand, rtol=1e-9)
     np.testing.assert_allclose(m.per_joint, [80.0, 40.0, 15.0] - hand, rtol=1e-9)
+
+
+def test_compare_leaves_out_what_cannot_run_at_this_n_and_says_why(three, tmp_path):
+    from drake_fxt.compare import compare, left_out, variant
+
+    assert left_out(variant(three, "rbf_smc")) is None  # 5^6 nodes: at the cap
+    six = dataclasses.replace(three, controller=dataclasses.replace(
+        three.controller, rbf_centers=[-1.0, -0.6, -0.2, 0.2, 0.6, 1.0]))
+    why = left_out(variant(six, "rbf_smc"))
+    assert "46656" in why and "n = 3" in why
+    assert left_out(variant(six, "pd_gravity")) is None
+    short = dataclasses.replace(six, scenario=dataclasses.replace(six.scenario, t_final=0.05))
+    rows = compare(short, ["pd_gravity", "rbf_smc"], tmp_path / "cmp")
+    by = {r["controller"]: r for r in rows}
+    assert by["rbf_smc"]["status"] == "left out" and "46656" in by["rbf_smc"]["reason"]
+    assert by["pd_gravity"]["status"] == "complete"
+    assert "46656" in (tmp_path / "cmp" / "comparison.md").read_text()
