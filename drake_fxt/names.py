@@ -62,7 +62,7 @@ def find_config(arg: str | Path | None) -> Path:
     if arg is None:
         return paper_config_path()
     p = Path(arg)
-    if p.exists():
+    if p.is_file():  # a file wins over a shipped name (a folder of that name does not)
         return p
     shipped = configs_dir() / f"{p.name}.yaml"
     if p.name == str(arg) and not p.suffix and shipped.exists():

@@ -199,3 +199,13 @@ def test_compare_leaves_out_what_cannot_run_at_this_n_and_says_why(three, tmp_pa
     assert by["rbf_smc"]["status"] == "left out" and "46656" in by["rbf_smc"]["reason"]
     assert by["pd_gravity"]["status"] == "complete"
     assert "46656" in (tmp_path / "cmp" / "comparison.md").read_text()
+
+
+def test_a_shipped_name_is_found_beside_a_folder_of_that_name(tmp_path, monkeypatch):
+    from drake_fxt.names import find_config
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()  # a folder, e.g. a run folder, is not a config file
+    assert find_config("paper").name == "paper.yaml"
+    (tmp_path / "paper2").write_text("scenario: {t_final: 1.0}\n")
+    assert find_config("paper2") == tmp_path / "paper2"  # a file wins
