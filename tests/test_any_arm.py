@@ -208,4 +208,4 @@ def test_a_shipped_name_is_found_beside_a_folder_of_that_name(tmp_path, monkeypa
     (tmp_path / "paper").mkdir()  # a folder, e.g. a run folder, is not a config file
     assert find_config("paper").name == "paper.yaml"
     (tmp_path / "paper2").write_text("scenario: {t_final: 1.0}\n")
-    assert find_config("paper2") == tmp_path / "paper2"  # a file wins
+    assert find_config("paper2").resolve() == tmp_path / "paper2"  # a file wins
