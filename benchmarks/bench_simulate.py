@@ -29,9 +29,10 @@ earlier checkout (its C extension built in place) against this one, each run
 as a fresh ``python -c`` process with ``PYTHONPATH`` set, alternating run by
 run (medians of ``--repeats``), and rows per joint count: wall time,
 derivative evaluations and microseconds per evaluation of the paper
-controller at n = 2 (fused and compiled) and n = 3 (the shipped 3-link
-config), beside the floor of a bare MultibodyPlant of the same model fed by
-a ``ConstantVectorSource`` with the same integrator.  ``--only-versions``
+controller at n = 2 (fused and compiled), n = 3 (the shipped 3-link config)
+and n = 7 (the Panda config, with the ``models`` extra), beside the floor
+of a bare MultibodyPlant of the same model fed by a ``ConstantVectorSource``
+with the same integrator.  ``--only-versions``
 skips the big table.
 """
 
@@ -196,6 +197,9 @@ def versions(before: str | None, repeats: int, t_final: float) -> tuple[list[dic
     three = here / "drake_fxt" / "configs" / "three_link.yaml"
     if three.exists():
         per_n.append(("n = 3, compiled (three_link)", str(three), "-", "2.0", str(three)))
+    panda = here / "drake_fxt" / "configs" / "panda.yaml"
+    if panda.exists():
+        per_n.append(("n = 7, compiled (panda, 10 s)", str(panda), "-", "10.0", str(panda)))
     for label, cfg, impl, tf, floor_cfg in per_n:
         runs = [_python(_RUN, [cfg, impl, tf], here) for _ in range(repeats)]
         med = statistics.median(r["wall"] for r in runs)
