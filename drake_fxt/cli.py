@@ -441,9 +441,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     except OSError as e:
         return _error(f"--out: cannot write {out}: {e}")
     print(f"comparison: {out}/comparison.md")
-    bad = [r["controller"] for r in rows if r["status"] != "complete"]
+    bad = [r["controller"] for r in rows if r["status"] not in ("complete", "left out")]
     if bad:
         print(f"drake-fxt: not complete: {', '.join(bad)}", file=sys.stderr)
+    for r in rows:
+        if r["status"] == "left out":
+            print(f"drake-fxt: left out {r['controller']}: {r['reason']}", file=sys.stderr)
     # A controller that stops early is a result; one that raised is a failure of the run.
     return EXIT_FAILED if any(r["status"] == "failed" for r in rows) else EXIT_OK
 
