@@ -5,29 +5,42 @@ effort limits through the Saturation block, tau_d = 0.3 sin t, the config's
 sinusoid and q0) with the paper's controller in its exact form (eq. 14 RBF
 term, exact sign), and only the searched gains replaced.
 
-Objective: the fewest derivative evaluations E among the runs that track,
-i.e. that complete, stay inside the envelope (16) and keep
-Z = max over joints of max |z1| on the window within ``TOL`` = 1e-3 rad, a
-third of the paper's own 2-link run (3.1e-3 rad on [5, 20] s).  Ties break
-on the smaller Z; a run that does not track ranks after every run that does,
-by Z.  (A first search minimised E * Z instead; it kept rewarding stiffer
-surfaces at the grid's edge, docs/three_link.md.)
+Objective: the fewest derivative evaluations E among the runs that are
+feasible, i.e. that complete, stay inside the envelope (16), keep every
+joint inside the URDF's position and velocity limits (3, 3.5, 4 rad/s) for
+the whole run, and track: Z = max over joints of max |z1| on the window is
+within ``TOL`` = 1e-3 rad, a third of the paper's own 2-link run (3.1e-3
+rad on [5, 20] s).  Ties break on the smaller Z.  An infeasible run ranks
+after every feasible one, by how far out it is: the larger of Z / TOL and
+max |qdot_i| / limit_i.  The velocity limits are what bounds Lambda: max
+|z1| falls like 1 / Lambda, so without them the cheapest run that tracks
+has ever larger Lambda with ever smaller kN, and ever faster transients.
+(A first search minimised E * Z; it kept rewarding stiffer surfaces at the
+grid's edge.  docs/three_link.md.)
 
-Search: a coordinate search from the paper's values (kN = 5, kd = 15,
-Lambda1 = Lambda2 = 5, K1 = K2 = 8; M0 = diag M(q) at the trajectory's
-offset, since the paper's M0 belongs to its arm), one coordinate at a time
-over its grid (``GRID``, in the order ``ORDER``); each coordinate keeps its
-best value, and passes over all coordinates repeat until one changes nothing
-(at most ``MAX_PASSES``).  Each searched gain has one value for all joints.
+Search, in two stages; each searched gain has one value for all joints.
+1. A full grid over kN x Lambda (Lambda1 = Lambda2), the two gains whose
+   trade-off decides both cost and tracking, at kd = 1, K1 = K2 = 8 (the
+   paper's) and M0 = diag M(q) at the trajectory's offset (the paper's M0
+   belongs to its own arm), plus the paper's start point (kN = 5, kd = 15,
+   Lambda = 5).
+2. A coordinate search from the grid's best: one coordinate at a time over
+   its values (``GRID``, in the order ``ORDER``), each keeping its best
+   value; passes repeat until one changes nothing (at most ``MAX_PASSES``).
+   (A coordinate search alone, from the paper's start, stayed at kN = 5:
+   at Lambda = 5 no smaller kN tracks, and no single step reaches the cheap
+   region of small kN with large Lambda.)
 Screening runs last ``SCREEN_T`` = 2 s (window [1, 2] s).  The best
-screened candidates and the paper's start point are then run for the
-config's 5 s (window [2, 5] s); the best of those by the same rule is the choice.
+``N_FINAL`` screened candidates and the paper's start point are then run for
+the config's 5 s (window [2, 5] s); the best of those by the same rule is
+the choice.
 
 Before the search the script checks the trajectory: q_d within the joints'
 position limits and the torques gravity and inverse dynamics need along it
 against the effort limits.
 
-    python benchmarks/tune_three_link.py [--json docs/three_link.json] [--no-paper-final]
+    python benchmarks/tune_three_link.py [--json docs/three_link.json] [--resume]
+                                         [--no-paper-final]
 """
 
 from __future__ import annotations
@@ -58,11 +71,13 @@ START = {"kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0, "M0_scale": 1.0}
 GRID = {
     "kN": (5.0, 1.0, 0.225, 0.05, 0.01),
     "kd": (15.0, 5.0, 1.0, 0.2),
-    "Lambda": (3.0, 5.0, 10.0, 20.0, 40.0),
+    "Lambda": (3.0, 5.0, 10.0, 20.0, 30.0, 40.0),
     "K": (8.0, 20.0, 50.0),
     "M0_scale": (0.25, 0.5, 1.0, 2.0),
 }
-ORDER = ("kN", "kd", "Lambda", "K", "M0_scale")
+#: The fixed gains of stage 1 (kd: the paper's 15 makes small kN costly, see the record).
+GRID_FIXED = {"kd": 1.0, "K": 8.0, "M0_scale": 1.0}
+ORDER = ("kd", "K", "M0_scale", "kN", "Lambda")
 #: Passes over ``ORDER``: the search stops after a pass that changes nothing, or after these.
 MAX_PASSES = 3
 #: How many screened candidates (besides the paper's start) get the full-length run.
@@ -132,11 +147,18 @@ def evaluate(raw: dict, cand: dict, m0_diag: np.ndarray, t_final: float,
     max_z1 = np.abs(z1[win]).max(axis=0).tolist() if ok and win.any() else None
     evals = m["integrator"].get("num_derivative_evaluations")
     worst = max(max_z1) if max_z1 is not None else math.inf
+    arm = cfg.arm
+    q, qdot = res.signals["q"], res.signals["qdot"]
+    max_qdot = np.abs(qdot).max(axis=0)
+    vel_ratio = float(np.max(max_qdot / np.asarray(arm.velocity_upper)))
+    in_position = bool(np.all((q >= arm.position_lower) & (q <= arm.position_upper)))
     return {"candidate": dict(cand), "M0": cfg.controller.M0, "t_final": t_final,
             "window": list(window), "status": res.status, "t_end": res.t_end,
             "envelope_held": m["envelope_held"], "max_abs_z1": max_z1,
             "evals": evals, "steps": m["integrator"].get("num_steps_taken"),
-            "worst_z1": worst, "tracks": worst <= TOL, "wall_s": wall,
+            "worst_z1": worst, "tracks": worst <= TOL, "max_abs_qdot": max_qdot.tolist(),
+            "velocity_ratio": vel_ratio, "within_limits": in_position and vel_ratio <= 1.0,
+            "feasible": worst <= TOL and in_position and vel_ratio <= 1.0, "wall_s": wall,
             "us_per_eval": 1e6 * wall / evals if evals else None,
             "settling_time": m["settling_time"], "saturated_fraction": m["saturated_fraction"],
             "max_abs_v": m["max_abs_v"], "theta_hat_final": m["theta_hat_final"],
@@ -144,10 +166,10 @@ def evaluate(raw: dict, cand: dict, m0_diag: np.ndarray, t_final: float,
 
 
 def rank(row: dict) -> tuple:
-    """The objective as a sort key: tracking runs first, by evaluations, then by Z."""
-    if row["tracks"]:
+    """The objective as a sort key: feasible runs first, by evaluations, then by Z."""
+    if row["feasible"]:
         return (0, row["evals"], row["worst_z1"])
-    return (1, row["worst_z1"], row["evals"])
+    return (1, max(row["worst_z1"] / TOL, row["velocity_ratio"]), row["evals"])
 
 
 def _json_row(row: dict) -> dict:
@@ -168,23 +190,25 @@ def print_row(stage: str, row: dict) -> None:
     print(f"{stage:6s} kN={c['kN']:<6g} kd={c['kd']:<5g} Lambda={c['Lambda']:<4g} "
           f"K={c['K']:<4g} M0x{c['M0_scale']:<4g} {row['status']:9s} "
           f"env={row['envelope_held']!s:5s} max|z1|={_fmt(row['max_abs_z1'])} "
-          f"evals={row['evals']} tracks={row['tracks']!s:5s} wall={row['wall_s']:.1f}", flush=True)
+          f"max|qdot|={_fmt(row['max_abs_qdot'])} evals={row['evals']} "
+          f"feasible={row['feasible']!s:5s} wall={row['wall_s']:.1f}", flush=True)
 
 
 def markdown(rows: list[dict], chosen: dict | None = None) -> str:
     """The rows as a Markdown table (docs/three_link.md)."""
     w = rows[0]["window"]
     head = (f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | status | envelope held | "
-            f"max\\|z1\\| [{w[0]:g}, {w[1]:g}] j1, j2, j3 (rad) | tracks (≤ {TOL:g}) | "
-            f"evaluations | wall (s) |")
-    lines = [head, "|" + "---|" * 11]
+            f"max\\|z1\\| [{w[0]:g}, {w[1]:g}] j1, j2, j3 (rad) | max\\|q̇\\| (rad/s) | "
+            f"feasible | evaluations | wall (s) |")
+    lines = [head, "|" + "---|" * 12]
     for r in rows:
         c = r["candidate"]
         mark = " **(chosen)**" if chosen is not None and _key(c) == _key(chosen) else ""
         lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
                      f"{c['M0_scale']:g} × diag M{mark} | {r['status']} | "
                      f"{'yes' if r['envelope_held'] else 'no'} | {_fmt(r['max_abs_z1'])} | "
-                     f"{'yes' if r['tracks'] else 'no'} | {r['evals']} | {r['wall_s']:.1f} |")
+                     f"{_fmt(r['max_abs_qdot'])} | {'yes' if r['feasible'] else 'no'} | "
+                     f"{r['evals']} | {r['wall_s']:.1f} |")
     return "\n".join(lines)
 
 
@@ -192,15 +216,17 @@ def final_markdown(rows: list[dict], chosen: dict) -> str:
     """The full-length rows with their run metrics as a Markdown table."""
     w = rows[0]["window"]
     lines = [f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | max\\|z1\\| [{w[0]:g}, {w[1]:g}] (rad) | "
-             f"settle < 0.02 rad (s) | saturated fraction | max\\|v\\| (N m) | evaluations | "
-             f"wall (s) | µs / evaluation |", "|" + "---|" * 12]
+             f"settle < 0.02 rad (s) | saturated fraction | max\\|v\\| (N m) | "
+             f"max\\|q̇\\| (rad/s) | evaluations | wall (s) | µs / evaluation |",
+             "|" + "---|" * 13]
     for r in rows:
         c = r["candidate"]
         mark = " **(chosen)**" if _key(c) == _key(chosen) else ""
         lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
                      f"{c['M0_scale']:g} × diag M{mark} | {_fmt(r['max_abs_z1'])} | "
                      f"{_fmt(r['settling_time']['0.02'])} | {_fmt(r['saturated_fraction'])} | "
-                     f"{_fmt(r['max_abs_v'])} | {r['evals']} | {r['wall_s']:.1f} | "
+                     f"{_fmt(r['max_abs_v'])} | {_fmt(r['max_abs_qdot'])} | {r['evals']} | "
+                     f"{r['wall_s']:.1f} | "
                      f"{r['us_per_eval']:.1f} |")
     return "\n".join(lines)
 
@@ -208,6 +234,9 @@ def final_markdown(rows: list[dict], chosen: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None, help="write every row here (docs/three_link.json)")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the screening rows already in --json (written after each run; "
+                         "valid only while the scenario of three_link.yaml is unchanged)")
     ap.add_argument("--no-paper-final", action="store_true",
                     help="skip the full-length run at the paper's gains (minutes)")
     args = ap.parse_args()
@@ -219,16 +248,28 @@ def main() -> None:
     print("diag M(offset), 2 digits:", m0_diag.tolist(), flush=True)
 
     screened: dict[tuple, dict] = {}
+    if args.resume and args.json:
+        with open(args.json) as f:
+            for row in json.load(f)["screen"]:
+                row["worst_z1"] = math.inf if row["worst_z1"] is None else row["worst_z1"]
+                screened[_key(row["candidate"])] = row
 
     def screen(cand: dict) -> dict:
         k = _key(cand)
         if k not in screened:
             screened[k] = evaluate(raw, cand, m0_diag, SCREEN_T, SCREEN_WINDOW)
-            print_row("screen", screened[k])
+            if args.json:  # progress, for --resume
+                with open(args.json, "w") as f:
+                    json.dump({"screen": [_json_row(r) for r in screened.values()]}, f)
+        print_row("screen", screened[k])
         return screened[k]
 
-    best = dict(START)
-    screen(best)
+    screen(START)
+    for kn in GRID["kN"]:
+        for lam in GRID["Lambda"]:
+            screen({**START, **GRID_FIXED, "kN": kn, "Lambda": lam})
+    best = dict(min(screened.values(), key=rank)["candidate"])
+    print(f"grid best: {best}", flush=True)
     for n_pass in range(1, MAX_PASSES + 1):
         before = dict(best)
         for coord in ORDER:
@@ -241,7 +282,7 @@ def main() -> None:
             break
 
     ranked = sorted(screened.values(), key=rank)
-    finals_c = [r["candidate"] for r in ranked[:N_FINAL] if r["tracks"]]
+    finals_c = [r["candidate"] for r in ranked[:N_FINAL] if r["feasible"]]
     if not args.no_paper_final and _key(START) not in {_key(c) for c in finals_c}:
         finals_c.append(dict(START))
     window = (FINAL_WINDOW_START, final_t)
@@ -262,9 +303,11 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"objective": "fewest derivative evaluations among the runs that "
-                                    "complete inside (16) with max_j max|z1_j| on the window "
+                                    "complete inside (16) and the joint position and velocity "
+                                    "limits with max_j max|z1_j| on the window "
                                     f"<= {TOL:g} rad; ties: smaller max|z1|",
-                       "start": START, "grid": GRID, "order": ORDER, "max_passes": MAX_PASSES,
+                       "start": START, "grid": GRID, "grid_fixed": GRID_FIXED, "order": ORDER,
+                       "max_passes": MAX_PASSES, "tol": TOL,
                        "m0_diag": m0_diag.tolist(),
                        "path": path, "screen": [_json_row(r) for r in screened.values()],
                        "final": [_json_row(r) for r in finals],

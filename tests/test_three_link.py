@@ -119,6 +119,15 @@ def test_three_link_short_run_saturates_only_in_the_diagram(short_run, cfg):
     assert np.all(np.isfinite(res.signals["z1"]))
 
 
+def test_three_link_transient_keeps_the_urdf_velocity_limits(short_run):
+    """The gains were chosen inside the velocity limits, which the plant does not enforce;
+    the transient's peaks fall in the first 0.5 s."""
+    _, res = short_run
+    limits = urdf_limits()
+    vel = np.array([limits[j]["velocity"] for j in JOINTS])
+    assert np.all(np.abs(res.signals["qdot"]).max(axis=0) < vel)
+
+
 def test_three_link_cli_run_writes_three_entries_per_joint(tmp_path):
     text = CONFIG_FILE.read_text()
     short, count = re.subn(r"(?m)^(  t_final: )5\.0\b", rf"\g<1>{SHORT_T}", text)

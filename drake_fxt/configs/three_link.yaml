@@ -1,12 +1,14 @@
 # drake-fxt: the paper's controller on the shipped 3-link planar arm (5 s).
 #   drake-fxt simulate --config three_link
 # The arm: drake_fxt/plant/models/three_link_arm.urdf (links 0.6, 0.5, 0.4 m;
-# 3, 2, 1 kg; joints +-2.9 rad; effort limits 80, 40, 15 N m via <transmission>s).
+# 3, 2, 1 kg; joints +-2.9 rad and 3, 3.5, 4 rad/s; effort limits 80, 40, 15 N m via
+# <transmission>s).
 # Absent keys take the values of drake_fxt/configs/paper.yaml, broadcast to the
 # three joints where the paper gives one value for every joint (H1, H2, K1, K2,
-# sigma0, sigma_inf, varpi, ...).  "paper" below marks the paper's Section 4
-# value; "chosen" a value picked for this arm, with the reason.  The gains come
-# from benchmarks/tune_three_link.py; docs/three_link.md records that search.
+# sigma0, sigma_inf, varpi, ...).  Below, "paper" marks the paper's Section 4
+# value, "search" a gain chosen by benchmarks/tune_three_link.py (the search and
+# its results: docs/three_link.md) and "chosen" a value picked by hand for this
+# arm, with the reason.
 
 scenario:
   model:                        # the arm (README, "scenario.model"); n = 3 controlled joints
@@ -22,51 +24,72 @@ scenario:
   q_desired:                    # chosen: q_d = offset + cos_amplitude cos(w t) + sin_amplitude sin(w t)
     offset: [0.5, 0.3, 0.2]     #   q1 in [0.2, 0.8], q2 in [-0.1, 0.7], q3 in [-0.1, 0.5] rad:
     cos_amplitude: [0.3, 0.0, 0.3]  # well inside the joints' +-2.9 rad; along the path
-    sin_amplitude: [0.0, 0.4, 0.0]  # gravity needs at most 37.3, 11.4, 1.6 N m and
-    frequency: [1.0, 1.5, 2.0]  #   M q_d'' + C q_d' + G at most 39.3, 12.2, 1.8 N m (w, rad/s)
+    sin_amplitude: [0.0, 0.4, 0.0]  # gravity needs at most 37.3, 11.4, 1.8 N m and
+    frequency: [1.0, 1.5, 2.0]  #   M q_d'' + C q_d' + G at most 39.3, 12.2, 2.0 N m (w, rad/s)
   plant_mismatch:               # none: the simulated arm is the model file
     link_mass_scale: [1.0, 1.0, 1.0]
     payload_mass: 0.0
 
 controller:
   kind: paper
-  implementation: auto          # compiled (the fused loop is the paper's 2-link arm only)
-  M0: [3.5, 0.67, 0.054]        # chosen: diag M(q) at q = offset (3.46, 0.667, 0.054), as the
-                                # designed inertia of (3) stands for the arm's; see the search
+  implementation: auto          # compiled here (the fused loop is the paper's 2-link arm only)
+  # "search": chosen by benchmarks/tune_three_link.py (docs/three_link.md): the fewest
+  # derivative evaluations among 2 s runs that stay inside (16) and inside the URDF's
+  # position and velocity limits, with max |z1| on [1, 2] s <= 1e-3 rad.  The paper's own
+  # gains (kN = 5, kd = 15, Lambda = 5; M0 = diag M) track this arm too (max |z1| on
+  # [2, 5] s: 1.5e-4 rad) but take 2.1 M evaluations for the 5 s, 8 times these gains':
+  # with kN = 5, kN phi^T phi at the start is 14 times the paper arm's (phi^T phi grows
+  # like 4.5^(2n)).
+  M0: [0.875, 0.1675, 0.0135]   # search: 0.25 x diag M(q) at q = offset (3.5, 0.67, 0.054 to
+                                # 2 digits) as the designed inertia of (3); the paper's [2, 4]
+                                # belongs to its arm.  0.5 x takes 9 % more evaluations, 2 x 45 %
   H1: [10.0, 10.0, 10.0]        # paper: auxiliary system gains (24)
   H2: [10.0, 10.0, 10.0]
-  Lambda1: [5.0, 5.0, 5.0]      # sliding surface gains (29): chosen by the search
-  Lambda2: [5.0, 5.0, 5.0]
-  K1: [8.0, 8.0, 8.0]           # control gains (41)
-  K2: [8.0, 8.0, 8.0]
-  m1: 21                        # paper: exponents of (24)
+  Lambda1: [20.0, 20.0, 20.0]   # search: sliding surface gains (29).  max |z1| falls like
+  Lambda2: [20.0, 20.0, 20.0]   # 1/Lambda, so a larger Lambda lets a smaller kN track; 20 is
+                                # the largest value searched that keeps every joint inside its
+                                # velocity limit (joint 3 peaks at 3.8 of 4 rad/s; at 30, 4.7)
+  K1: [8.0, 8.0, 8.0]           # paper: control gains (41); 20 or 50 track 2-7 % better
+  K2: [8.0, 8.0, 8.0]           # for 1-7 % more evaluations
+  m1: 21                        # paper: exponents of (24): odd integers, m1 > n1, p1 < q1
   n1: 17
   p1: 11
   q1: 17
-  m2: 23                        # paper: exponents of (29)-(30)
+  m2: 23                        # paper: exponents of (29)-(30): odd integers, m2 > n2, p2 < q2
   n2: 17
   p2: 17
   q2: 23
-  m3: 37                        # paper: exponents of (41)-(43)
+  m3: 37                        # paper: exponents of (41)-(43): odd integers, m3 > n3, p3 < q3
   n3: 29
   p3: 31
   q3: 33
   mu: 0.1                       # paper: switching threshold of phi (30)
-  kN: 0.225                     # ||W*||_F^2 = kN theta* (Remark 1)
-  kd: 15.0                      # adaptive gain of tau_hat (43)
+  kN: 0.225                     # search: ||W*||_F^2 = kN theta* (Remark 1).  The stiff term is
+                                # (kN/2) theta_hat s phi^T phi of (41): kN = 5 takes 12.6 times
+                                # the evaluations, 1 takes 3.1 times; 0.05 does not track
+                                # (1.9e-3 rad)
+  kd: 0.2                       # search: adaptive gain of tau_hat (43), the smallest searched:
+                                # the larger tau_hat, the more steps the discontinuous
+                                # tau_hat sign(s) costs; the paper's 15 takes 2.4 times the
+                                # evaluations, 1 takes 1.5 % more, with the same tracking
   r1: 3.0                       # paper: leakage gains of (42)-(43)
   r2: 3.0
   r3: 0.9
   r4: 0.9
-  k1: [1.0, 1.0, 1.0]           # chosen: lower envelope coefficients k1i of (16)
-  k2: [1.0, 1.0, 1.0]           # chosen: upper envelope coefficients k2i of (16)
+  k1: [1.0, 1.0, 1.0]           # chosen: lower envelope coefficients k1i of (16), the paper's
+  k2: [1.0, 1.0, 1.0]           # larger one (1) on every joint; upper coefficients k2i
   sigma0: [1.5, 1.5, 1.5]       # paper: sigma_i(0) of (17)/(56)
   sigma_inf: [0.02, 0.02, 0.02] # paper: sigma_i(inf)
   varpi: [1.0, 1.0, 1.0]        # paper: decay rate of sigma_i (1/s)
-  eta: [3.0, 3.0, 3.0]          # chosen: RBF width of each joint's network (14)
+  eta: [3.0, 3.0, 3.0]          # chosen: RBF width of each joint's network (14), the paper's
+                                # smaller one (its 5 gives 1.5 x the phi^T phi)
   rbf_centers: [-1.0, -0.5, 0.0, 0.5, 1.0]  # paper: 1-D centres; the grid is their 6-fold product
+  rbf:
+    form: paper                 # the paper's exact phi(Z) of (14) (no rescaling to n joints)
   U: 0.0                        # as paper.yaml: bound of |u - v| in (2); the paper gives none
   sign_width: 0.0               # paper: exact sign()
+  # Baselines (drake-fxt compare): their blocks take paper.yaml's gains, one value for
+  # every joint, untuned for this arm (docs/baselines.md).
 
 simulator:                      # as paper.yaml (docs/paper-notes.md, Integration)
   integration_scheme: runge_kutta3
