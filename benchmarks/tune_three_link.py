@@ -212,6 +212,32 @@ def markdown(rows: list[dict], chosen: dict | None = None) -> str:
     return "\n".join(lines)
 
 
+def _why_out(row: dict) -> str:
+    """What makes a row infeasible ('' if feasible)."""
+    out = []
+    if not row["tracks"]:
+        out.append("z1")
+    if not row["within_limits"]:
+        out.append("q̇")
+    return ", ".join(out)
+
+
+def grid_markdown(screened: dict[tuple, dict]) -> str:
+    """Stage 1 as a kN x Lambda table: evaluations, max |z1| and what is out."""
+    lams = GRID["Lambda"]
+    lines = ["| kN \\ Λ | " + " | ".join(f"{lam:g}" for lam in lams) + " |",
+             "|" + "---|" * (len(lams) + 1)]
+    for kn in GRID["kN"]:
+        cells = []
+        for lam in lams:
+            r = screened[_key({**START, **GRID_FIXED, "kN": kn, "Lambda": lam})]
+            why = _why_out(r)
+            z = "—" if not math.isfinite(r["worst_z1"]) else f"{r['worst_z1']:.3g}"
+            cells.append(f"{r['evals'] / 1000:.0f} k, {z}" + (f" (out: {why})" if why else ""))
+        lines.append(f"| {kn:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def final_markdown(rows: list[dict], chosen: dict) -> str:
     """The full-length rows with their run metrics as a Markdown table."""
     w = rows[0]["window"]
@@ -297,6 +323,8 @@ def main() -> None:
     same = all(getattr(shipped, k) == getattr(cur, k)
                for k in ("kN", "kd", "Lambda1", "Lambda2", "K1", "K2", "M0"))
     print(f"CHOSEN {chosen}; M0 = {shipped.M0}; three_link.yaml has these gains: {same}")
+    print(f"\nStage 1 ({SCREEN_T:g} s; evaluations, max |z1| on the window):\n"
+          + grid_markdown(screened))
     print(f"\nScreening ({SCREEN_T:g} s):\n" + markdown(list(screened.values()), chosen))
     print(f"\nFull length ({final_t:g} s):\n" + markdown(finals, chosen))
     print("\n" + final_markdown(finals, chosen))

@@ -76,8 +76,8 @@ controller:
   r2: 3.0
   r3: 0.9
   r4: 0.9
-  k1: [1.0, 1.0, 1.0]           # chosen: lower envelope coefficients k1i of (16), the paper's
-  k2: [1.0, 1.0, 1.0]           # larger one (1) on every joint; upper coefficients k2i
+  k1: [1.0, 1.0, 1.0]           # chosen: lower (k1i) and upper (k2i) envelope coefficients of
+  k2: [1.0, 1.0, 1.0]           # (16): the larger of the paper's (1, 0.8) on every joint
   sigma0: [1.5, 1.5, 1.5]       # paper: sigma_i(0) of (17)/(56)
   sigma_inf: [0.02, 0.02, 0.02] # paper: sigma_i(inf)
   varpi: [1.0, 1.0, 1.0]        # paper: decay rate of sigma_i (1/s)
