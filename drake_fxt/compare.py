@@ -192,7 +192,8 @@ def markdown_tables(n: int) -> list[tuple[str, str, list[tuple[str, str]]]]:
         return [(f"{key}_j{j}", header.format(j=j)) for j in range(1, n + 1)]
 
     return [
-        ("Tracking", f"Max and RMS over the window [{T_STEADY:g} s, t_final]; the envelope "
+        ("Tracking", f"Max and RMS over the window [min({T_STEADY:g} s, t_final / 2), "
+                     f"t_final]; the envelope "
          "(16) over the whole run.",
          [("status", "status"), *joints("max_abs_z1", "max \\|z1\\| j{j} (rad)"),
           *joints("rms_z1", "RMS z1 j{j} (rad)"), ("envelope_held", "envelope (16) held"),

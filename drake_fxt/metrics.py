@@ -9,8 +9,18 @@ import numpy as np
 from .math.envelope import inside_envelope
 from .run import RunResult
 
-#: Start of the steady-state window [T_STEADY, t_final] of the metrics (s).
+#: Start of the steady-state window [T_STEADY, t_final] of the metrics (s), for runs
+#: of at least 2 T_STEADY; shorter runs start it at t_final / 2 (:func:`window_start`).
 T_STEADY = 5.0
+
+
+def window_start(t_final: float) -> float:
+    """Start of the metrics' steady-state window: 5 s (the paper's run), or t_final / 2.
+
+    The paper's 20 s run is judged on [5, 20] s; a run shorter than 10 s would
+    leave that window (nearly) empty, so it is judged on its second half.
+    """
+    return min(T_STEADY, 0.5 * float(t_final))
 SETTLE_THRESHOLDS = (0.05, 0.02)
 
 
@@ -49,7 +59,8 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
     t_final = float(cfg.scenario.t_final)
     complete = res.status == "complete"
     t_last = float(t[-1]) if len(t) else 0.0
-    win = t >= T_STEADY
+    w0 = window_start(t_final)
+    win = t >= w0
     u_max = cfg.u_max()
     inside = inside_envelope(z1, sg["sigma_joints"], P.k1, P.k2)
     ok_rows = np.all(inside, axis=1)
@@ -57,7 +68,7 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
     out: dict[str, Any] = {
         "status": res.status,
         "t_end": res.t_end,
-        "window": [T_STEADY, t_final if complete else t_last],
+        "window": [w0, t_final if complete else t_last],
         "max_abs_z1_window": np.abs(z1[win]).max(axis=0).tolist() if win.any() else None,
         "rms_z1_window": np.sqrt(np.mean(z1[win] ** 2, axis=0)).tolist() if win.any() else None,
         # A run that stopped early has not shown that it stays settled: None.

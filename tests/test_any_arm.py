@@ -209,3 +209,14 @@ def test_a_shipped_name_is_found_beside_a_folder_of_that_name(tmp_path, monkeypa
     assert find_config("paper").name == "paper.yaml"
     (tmp_path / "paper2").write_text("scenario: {t_final: 1.0}\n")
     assert find_config("paper2").resolve() == tmp_path / "paper2"  # a file wins
+
+
+def test_short_runs_are_judged_on_their_second_half(three):
+    from drake_fxt.metrics import compute_metrics, window_start
+
+    assert window_start(20.0) == 5.0 and window_start(5.0) == 2.5  # the paper's run keeps [5, 20]
+    res = simulate(three)  # 0.3 s
+    m = compute_metrics(res)
+    assert m["window"] == [0.15, 0.3]
+    late = res.t >= 0.15
+    np.testing.assert_allclose(m["max_abs_z1_window"], np.abs(res.signals["z1"][late]).max(0))
