@@ -2,27 +2,39 @@
 
 Needs the ``models`` extra (``python -m pip install -e ".[models]"``).
 
-**Search** (``search``).  Every candidate runs the scenario of ``panda.yaml`` (the
-7-joint Panda, its effort limits through the Saturation block, tau_d = 0.3 sin t,
-the config's waypoints and q0) with the paper's controller, exact sign, the
-scaled RBF term (``controller.rbf.form: scaled``) and only the searched gains
-replaced.
+**Search** (``search``).  Every candidate runs the scenario of ``panda.yaml`` for its
+full 10 s (the 7-joint Panda, its effort limits through the Saturation block,
+tau_d = 0.3 sin t, the config's waypoints and q0) with the paper's controller,
+exact sign, the scaled RBF term (``controller.rbf.form: scaled``), the paper's
+integrator settings, and only the searched gains replaced.  Short runs were tried
+first and misled: tau_hat grows for the whole run, and with it the cost of its
+switching term, so a 3 s screen ranked a kd that costs twice the evaluations over
+10 s first (docs/panda.md).
 
-Objective: the fewest derivative evaluations among the runs that complete inside
-the envelope (16) and track, i.e. max over joints of max |z1| on the window is at
-most ``TOL`` = 0.01 rad (half the envelope's final width sigma_inf = 0.02 rad);
-ties and runs that do not track: the smaller max |z1|.  A run that needs more than
-``SCREEN_BUDGET`` seconds of wall time is stopped and is out.
+Objective (:func:`better`): the best tracking that runs at twice real time.  By
+class, the first class best:
+
+0. complete inside the envelope (16) with at most ``MAX_EVALS`` = 105 000 derivative
+   evaluations (10.5 k per simulated second: twice real time at the issue's 47 us per
+   evaluation, so that 1x holds on a machine twice as slow or as loaded): the
+   smaller Z = max over joints of max |z1| on [5, 10] s; values of Z within ``TIE``
+   = 5 % of each other are a tie, which the fewer evaluations break;
+1. complete inside (16) with more evaluations: the fewer evaluations;
+2. stopped by the wall-time budget ``BUDGET`` (s): the longer simulated time reached;
+3. left the envelope or failed: the longer simulated time reached.
+
+A first objective, the fewest evaluations among the runs with Z <= 0.01 rad, ran
+to the edge of the grid (the smallest kN and kd, adaptation all but off) while Z
+stayed 6 times below its bound; the RBF term's damping buys tracking with
+evaluations at a nearly constant product (docs/panda.md), so the objective has to
+fix one of the two.
 
 Search: a coordinate search from the paper's values (kd = 15, Lambda1 = Lambda2 = 5,
 K1 = K2 = 8, M0 = diag M(q) at the home pose; kN such that the scaled form starts
 with the paper's gain, kN max_i phi_i^T phi_i(Z0) = 2.2e3, the rule of
 docs/paper-notes.md), one coordinate at a time over its grid (``GRID``, in the
 order ``ORDER``), each coordinate keeping its best value; passes repeat until one
-changes nothing (at most ``MAX_PASSES``).  Screening runs last ``SCREEN_T`` = 3 s
-(window [2, 3] s).  The best screened candidates and the start are then run for the
-config's 10 s (window [5, 10] s, the metrics' window); the best by the same
-objective there is the choice.
+changes nothing (at most ``MAX_PASSES``).
 
 **Measurements** (``measure``): the shipped config's 10 s run (median wall time of 3),
 its accuracy against a converged run (the same config at accuracy 1e-5), the run at
@@ -62,27 +74,27 @@ from drake_fxt.run import simulate
 from drake_fxt.trajectories import waypoint_trajectory
 
 CONFIG = configs_dir() / "panda.yaml"
-SCREEN_T, SCREEN_WINDOW = 3.0, (2.0, 3.0)
-FINAL_WINDOW_START = 5.0
-#: Wall-time budgets (s) of one screening run and of one full-length run.
-SCREEN_BUDGET, FINAL_BUDGET = 40.0, 150.0
-#: A run tracks when max_j max |z1_j| on its window is at most this (rad).
-TOL = 0.01
+#: The window of max |z1| (s): the metrics' window [5, t_final].
+WINDOW_START = 5.0
+#: Wall-time budget (s) of one search run, and of one measured run of the shipped config.
+BUDGET, MEASURE_BUDGET = 45.0, 150.0
+#: The evaluation budget of class 0 (10 s at 10.5 k evaluations per simulated second).
+MAX_EVALS = 105_000
+#: Values of max |z1| within this fraction of each other are a tie (broken by evaluations).
+TIE = 0.05
 #: The paper's start gain kN max_i phi_i^T phi_i(Z0) (Section 4: 5 x 440.6).
 PAPER_START_GAIN = 2.2e3
 #: The paper's Section 4 values of the searched gains (kN: the paper's start gain, below).
 START = {"kN": None, "kd": 15.0, "Lambda": 5.0, "K": 8.0, "M0_scale": 1.0}
 GRID = {
-    "kN": ("start", 1000.0, 300.0, 100.0, 30.0, 10.0),
-    "kd": (15.0, 1.0, 0.3, 0.1, 0.03),
-    "Lambda": (3.0, 5.0, 10.0),
+    "kN": ("start", 1000.0, 300.0, 100.0, 30.0, 10.0, 3.0),
+    "kd": (15.0, 1.0, 0.3, 0.1, 0.03, 0.01),
+    "Lambda": (3.0, 5.0, 10.0, 20.0, 40.0),
     "K": (8.0, 20.0, 50.0),
-    "M0_scale": (0.5, 1.0, 2.0),
+    "M0_scale": (0.25, 0.5, 1.0, 2.0),
 }
 ORDER = ("kd", "kN", "Lambda", "K", "M0_scale")
-MAX_PASSES = 2
-#: How many screened candidates (besides the start) get the full-length run.
-N_FINAL = 3
+MAX_PASSES = 4
 #: The paper's settings for the Panda (measure): its RBF form and its gains.
 PAPER_SETTINGS = {"rbf": {"form": "paper"}, "kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0}
 #: The wall-time budget (s) of the runs at the paper's settings.
@@ -174,7 +186,7 @@ def run_row(cfg: Config, window: tuple[float, float], budget: float) -> dict:
     return {"status": res.status, "reason": res.reason, "t_end": res.t_end,
             "t_final": float(cfg.scenario.t_final), "window": list(window),
             "envelope_held": m["envelope_held"], "max_abs_z1": max_z1, "worst_z1": worst,
-            "tracks": worst <= TOL, "evals": evals, "steps": it.get("num_steps_taken"),
+            "evals": evals, "steps": it.get("num_steps_taken"),
             "evals_per_sim_s": evals / res.t_end if evals and res.t_end > 0 else None,
             "wall_s": res.wall_time, "realtime_ratio": m["realtime_ratio"],
             "us_per_eval": 1e6 * res.wall_time / evals if evals else None,
@@ -184,11 +196,27 @@ def run_row(cfg: Config, window: tuple[float, float], budget: float) -> dict:
             "theta_hat_final": m["theta_hat_final"], "tau_hat_final": m["tau_hat_final"]}
 
 
-def rank(row: dict) -> tuple:
-    """The objective as a sort key: tracking runs first, by evaluations, then by max |z1|."""
-    if row["tracks"]:
-        return (0, row["evals"], row["worst_z1"])
-    return (1, row["worst_z1"], row["evals"] or 0)
+def run_class(row: dict) -> int:
+    """The objective's class of a run (0 best): see the module's docstring."""
+    if row["status"] == "complete" and row["envelope_held"]:
+        return 0 if row["evals"] <= MAX_EVALS else 1
+    return 2 if row["reason"] and "interrupted" in row["reason"] else 3
+
+
+def better(a: dict, b: dict) -> bool:
+    """The objective: whether run ``a`` beats run ``b`` (module docstring)."""
+    ca, cb = run_class(a), run_class(b)
+    if ca != cb:
+        return ca < cb
+    if ca == 0:
+        if a["worst_z1"] < (1.0 - TIE) * b["worst_z1"]:
+            return True
+        if b["worst_z1"] < (1.0 - TIE) * a["worst_z1"]:
+            return False
+        return a["evals"] < b["evals"]
+    if ca == 1:
+        return a["evals"] < b["evals"]
+    return a["t_end"] > b["t_end"]
 
 
 def _json(x):
@@ -241,11 +269,12 @@ def _key(cand: dict) -> tuple:
 
 
 def print_row(stage: str, cand: dict, row: dict) -> None:
-    print(f"{stage:6s} kN={cand['kN']:<7g} kd={cand['kd']:<5g} Lambda={cand['Lambda']:<4g} "
+    print(f"{stage:4s} class={run_class(row)} kN={cand['kN']:<7g} kd={cand['kd']:<5g} "
+          f"Lambda={cand['Lambda']:<4g} "
           f"K={cand['K']:<4g} M0x{cand['M0_scale']:<4g} {row['status']:10s} "
           f"t={row['t_end']:.3g} env={row['envelope_held']!s:5s} "
           f"max|z1|={_fmt(row['max_abs_z1'])} evals={row['evals']} "
-          f"tracks={row['tracks']!s:5s} wall={row['wall_s']:.1f} "
+          f"wall={row['wall_s']:.1f} "
           f"theta={row['theta_hat_final']} tau={row['tau_hat_final']}", flush=True)
 
 
@@ -253,7 +282,7 @@ def search_table(rows: list[dict], chosen: dict) -> str:
     """The rows as a Markdown table (docs/panda.md)."""
     w = rows[0]["window"]
     lines = [f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | status | t reached (s) | max\\|z1\\| on "
-             f"[{w[0]:g}, {w[1]:g}] over the joints (rad) | tracks | evaluations | θ̂, τ̂ at "
+             f"[{w[0]:g}, {w[1]:g}] over the joints (rad) | class | evaluations | θ̂, τ̂ at "
              f"the end | wall (s) |", "|" + "---|" * 12]
     for r in rows:
         c = r["candidate"]
@@ -263,7 +292,7 @@ def search_table(rows: list[dict], chosen: dict) -> str:
             f"{r['theta_hat_final']:.3g}, {r['tau_hat_final']:.3g}"
         lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
                      f"{c['M0_scale']:g} × diag M{mark} | {r['status']} | {r['t_end']:.3g} | "
-                     f"{worst} | {'yes' if r['tracks'] else 'no'} | {r['evals']} | {th} | "
+                     f"{worst} | {run_class(r)} | {r['evals']} | {th} | "
                      f"{r['wall_s']:.1f} |")
     return "\n".join(lines)
 
@@ -278,58 +307,51 @@ def search(args: argparse.Namespace) -> None:
     start = {**START, "kN": kN0}
     grid = {k: tuple(kN0 if v == "start" else v for v in vals) for k, vals in GRID.items()}
     final_t = float(raw["scenario"]["t_final"])
+    window = (WINDOW_START, final_t)
 
-    screened: dict[tuple, dict] = {}
+    rows: dict[tuple, dict] = {}
 
-    def screen(cand: dict) -> dict:
+    def evaluate(cand: dict) -> dict:
         k = _key(cand)
-        if k not in screened:
-            cfg = load(variant(raw, t_final=SCREEN_T, m0_diag=m0_diag, **cand), f"{cand}")
-            screened[k] = {"candidate": dict(cand),
-                           **run_row(cfg, SCREEN_WINDOW, SCREEN_BUDGET)}
-            print_row("screen", cand, screened[k])
-        return screened[k]
+        if k not in rows:
+            cfg = load(variant(raw, m0_diag=m0_diag, **cand), f"{cand}")
+            rows[k] = {"candidate": dict(cand), **run_row(cfg, window, BUDGET)}
+            print_row("run", cand, rows[k])
+        return rows[k]
 
     best = dict(start)
-    screen(best)
+    evaluate(best)
     for n_pass in range(1, MAX_PASSES + 1):
         before = dict(best)
         for coord in ORDER:
             for value in grid[coord]:
                 cand = {**best, coord: value}
-                if rank(screen(cand)) < rank(screened[_key(best)]):
+                if better(evaluate(cand), rows[_key(best)]):
                     best = cand
             print(f"pass {n_pass}, after {coord}: {best}", flush=True)
         if best == before:
             break
 
-    ranked = sorted(screened.values(), key=rank)
-    finals_c = [r["candidate"] for r in ranked[:N_FINAL] if r["tracks"]]
-    if _key(start) not in {_key(c) for c in finals_c}:
-        finals_c.append(dict(start))
-    finals = []
-    for cand in finals_c:
-        cfg = load(variant(raw, m0_diag=m0_diag, **cand), f"{cand}")
-        finals.append({"candidate": dict(cand),
-                       **run_row(cfg, (FINAL_WINDOW_START, final_t), FINAL_BUDGET)})
-        print_row("final", cand, finals[-1])
-    chosen = min(finals, key=rank)["candidate"]
+    chosen = best
     shipped = load(variant(raw, m0_diag=m0_diag, **chosen)).controller
     current = load(raw).controller
     same = all(getattr(shipped, k) == getattr(current, k)
                for k in ("kN", "kd", "Lambda1", "Lambda2", "K1", "K2", "M0"))
     print(f"CHOSEN {chosen}; M0 = {shipped.M0}; panda.yaml has these gains: {same}")
-    print(f"\nScreening ({SCREEN_T:g} s):\n" + search_table(list(screened.values()), chosen))
-    print(f"\nFull length ({final_t:g} s):\n" + search_table(finals, chosen))
+    print(f"\nEvery run ({final_t:g} s, in the order run):\n"
+          + search_table(list(rows.values()), chosen))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"objective": "fewest derivative evaluations among the runs that "
-                                    "complete inside (16) with max_j max|z1_j| on the window "
-                                    f"<= {TOL:g} rad; ties and the rest: smaller max|z1|",
+            json.dump({"objective": f"by class: (0) complete inside (16) with at most "
+                                    f"{MAX_EVALS} derivative evaluations: the smaller "
+                                    f"max_j max|z1_j| on [{WINDOW_START:g}, {final_t:g}], "
+                                    f"values within {TIE:.0%} a tie broken by fewer "
+                                    "evaluations; (1) complete, more evaluations: fewer "
+                                    "evaluations; (2) stopped by the budget, (3) left the "
+                                    "envelope: the longer time reached",
                        "start": start, "grid": grid, "order": ORDER, "max_passes": MAX_PASSES,
-                       "budgets_s": [SCREEN_BUDGET, FINAL_BUDGET], "m0_diag": m0_diag.tolist(),
-                       "path": path, "screen": [_json(r) for r in screened.values()],
-                       "final": [_json(r) for r in finals], "chosen": chosen,
+                       "budget_s": BUDGET, "m0_diag": m0_diag.tolist(), "path": path,
+                       "runs": [_json(r) for r in rows.values()], "chosen": chosen,
                        "config_matches": same}, f, indent=2)
 
 
@@ -420,10 +442,10 @@ def profile(cfg: Config, bins: int = 20) -> dict:
 def measure(args: argparse.Namespace) -> None:
     raw = base_raw()
     final_t = float(raw["scenario"]["t_final"])
-    window = (FINAL_WINDOW_START, final_t)
+    window = (WINDOW_START, final_t)
     out: dict = {"config": str(CONFIG.name)}
 
-    runs = [run_row(load(raw), window, FINAL_BUDGET) for _ in range(3)]
+    runs = [run_row(load(raw), window, MEASURE_BUDGET) for _ in range(3)]
     shipped = dict(runs[0])
     walls = [r["wall_s"] for r in runs]
     shipped.update(wall_s_runs=walls, wall_s=statistics.median(walls),
@@ -459,7 +481,7 @@ def measure(args: argparse.Namespace) -> None:
         "kd_1": variant(raw, kd=1.0),
     }
     for name, r in parts.items():
-        row = run_row(load(r, name), window, FINAL_BUDGET)
+        row = run_row(load(r, name), window, MEASURE_BUDGET)
         out[name] = row
         print(f"{name}:", json.dumps(_json(row)), flush=True)
 

@@ -56,16 +56,16 @@ scenario:
 controller:
   kind: paper                   # the paper's adaptive neural fixed-time controller
   implementation: auto          # compiled (the fused loop is the paper's 2-link arm only)
-  M0: [0.53, 1.6, 0.98, 0.96, 0.043, 0.054, 0.0067]  # chosen: diag M(q) at the home pose
-                                # (0.530, 1.554, 0.985, 0.956, 0.043, 0.054, 0.0067 kg m^2, to 2 digits), as
-                                # the designed inertia of (3) stands for the arm's; the search
-                                # kept the scale 1
+  M0: [0.1325, 0.4, 0.245, 0.24, 0.01075, 0.0135, 0.001675]  # search: 0.25 x diag M(q) at
+                                # the home pose to 2 digits (0.53, 1.6, 0.98, 0.96, 0.043, 0.054,
+                                # 0.0067 kg m^2), the designed inertia of (3); the grid's smallest
+                                # scale (0.25, 0.5, 1, 2)
   H1: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]  # paper: auxiliary system gains (24)
   H2: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
-  Lambda1: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]  # search: sliding surface gains (29)
-  Lambda2: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
-  K1: [8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0]  # search: control gains (41)
-  K2: [8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0]
+  Lambda1: [40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0]  # search: sliding surface gains (29)
+  Lambda2: [40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0]  #   (paper 5; the grid's largest)
+  K1: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]  # search: control gains (41) (paper 8)
+  K2: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
   m1: 21                        # paper: exponents of (24): odd integers, m1 > n1, p1 < q1
   n1: 17
   p1: 11
@@ -85,10 +85,12 @@ controller:
     position_lower: model       # each angle's range: the URDF's joint limits
     position_upper: model
     velocity_max: model         # each velocity's range: +- the URDF's velocity limits
-  kN: 100.0                     # search: ||W*||_F^2 = kN theta* (Remark 1), for the scaled form
-  kd: 0.1                       # search: adaptive gain of tau_hat (43); the paper's 15 drives
-                                # tau_hat to about 0.4, and tau_hat sign(s) on the light wrist
-                                # joints then chatters at every step (docs/panda.md)
+  kN: 30.0                      # search: ||W*||_F^2 = kN theta* (Remark 1), for the scaled form;
+                                # the paper's start gain would be kN = 2430 (docs/panda.md)
+  kd: 0.01                      # search: adaptive gain of tau_hat (43) (paper 15; the grid's
+                                # smallest): from kd = 1 down, tracking changes by < 3 %, and
+                                # tau_hat sign(s) on the light wrist joints switches at every step
+                                # once tau_hat nears the paper's 0.4 (docs/panda.md)
   r1: 3.0                       # paper: leakage gains of (42)-(43)
   r2: 3.0
   r3: 0.9
