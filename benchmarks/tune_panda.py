@@ -5,11 +5,13 @@ Needs the ``models`` extra (``python -m pip install -e ".[models]"``).
 **Search** (``search``).  Every candidate runs the scenario of ``panda.yaml`` for its
 full 10 s (the 7-joint Panda, its effort limits through the Saturation block,
 tau_d = 0.3 sin t, the config's waypoints and q0) with the paper's controller,
-exact sign, the scaled RBF term (``controller.rbf.form: scaled``), the paper's
-integrator settings, and only the searched gains replaced.  Short runs were tried
-first and misled: tau_hat grows for the whole run, and with it the cost of its
-switching term, so a 3 s screen ranked a kd that costs twice the evaluations over
-10 s first (docs/panda.md).
+exact sign, the scaled RBF term (``controller.rbf.form: scaled``), the config's
+integrator settings (RK3, accuracy 3e-4), and only the searched gains replaced.
+Short runs were tried first and misled: the cost per simulated second of the first
+3 s did not predict that of the 10 s run (17.5 k against 25.4 k evaluations per
+second for one candidate, 14.2 k against 13.9 k for another), so a 3 s screen
+ranked first a candidate that costs twice the other's evaluations over 10 s
+(docs/panda.md).
 
 Objective (:func:`better`): the best tracking that runs at twice real time.  By
 class, the first class best:
@@ -34,7 +36,10 @@ K1 = K2 = 8, M0 = diag M(q) at the home pose; kN such that the scaled form start
 with the paper's gain, kN max_i phi_i^T phi_i(Z0) = 2.2e3, the rule of
 docs/paper-notes.md), one coordinate at a time over its grid (``GRID``, in the
 order ``ORDER``), each coordinate keeping its best value; passes repeat until one
-changes nothing (at most ``MAX_PASSES``).
+changes nothing (at most ``MAX_PASSES``).  K is searched jointly with its form
+(``K_form``): ``uniform``, the paper's one value for every joint, or ``inertia``,
+joint i's K scaled by its inertia, K m_i / max_j m_j with m = diag M(q0), so that the
+K terms of (41) add the same rate K_i / M_ii on every joint (:func:`variant`).
 
 **Measurements** (``measure``): the shipped config's 10 s run (median wall time of 3),
 its accuracy against a converged run (the same config at accuracy 1e-5), the run at
@@ -45,12 +50,14 @@ with the two candidate stiff terms along the run (docs/panda.md).
 
     python benchmarks/tune_panda.py search [--json docs/panda_search.json]
     python benchmarks/tune_panda.py measure [--json docs/panda_speed.json]
+    python benchmarks/tune_panda.py report   # the tables of docs/panda.md from both files
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import itertools
 import json
 import math
 import signal
@@ -66,7 +73,6 @@ from pydrake.systems.framework import EventStatus
 
 from drake_fxt.closed_loop import make_closed_loop
 from drake_fxt.config import Config, config_from_yaml_text, rbf_start_gain
-from drake_fxt.math.rbf import rbf_sq_norm
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
 from drake_fxt.plant.dynamics import model_dynamics, model_plant
@@ -85,22 +91,27 @@ TIE = 0.05
 #: The paper's start gain kN max_i phi_i^T phi_i(Z0) (Section 4: 5 x 440.6).
 PAPER_START_GAIN = 2.2e3
 #: The paper's Section 4 values of the searched gains (kN: the paper's start gain, below).
-START = {"kN": None, "kd": 15.0, "Lambda": 5.0, "K": 8.0, "M0_scale": 1.0}
+START = {"kN": None, "kd": 15.0, "Lambda": 5.0, "K_form": "uniform", "K": 8.0,
+         "M0_scale": 1.0}
 GRID = {
     "kN": ("start", 1000.0, 300.0, 100.0, 30.0, 10.0, 3.0),
     "kd": (15.0, 1.0, 0.3, 0.1, 0.03, 0.01),
-    "Lambda": (3.0, 5.0, 10.0, 20.0, 40.0),
-    "K": (8.0, 20.0, 50.0),
-    "M0_scale": (0.25, 0.5, 1.0, 2.0),
+    "Lambda": (3.0, 5.0, 10.0, 20.0, 40.0, 80.0),
+    "K_form": ("uniform", "inertia"),
+    "K": (8.0, 20.0, 50.0, 100.0, 200.0),
+    "M0_scale": (0.125, 0.25, 0.5, 1.0, 2.0),
 }
-ORDER = ("kd", "kN", "Lambda", "K", "M0_scale")
+#: The coordinates in search order; a tuple is searched jointly over the product of its
+#: grids (the K form only pays with a larger K: the same K on the inertia form is weaker).
+ORDER = ("kd", "kN", "Lambda", ("K_form", "K"), "M0_scale")
 MAX_PASSES = 4
 #: The paper's settings for the Panda (measure): its RBF form and its gains.
-PAPER_SETTINGS = {"rbf": {"form": "paper"}, "kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0}
+PAPER_SETTINGS = {"rbf": {"form": "paper"}, "kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0,
+                  "K_form": "uniform", "M0_scale": 1.0}
 #: The wall-time budget (s) of the runs at the paper's settings.
 PAPER_BUDGET = 60.0
-#: The accuracy of the converged reference run.
-CONVERGED_ACCURACY = 1e-5
+#: The accuracy of the converged reference run, and of the run that checks it.
+CONVERGED_ACCURACY, CHECK_ACCURACY = 1e-5, 1e-6
 
 
 # --- configs ----------------------------------------------------------------------------
@@ -130,15 +141,24 @@ def start_kN(raw: dict) -> float:
 
 def variant(raw: dict, *, t_final: float | None = None, m0_diag: np.ndarray | None = None,
             **gains) -> dict:
-    """The shipped mapping with ``gains`` (kN, kd, Lambda, K, M0_scale, rbf, ablation, ...)."""
+    """The shipped mapping with ``gains`` (kN, kd, Lambda, K, K_form, M0_scale, rbf, ...).
+
+    ``K_form: uniform`` gives every joint K1 = K2 = K; ``inertia`` gives joint i
+    K x m_i / max_j m_j (3 digits), m = ``m0_diag`` = diag M(q0): the gain of the
+    heaviest joint is K and every joint's K / M_ii, the rate the K terms of (41) add,
+    is the same.
+    """
     r = copy.deepcopy(raw)
     c = r["controller"]
     if t_final is not None:
         r["scenario"]["t_final"] = t_final
+    form = gains.pop("K_form", "uniform")
     for key, value in gains.items():
         if key == "Lambda":
             c["Lambda1"] = c["Lambda2"] = value
         elif key == "K":
+            if form == "inertia":
+                value = [float(f"{x:.3g}") for x in value * m0_diag / m0_diag.max()]
             c["K1"] = c["K2"] = value
         elif key == "M0_scale":
             c["M0"] = (value * m0_diag).tolist()
@@ -193,6 +213,9 @@ def run_row(cfg: Config, window: tuple[float, float], budget: float) -> dict:
             "smallest_step": it.get("smallest_adapted_step_size_taken"),
             "settling_time": m["settling_time"], "saturated_fraction": m["saturated_fraction"],
             "max_abs_v": m["max_abs_v"], "max_abs_z1_window": m["max_abs_z1_window"],
+            "q_min": res.signals["q"].min(axis=0).tolist() if len(t) else None,
+            "q_max": res.signals["q"].max(axis=0).tolist() if len(t) else None,
+            "max_abs_qdot": np.abs(res.signals["qdot"]).max(axis=0).tolist() if len(t) else None,
             "theta_hat_final": m["theta_hat_final"], "tau_hat_final": m["tau_hat_final"]}
 
 
@@ -221,8 +244,8 @@ def better(a: dict, b: dict) -> bool:
 
 def _json(x):
     """``x`` for JSON: an infinite or NaN float (a max |z1| of a run that is out) -> null."""
-    if isinstance(x, dict):
-        return {k: _json(v) for k, v in x.items()}
+    if isinstance(x, dict):  # keys with a leading _ hold arrays for the figure only
+        return {k: _json(v) for k, v in x.items() if not k.startswith("_")}
     if isinstance(x, list | tuple):
         return [_json(v) for v in x]
     if isinstance(x, float) and not math.isfinite(x):
@@ -270,7 +293,7 @@ def _key(cand: dict) -> tuple:
 
 def print_row(stage: str, cand: dict, row: dict) -> None:
     print(f"{stage:4s} class={run_class(row)} kN={cand['kN']:<7g} kd={cand['kd']:<5g} "
-          f"Lambda={cand['Lambda']:<4g} "
+          f"Lambda={cand['Lambda']:<4g} {cand['K_form']:8s}"
           f"K={cand['K']:<4g} M0x{cand['M0_scale']:<4g} {row['status']:10s} "
           f"t={row['t_end']:.3g} env={row['envelope_held']!s:5s} "
           f"max|z1|={_fmt(row['max_abs_z1'])} evals={row['evals']} "
@@ -281,9 +304,9 @@ def print_row(stage: str, cand: dict, row: dict) -> None:
 def search_table(rows: list[dict], chosen: dict) -> str:
     """The rows as a Markdown table (docs/panda.md)."""
     w = rows[0]["window"]
-    lines = [f"| kN | kd | Λ1 = Λ2 | K1 = K2 | M0 | status | t reached (s) | max\\|z1\\| on "
-             f"[{w[0]:g}, {w[1]:g}] over the joints (rad) | class | evaluations | θ̂, τ̂ at "
-             f"the end | wall (s) |", "|" + "---|" * 12]
+    lines = [f"| kN | kd | Λ1 = Λ2 | K1 = K2 (joint 2) | K form | M0 | status | t reached (s) | "
+             f"max\\|z1\\| on [{w[0]:g}, {w[1]:g}] over the joints (rad) | class | "
+             f"evaluations | θ̂, τ̂ at the end | wall (s) |", "|" + "---|" * 13]
     for r in rows:
         c = r["candidate"]
         mark = " **(chosen)**" if _key(c) == _key(chosen) else ""
@@ -291,6 +314,7 @@ def search_table(rows: list[dict], chosen: dict) -> str:
         th = "—" if r["theta_hat_final"] is None else \
             f"{r['theta_hat_final']:.3g}, {r['tau_hat_final']:.3g}"
         lines.append(f"| {c['kN']:g} | {c['kd']:g} | {c['Lambda']:g} | {c['K']:g} | "
+                     f"{c['K_form']} | "
                      f"{c['M0_scale']:g} × diag M{mark} | {r['status']} | {r['t_end']:.3g} | "
                      f"{worst} | {run_class(r)} | {r['evals']} | {th} | "
                      f"{r['wall_s']:.1f} |")
@@ -324,8 +348,9 @@ def search(args: argparse.Namespace) -> None:
     for n_pass in range(1, MAX_PASSES + 1):
         before = dict(best)
         for coord in ORDER:
-            for value in grid[coord]:
-                cand = {**best, coord: value}
+            keys = coord if isinstance(coord, tuple) else (coord,)
+            for values in itertools.product(*(grid[k] for k in keys)):
+                cand = {**best, **dict(zip(keys, values, strict=True))}
                 if better(evaluate(cand), rows[_key(best)]):
                     best = cand
             print(f"pass {n_pass}, after {coord}: {best}", flush=True)
@@ -374,13 +399,76 @@ def accuracy(row: dict, ref: dict) -> dict:
             "meets_bar": bool(rel.max() <= 0.01 and worst_settle <= 0.01 and same_none)}
 
 
-def profile(cfg: Config, bins: int = 20) -> dict:
+def loop_rates(t: float, x: np.ndarray, desired: np.ndarray, hbar: np.ndarray,
+               theta_hat: float, P, M: np.ndarray, u_max: np.ndarray,
+               eps: float = 1e-7) -> tuple[list[float], int, list[float]]:
+    """The closed loop's fastest rate (1/s) at one state: all of (41), and parts removed.
+
+    The largest |eigenvalue| of A = [[0, I], [M^-1 dv/dq, M^-1 dv/dqdot]], the
+    linearisation of q'' = M^-1 (v(q, qdot) - ...) in the arm's state, with dv/dq and
+    dv/dqdot of the control law (41) by central differences (drake_fxt.math.control),
+    rows of saturated joints zero (u = sat(v) does not move with v there), and
+    tau_hat = 0: its switching term has no derivative off s = 0.  The rates: all of
+    (41); without its RBF term (theta_hat = 0); and without the K1, K2 terms too.
+    Also the joint that dominates the fastest mode of all of (41) (0-based), and for
+    each of the three the largest step at which an explicit three-stage third-order
+    Runge-Kutta step (Drake's ``runge_kutta3``) is stable on every decaying mode
+    (:func:`rk3_stable_step`).
+    """
+    import dataclasses
+
+    from drake_fxt.math.control import controller_signals
+
+    n = len(hbar)
+    qd, qd_dot, qd_ddot = desired[:n], desired[n:2 * n], desired[2 * n:]
+    no_k = dataclasses.replace(P, K1=0.0 * P.K1, K2=0.0 * P.K2)
+    out, joint, stable = [], -1, []
+    for th, PP in ((theta_hat, P), (0.0, P), (0.0, no_k)):
+        def v(xx, th=th, PP=PP):
+            return controller_signals(t, xx[:n], xx[n:], qd, qd_dot, qd_ddot, hbar, th,
+                                      0.0, PP).v
+        v0 = v(x)
+        J = np.empty((n, 2 * n))
+        for k in range(2 * n):
+            dx = np.zeros(2 * n)
+            dx[k] = eps
+            J[:, k] = (v(x + dx) - v(x - dx)) / (2 * eps)
+        J[np.abs(v0) >= u_max] = 0.0
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:] = np.linalg.solve(M, J)
+        lam, vec = np.linalg.eig(A)
+        k = int(np.argmax(np.abs(lam)))
+        if joint < 0:
+            joint = int(np.argmax(np.abs(vec[:n, k]) + np.abs(vec[n:, k])))
+        out.append(float(np.abs(lam[k])))
+        stable.append(rk3_stable_step(lam))
+    return out, joint, stable
+
+
+def rk3_stable_step(lam: np.ndarray) -> float:
+    """The largest h with |R(h lambda)| <= 1 for every eigenvalue with Re lambda < 0.
+
+    R(z) = 1 + z + z^2/2 + z^3/6, the stability function of every explicit
+    three-stage third-order Runge-Kutta method; on the negative real axis its bound
+    is h |lambda| = 2.51.  Eigenvalues with Re lambda >= 0 are growth of the
+    linearisation itself, which no step removes, and are left out.
+    """
+    r = np.linspace(1e-3, 3.0, 3000)
+    best = math.inf
+    for lm in np.asarray(lam)[np.real(lam) < 0]:
+        z = r * lm / abs(lm)
+        bad = np.abs(1 + z + z * z / 2 + z ** 3 / 6) > 1.0
+        best = min(best, (r[np.argmax(bad)] if bad.any() else r[-1]) / abs(lm))
+    return float(best)
+
+
+def profile(cfg: Config, bins: int = 20, every: int = 50) -> dict:
     """Every accepted step of a run, binned over time: step sizes, evaluations, switching.
 
-    Also, along the run, the two terms that can limit an explicit integrator's step:
-    the rate of the RBF damping of (41), kN theta_hat phi_i^T phi_i / (2 M_ii), and the
-    jump of joint i's acceleration when tau_hat sign(s_i) switches, 2 tau_hat / M_ii
-    (M_ii the diagonal of the arm's mass matrix at the current q).
+    Every ``every``-th step also records the state for :func:`loop_rates` (the
+    fastest rate of the closed loop with and without the RBF term of (41)) and the
+    jump of joint i's acceleration when tau_hat sign(s_i) switches, 2 tau_hat / M_ii.
     """
     loop = make_closed_loop(cfg)
     sim = Simulator(loop.diagram)
@@ -388,24 +476,18 @@ def profile(cfg: Config, bins: int = 20) -> dict:
     ctx = sim.get_mutable_context()
     loop.set_initial_conditions(ctx)
     integ = sim.get_integrator()
-    n, P = loop.n, loop.params
+    P = loop.params
     dyn = model_dynamics(*model_plant(cfg))
-    times, evals, signs, extra = [], [], [], []
+    u_max = cfg.u_max()
+    times, evals, signs, samples = [], [], [], []
 
     def monitor(root):
-        t = root.get_time()
-        x = loop.signal("plant_state", root)
-        s = loop.signal("sliding_surface", root)
-        th = float(loop.signal("theta_hat", root)[0])
-        tau = float(loop.signal("tau_hat", root)[0])
-        times.append(t)
+        times.append(root.get_time())
         evals.append(integ.get_num_derivative_evaluations())
-        signs.append(np.sign(s))
-        if len(times) % 50 == 1:  # the mass matrix every 50th step is enough for the rates
-            sq = rbf_sq_norm(x, P.rbf_centers, P.eta, P.rbf_offset, P.rbf_half_range,
-                             P.rbf_factor_max)
-            m_ii = np.diag(dyn.mass_matrix(x[:n]))
-            extra.append((t, 0.5 * P.kN * th * sq / m_ii, 2.0 * tau / m_ii))
+        signs.append(np.sign(loop.signal("sliding_surface", root)))
+        if len(times) % every == 1:
+            samples.append((root.get_time(), *(np.array(loop.signal(k, root)) for k in (
+                "plant_state", "desired_state", "hbar", "theta_hat", "tau_hat"))))
         return EventStatus.Succeeded()
 
     sim.set_monitor(monitor)
@@ -416,10 +498,17 @@ def profile(cfg: Config, bins: int = 20) -> dict:
     t, ev, sg = np.array(times), np.array(evals), np.array(signs)
     h = np.diff(t)
     flips = np.diff(sg, axis=0) != 0
+    xt, rates, joints, jump, stable = [], [], [], [], []
+    for ts, x, desired, hbar, th, tau in samples:
+        M = dyn.mass_matrix(x[:loop.n])
+        r, j, hs = loop_rates(ts, x, desired, hbar, float(th[0]), P, M, u_max)
+        xt.append(ts)
+        rates.append(r)
+        joints.append(j)
+        stable.append(hs)
+        jump.append(2.0 * float(tau[0]) / np.diag(M))
+    xt, rates, joints, jump, stable = map(np.array, (xt, rates, joints, jump, stable))
     edges = np.linspace(0.0, float(cfg.scenario.t_final), bins + 1)
-    xt = np.array([e[0] for e in extra])
-    rate = np.array([e[1] for e in extra])
-    jump = np.array([e[2] for e in extra])
     out = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         sel = (t[1:] > a) & (t[1:] <= b)
@@ -429,12 +518,23 @@ def profile(cfg: Config, bins: int = 20) -> dict:
                     "median_step": float(np.median(h[sel])) if sel.any() else None,
                     "min_step": float(h[sel].min()) if sel.any() else None,
                     "sign_flips_per_joint": flips[sel].sum(axis=0).tolist(),
-                    "rbf_rate_max_per_joint": rate[xs].max(axis=0).tolist() if xs.any()
+                    "fastest_rate_median": float(np.median(rates[xs, 0])) if xs.any()
                     else None,
+                    "fastest_rate_without_rbf_median": float(np.median(rates[xs, 1]))
+                    if xs.any() else None,
+                    "fastest_rate_without_rbf_and_K_median": float(np.median(rates[xs, 2]))
+                    if xs.any() else None,
+                    "fastest_mode_joint": np.bincount(joints[xs], minlength=loop.n).tolist()
+                    if xs.any() else None,
+                    "rk3_stable_step_median": np.median(stable[xs], axis=0).tolist()
+                    if xs.any() else None,
                     "sign_jump_max_per_joint": jump[xs].max(axis=0).tolist() if xs.any()
                     else None})
     return {"bins": out, "steps": int(len(h)), "evals": int(ev[-1]),
-            "wall_s_with_monitor": wall,
+            "wall_s_with_monitor": wall, "sampled_every": every,
+            "median_step_over_stable_step": float(np.median(
+                np.interp(xt, t[1:], h) / stable[:, 0])) if len(xt) else None,
+            "_steps": (t[1:], h), "_samples": (xt, rates, stable, joints),
             "steps_with_a_sign_flip": int(np.any(flips, axis=1).sum()),
             "sign_flips_per_joint": flips.sum(axis=0).tolist()}
 
@@ -460,13 +560,18 @@ def measure(args: argparse.Namespace) -> None:
     out["accuracy_bar"] = accuracy(shipped, ref)
     print("converged:", json.dumps(_json(ref)), flush=True)
     print("bar:", json.dumps(out["accuracy_bar"]), flush=True)
+    check = run_row(load(variant(raw, simulator={"accuracy": CHECK_ACCURACY})), window, 3600.0)
+    out["converged_check"] = {"accuracy": CHECK_ACCURACY, **check,
+                              "reference_against_it": accuracy(ref, check)}
+    print("check:", json.dumps(_json(out["converged_check"])), flush=True)
 
     m0_diag = home_inertia_diagonal(raw)
     budgeted = {
         "paper_settings": variant(raw, m0_diag=m0_diag, **PAPER_SETTINGS),
         "paper_form_kN_7.35e-6": variant(raw, m0_diag=m0_diag,
                                          **{**PAPER_SETTINGS, "kN": 7.35e-6}),
-        "scaled_paper_start_gain_kd_15": variant(raw, kN=start_kN(raw), kd=15.0),
+        "search_start": variant(raw, m0_diag=m0_diag, **{**PAPER_SETTINGS, "kN": start_kN(raw),
+                                                          "rbf": {"form": "scaled"}}),
     }
     for name, r in budgeted.items():
         row = run_row(load(r, name), window, PAPER_BUDGET)
@@ -486,18 +591,126 @@ def measure(args: argparse.Namespace) -> None:
         print(f"{name}:", json.dumps(_json(row)), flush=True)
 
     out["profile"] = profile(load(raw))
-    print("profile:", json.dumps(out["profile"]), flush=True)
+    print("profile:", json.dumps(_json(out["profile"])), flush=True)
+    plot_profile(out["profile"], args.figure)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(_json(out), f, indent=2)
 
 
+def plot_profile(prof: dict, path: str) -> None:
+    """Step sizes against time beside the RK3 stability limits of (41) and of its parts."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, h = prof["_steps"]
+    xt, rates, stable, joints = prof["_samples"]
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1]})
+    ax.semilogy(t, h, ".", ms=1.0, color="0.6", label="accepted step $h$")
+    w = min(101, len(h))
+    roll = np.array([np.median(h[max(0, i - w // 2):i + w // 2 + 1]) for i in range(len(h))])
+    ax.semilogy(t, roll, "-", color="k", lw=1.0, label=f"running median of {w} steps")
+    for k, (label, color) in enumerate((("all of (41)", "C3"),
+                                        ("(41) without its RBF term", "C1"),
+                                        ("(41) without RBF and $K_1, K_2$ terms", "C2"))):
+        ax.semilogy(xt, stable[:, k], "-", color=color, lw=1.2,
+                    label=f"RK3 stability limit: {label}")
+    ax.set_ylabel("step size (s)")
+    ax.set_title("Panda, shipped config: the step sits on the stability limit set by the "
+                 "$K$ terms of (41)", fontsize=10)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    hs = np.interp(xt, t, h)
+    bx.plot(xt, hs / stable[:, 0], ".", ms=2.5, color="C3")
+    bx.axhline(1.0, color="k", lw=0.8)
+    bx.set_ylabel("$h$ / limit of (41)")
+    bx.set_xlabel("t (s)")
+    bx.set_ylim(0.0, 1.6)
+    bx.grid(True, alpha=0.3)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
+    plt.close(fig)
+
+
+def profile_command(args: argparse.Namespace) -> None:
+    """Only the profile of the shipped config: its table and figure."""
+    prof = profile(load(base_raw()))
+    print(profile_table(prof))
+    print(f"median h / stable h: {prof['median_step_over_stable_step']:.3f}; "
+          f"{prof['steps']} steps, {prof['evals']} evaluations")
+    plot_profile(prof, args.figure)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(_json(prof), f, indent=2)
+
+
+# --- report ------------------------------------------------------------------------------
+
+def _joints(xs, digits: int = 3) -> str:
+    return " | ".join("—" if x is None else f"{x:.{digits}g}" for x in xs)
+
+
+def run_table(named: dict[str, dict]) -> str:
+    """Per-joint rows of measured runs (docs/panda.md)."""
+    lines = ["| run | quantity | j1 | j2 | j3 | j4 | j5 | j6 | j7 |", "|" + "---|" * 9]
+    for name, r in named.items():
+        for label, key in (("max \\|z1\\| on [5, 10] s (rad)", "max_abs_z1_window"),
+                           ("settling < 0.05 rad (s)", ("settling_time", "0.05")),
+                           ("settling < 0.02 rad (s)", ("settling_time", "0.02")),
+                           ("max \\|v\\| (N m)", "max_abs_v"),
+                           ("saturated fraction", "saturated_fraction"),
+                           ("max \\|q̇\\| (rad/s)", "max_abs_qdot")):
+            val = r[key[0]][key[1]] if isinstance(key, tuple) else r.get(key)
+            if val is not None:
+                lines.append(f"| {name} | {label} | {_joints(val)} |")
+    return "\n".join(lines)
+
+
+def profile_table(prof: dict) -> str:
+    """The profile's bins as a Markdown table (docs/panda.md, docs/performance.md)."""
+    lines = ["| t (s) | steps | evaluations | median step (s) | smallest step (s) | fastest rate "
+             "λ (1/s): all of (41) | without the RBF term | without RBF and K terms | "
+             "RK3 stability limit of (41) (s) | median step / limit | sign changes of s "
+             "(j1 … j7) |", "|" + "---|" * 11]
+    for b in prof["bins"]:
+        lim = b["rk3_stable_step_median"][0]
+        lines.append(f"| {b['t'][0]:g}–{b['t'][1]:g} | {b['steps']} | {b['evals']} | "
+                     f"{b['median_step']:.3g} | {b['min_step']:.2g} | "
+                     f"{b['fastest_rate_median']:.3g} | "
+                     f"{b['fastest_rate_without_rbf_median']:.3g} | "
+                     f"{b['fastest_rate_without_rbf_and_K_median']:.3g} | {lim:.3g} | "
+                     f"{b['median_step'] / lim:.2f} | "
+                     f"{', '.join(str(x) for x in b['sign_flips_per_joint'])} |")
+    return "\n".join(lines)
+
+
+def report(args: argparse.Namespace) -> None:
+    """Print the Markdown tables of docs/panda.md from the two JSON files."""
+    search_rows = json.loads(open(args.search).read())
+    rows = [{**r, "worst_z1": math.inf if r["worst_z1"] is None else r["worst_z1"]}
+            for r in search_rows["runs"]]
+    print(search_table(rows, search_rows["chosen"]))
+    speed = json.loads(open(args.speed).read())
+    print()
+    print(run_table({"shipped": speed["shipped"], "converged (1e-5)": speed["converged"]}))
+    print()
+    print(profile_table(speed["profile"]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    for name, func in (("search", search), ("measure", measure)):
+    rp = sub.add_parser("report")
+    rp.add_argument("--search", default="docs/panda_search.json")
+    rp.add_argument("--speed", default="docs/panda_speed.json")
+    rp.set_defaults(func=report)
+    for name, func in (("search", search), ("measure", measure), ("profile", profile_command)):
         p = sub.add_parser(name)
         p.add_argument("--json", default=None, help="write the results here (docs/)")
+        if name != "search":
+            p.add_argument("--figure", default="docs/figures/panda_steps.png",
+                           help="the step-size figure of the profile")
         p.set_defaults(func=func)
     args = ap.parse_args()
     args.func(args)

@@ -100,6 +100,7 @@ def test_panda_path_stays_inside_the_joint_limits_and_the_effort_limits(cfg, lim
 @needs_models
 def test_panda_short_run_stays_inside_the_envelope_and_the_joint_limits(cfg, limits,
                                                                         short_run):
+    """The start, where the transient is: the envelope, and position and velocity limits."""
     loop, res = short_run
     assert loop.implementation == "compiled"
     m = compute_metrics(res)
@@ -112,6 +113,8 @@ def test_panda_short_run_stays_inside_the_envelope_and_the_joint_limits(cfg, lim
     lo = np.array([limits[j]["lower"] for j in JOINTS])
     hi = np.array([limits[j]["upper"] for j in JOINTS])
     assert np.all((lo < q) & (q < hi))
+    vmax = np.array([limits[j]["velocity"] for j in JOINTS])
+    assert np.all(np.abs(res.signals["qdot"]) < vmax)  # the plant does not enforce them either
     u, v, u_max = res.signals["u"], res.signals["v"], cfg.u_max()
     np.testing.assert_array_equal(u, np.clip(v, -u_max, u_max))
 
