@@ -242,6 +242,33 @@ def _listed_path(folder: Path, name: Any) -> Path | None:
     return folder / rel
 
 
+def _our_manifest(folder: Path, refusal: str = "") -> dict[str, Any]:
+    """The manifest of ``folder`` that drake-fxt wrote, or a :class:`FolderError`.
+
+    Parameters
+    ----------
+    folder : Path
+        The folder whose manifest to read (:func:`read_manifest`).
+    refusal : str, optional
+        What the error message adds after ``"<folder> holds no drake-fxt
+        manifest"``, e.g. ``"; nothing in it is deleted"``.
+
+    Returns
+    -------
+    dict
+        The manifest.
+
+    Raises
+    ------
+    FolderError
+        If ``folder`` holds no manifest of ours.
+    """
+    man = read_manifest(folder)
+    if man is None:
+        raise FolderError(f"{folder} holds no drake-fxt manifest{refusal}")
+    return man
+
+
 def clear_results(folder: Path) -> list[Path]:
     """Delete what the manifest of ``folder`` lists and the subfolders that hold our manifest.
 
@@ -256,9 +283,7 @@ def clear_results(folder: Path) -> list[Path]:
         If ``folder`` holds no manifest of ours.
     """
     folder = Path(folder)
-    man = read_manifest(folder)
-    if man is None:
-        raise FolderError(f"{folder} holds no drake-fxt manifest; nothing in it is deleted")
+    man = _our_manifest(folder, "; nothing in it is deleted")
     deleted: list[Path] = []
     children: list[Path] = []
     for name in man["files"]:
@@ -293,9 +318,7 @@ def kept_by_clear(folder: Path) -> list[Path]:
     is kept (with what it keeps) if anything in it would be kept.
     """
     folder = Path(folder)
-    man = read_manifest(folder)
-    if man is None:
-        raise FolderError(f"{folder} holds no drake-fxt manifest")
+    man = _our_manifest(folder)
     listed = {p for p in (_listed_path(folder, n) for n in man["files"]) if p is not None}
     kept: list[Path] = []
     for p in sorted(folder.iterdir()):
@@ -366,9 +389,7 @@ def register_files(folder: Path, names: list[str]) -> Path:
         If ``folder`` holds no manifest of ours.
     """
     folder = Path(folder)
-    man = read_manifest(folder)
-    if man is None:
-        raise FolderError(f"{folder} holds no drake-fxt manifest to add {', '.join(names)} to")
+    man = _our_manifest(folder, f" to add {', '.join(names)} to")
     man["files"] = sorted(set(man["files"]) | set(names))
     man[GENERATOR[0]] = GENERATOR[1]
     return write_json(folder / MANIFEST, man)
