@@ -43,6 +43,22 @@ class ConfigError(ValueError):
     """A configuration value is missing, unknown, mistyped or out of range."""
 
 
+def _floats(*values: float) -> typing.Any:
+    """A dataclass field whose default is a new list of ``values`` for each instance.
+
+    Parameters
+    ----------
+    *values : float
+        The default list's items, in order.
+
+    Returns
+    -------
+    dataclasses.Field
+        ``dataclasses.field(default_factory=lambda: list(values))``.
+    """
+    return dc.field(default_factory=lambda: list(values))
+
+
 @dc.dataclass
 class DesiredTrajectoryConfig:
     """The desired joint trajectory q_d(t): a sinusoid per joint, or waypoints.
@@ -56,10 +72,10 @@ class DesiredTrajectoryConfig:
     last time.
     """
 
-    offset: list[float] = dc.field(default_factory=lambda: [0.6, 0.3])
-    cos_amplitude: list[float] = dc.field(default_factory=lambda: [0.5, 0.0])
-    sin_amplitude: list[float] = dc.field(default_factory=lambda: [0.0, 0.8])
-    frequency: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+    offset: list[float] = _floats(0.6, 0.3)
+    cos_amplitude: list[float] = _floats(0.5, 0.0)
+    sin_amplitude: list[float] = _floats(0.0, 0.8)
+    frequency: list[float] = _floats(1.0, 1.0)
     waypoints: WaypointsConfig = dc.field(default_factory=WaypointsConfig)
 
     @property
@@ -79,7 +95,7 @@ class PlantMismatchConfig:
     defaults are the nominal arm.
     """
 
-    link_mass_scale: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+    link_mass_scale: list[float] = _floats(1.0, 1.0)
     payload_mass: float = 0.0
 
 
@@ -97,9 +113,9 @@ class ScenarioConfig:
 
     model: ModelConfig = dc.field(default_factory=paper_model)
     t_final: float = 20.0
-    q0: list[float] = dc.field(default_factory=lambda: [1.4, 0.8])
-    qdot0: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
-    u_max: list[float] = dc.field(default_factory=lambda: [50.0])
+    q0: list[float] = _floats(1.4, 0.8)
+    qdot0: list[float] = _floats(0.0, 0.0)
+    u_max: list[float] = _floats(50.0)
     disturbance_amplitude: float = 0.3
     q_desired: DesiredTrajectoryConfig = dc.field(default_factory=DesiredTrajectoryConfig)
     plant_mismatch: PlantMismatchConfig = dc.field(default_factory=PlantMismatchConfig)
@@ -129,8 +145,8 @@ class ComputedTorqueConfig:
     with the model's link masses scaled by ``model_mass_scale``.
     """
 
-    kp: list[float] = dc.field(default_factory=lambda: [400.0, 400.0])
-    kd: list[float] = dc.field(default_factory=lambda: [40.0, 40.0])
+    kp: list[float] = _floats(400.0, 400.0)
+    kd: list[float] = _floats(40.0, 40.0)
     model_mass_scale: float = 1.0
 
 
@@ -138,8 +154,8 @@ class ComputedTorqueConfig:
 class PdGravityConfig:
     """PD plus gravity compensation: Drake's PidController and the model's G(q)."""
 
-    kp: list[float] = dc.field(default_factory=lambda: [1600.0, 1600.0])
-    kd: list[float] = dc.field(default_factory=lambda: [80.0, 80.0])
+    kp: list[float] = _floats(1600.0, 1600.0)
+    kd: list[float] = _floats(80.0, 80.0)
 
 
 @dc.dataclass
@@ -151,9 +167,9 @@ class SlidingModeConfig:
     nominal model.
     """
 
-    Lambda: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
-    K: list[float] = dc.field(default_factory=lambda: [10.0, 10.0])
-    KD: list[float] = dc.field(default_factory=lambda: [20.0, 20.0])
+    Lambda: list[float] = _floats(20.0, 20.0)
+    K: list[float] = _floats(10.0, 10.0)
+    KD: list[float] = _floats(20.0, 20.0)
     boundary_layer: float = 0.01
 
 
@@ -166,8 +182,8 @@ class RbfSmcConfig:
     paper's RBF grid and widths.
     """
 
-    Lambda: list[float] = dc.field(default_factory=lambda: [2.0, 2.0])
-    Kv: list[float] = dc.field(default_factory=lambda: [30.0, 30.0])
+    Lambda: list[float] = _floats(2.0, 2.0)
+    Kv: list[float] = _floats(30.0, 30.0)
     Gamma: float = 10.0
     kappa: float = 0.01
 
@@ -229,13 +245,13 @@ class ControllerConfig:
     (tests/test_compiled.py, tests/test_paper_run.py).
     """
 
-    M0: list[float] = dc.field(default_factory=lambda: [2.0, 4.0])
-    H1: list[float] = dc.field(default_factory=lambda: [10.0, 10.0])
-    H2: list[float] = dc.field(default_factory=lambda: [10.0, 10.0])
-    Lambda1: list[float] = dc.field(default_factory=lambda: [5.0, 3.0])
-    Lambda2: list[float] = dc.field(default_factory=lambda: [5.0, 4.0])
-    K1: list[float] = dc.field(default_factory=lambda: [8.0, 8.0])
-    K2: list[float] = dc.field(default_factory=lambda: [8.0, 8.0])
+    M0: list[float] = _floats(2.0, 4.0)
+    H1: list[float] = _floats(10.0, 10.0)
+    H2: list[float] = _floats(10.0, 10.0)
+    Lambda1: list[float] = _floats(5.0, 3.0)
+    Lambda2: list[float] = _floats(5.0, 4.0)
+    K1: list[float] = _floats(8.0, 8.0)
+    K2: list[float] = _floats(8.0, 8.0)
     m1: int = 21
     n1: int = 17
     p1: int = 11
@@ -255,13 +271,13 @@ class ControllerConfig:
     r2: float = 3.0
     r3: float = 0.9
     r4: float = 0.9
-    k1: list[float] = dc.field(default_factory=lambda: [1.0, 0.8])
-    k2: list[float] = dc.field(default_factory=lambda: [0.8, 1.0])
-    sigma0: list[float] = dc.field(default_factory=lambda: [1.5, 1.5])
-    sigma_inf: list[float] = dc.field(default_factory=lambda: [0.02, 0.02])
-    varpi: list[float] = dc.field(default_factory=lambda: [1.0, 1.0])
-    eta: list[float] = dc.field(default_factory=lambda: [3.0, 5.0])
-    rbf_centers: list[float] = dc.field(default_factory=lambda: [-1.0, -0.5, 0.0, 0.5, 1.0])
+    k1: list[float] = _floats(1.0, 0.8)
+    k2: list[float] = _floats(0.8, 1.0)
+    sigma0: list[float] = _floats(1.5, 1.5)
+    sigma_inf: list[float] = _floats(0.02, 0.02)
+    varpi: list[float] = _floats(1.0, 1.0)
+    eta: list[float] = _floats(3.0, 5.0)
+    rbf_centers: list[float] = _floats(-1.0, -0.5, 0.0, 0.5, 1.0)
     rbf: RbfConfig = dc.field(default_factory=RbfConfig)
     U: float = 0.0
     sign_width: float = 0.0
