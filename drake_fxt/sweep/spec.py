@@ -412,6 +412,38 @@ def _check_disjoint(sections: dict[str, Iterable[str]]) -> None:
             seen[key] = section
 
 
+def _check_keys(raw: Any, keys: tuple[str, ...], *, not_mapping: str, where: str,
+                known: str) -> None:
+    """Check that ``raw`` is a mapping whose keys are all among ``keys``.
+
+    Parameters
+    ----------
+    raw : Any
+        A section of the spec as YAML parsed it.
+    keys : tuple of str
+        The keys the section may have.
+    not_mapping : str
+        The message if ``raw`` is not a mapping, up to ``repr(raw)``, which
+        follows it.
+    where : str
+        The dotted path that prefixes an unknown key in its message (``""``
+        for the spec's top level, ``"random."``).
+    known : str
+        What introduces the list of ``keys`` in that message, e.g.
+        ``"valid keys are"``.
+
+    Raises
+    ------
+    SpecError
+        If ``raw`` is not a mapping, or for its first key not in ``keys``.
+    """
+    if not isinstance(raw, dict):
+        raise SpecError(f"{not_mapping}{raw!r}")
+    for key in raw:
+        if key not in keys:
+            raise SpecError(f"{where}{key}: unknown key; {known} {', '.join(keys)}")
+
+
 def parse_spec(text: str, path: Path) -> SweepSpec:
     """Parse and check a spec given as text; ``path`` names it and anchors relative files.
 
@@ -425,13 +457,10 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise SpecError(f"sweep spec {str(path)!r} is not valid YAML: {e}") from None
-    if not isinstance(raw, dict):
-        raise SpecError(f"sweep spec {str(path)!r}: expected a mapping with the keys "
-                        f"{', '.join(SPEC_KEYS)}; got {raw!r}")
-    for key in raw:
-        if key not in SPEC_KEYS:
-            raise SpecError(f"{key}: unknown key; a sweep spec has the keys "
-                            f"{', '.join(SPEC_KEYS)}")
+    _check_keys(raw, SPEC_KEYS,
+                not_mapping=f"sweep spec {str(path)!r}: expected a mapping with the keys "
+                            f"{', '.join(SPEC_KEYS)}; got ",
+                where="", known="a sweep spec has the keys")
     base = raw.get("base")
     if not isinstance(base, str) or not base:
         raise SpecError(f"base: expected a shipped config name "
@@ -445,13 +474,9 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     rnd = raw.get("random")
     random_spec = None
     if rnd is not None:
-        if not isinstance(rnd, dict):
-            raise SpecError(f"random: expected a mapping with {', '.join(RANDOM_KEYS)}, "
-                            f"got {rnd!r}")
-        for key in rnd:
-            if key not in RANDOM_KEYS:
-                raise SpecError(f"random.{key}: unknown key; valid keys are "
-                                f"{', '.join(RANDOM_KEYS)}")
+        _check_keys(rnd, RANDOM_KEYS,
+                    not_mapping=f"random: expected a mapping with {', '.join(RANDOM_KEYS)}, got ",
+                    where="random.", known="valid keys are")
         for key in RANDOM_KEYS:
             if key not in rnd:
                 raise SpecError(f"random.{key}: missing; random needs {', '.join(RANDOM_KEYS)}")
