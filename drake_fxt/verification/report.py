@@ -245,37 +245,57 @@ def _plain_ticks(ax: Any) -> None:
     ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:.0e}" if y else "0"))
 
 
+def _sweep_panel(ax: Any, sweep: dict[str, Any], curves: tuple[tuple[str, str, str], ...], *,
+                 bound: str, ylabel: str, xlabel: str, title: str) -> None:
+    """Draw one panel of :func:`sweep_figure`: the measured times and the bounds.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    sweep : dict
+        One sweep of the report (``aux`` or ``surface``): the initial
+        conditions ``x0``, the measured series, ``bounds`` and ``tol``; or, if
+        it is not applicable, the reason under ``_NA`` (written in the panel).
+    curves : tuple of (str, str, str)
+        Per measured series: its key in ``sweep``, format string and legend label.
+    bound : str
+        The legend label of the bounds; each variant adds its name.
+    ylabel : str
+        The y label, with the field ``{tol:g}`` for ``sweep["tol"]``.
+    xlabel : str
+        The x label.
+    title : str
+        The panel's title.
+    """
+    if _NA in sweep:
+        ax.text(0.5, 0.5, f"not applicable: {sweep[_NA]}", ha="center", transform=ax.transAxes)
+    else:
+        for key, fmt, label in curves:
+            ax.semilogx(sweep["x0"], sweep[key], fmt, label=label)
+        for key, color, ls in (("printed", "r", "--"), ("corrected", "m", "-."),
+                               ("tight", "g", ":")):
+            ax.axhline(sweep["bounds"][key], ls=ls, color=color, label=f"{bound} {key}")
+        ax.set_ylabel(ylabel.format(tol=sweep["tol"]))
+        ax.legend(fontsize=7)
+    ax.set_xlabel(xlabel)
+    ax.set_title(title)
+
+
 def sweep_figure(sw: dict[str, Any]) -> Any:
     """Settling time against the initial condition, with the bounds drawn in; a Figure."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 4), layout="constrained")
     a0, a1 = fig.subplots(1, 2)
-    styles = (("printed", "r", "--"), ("corrected", "m", "-."), ("tight", "g", ":"))
-    a = sw["aux"]
-    if _NA in a:
-        a0.text(0.5, 0.5, f"not applicable: {a[_NA]}", ha="center", transform=a0.transAxes)
-    else:
-        a0.semilogx(a["x0"], a["drake"], "o-", label="measured (Drake)")
-        a0.semilogx(a["x0"], a["exact"], "x", label="exact (quadrature)")
-        for key, color, ls in styles:
-            a0.axhline(a["bounds"][key], ls=ls, color=color, label=f"T1 (25) {key}")
-        a0.set_ylabel(f"time to $|\\bar h_i| \\leq$ {a['tol']:g} $|d_i|$ (s)")
-        a0.legend(fontsize=7)
-    a0.set_xlabel(r"$|\bar h(0)|$")
-    a0.set_title(r"Auxiliary system (24), $u = v$")
-    s = sw["surface"]
-    if _NA in s:
-        a1.text(0.5, 0.5, f"not applicable: {s[_NA]}", ha="center", transform=a1.transAxes)
-    else:
-        a1.semilogx(s["x0"], s["phi"], "o-", label=r"measured, $\phi$ (29)-(30)")
-        a1.semilogx(s["x0"], s["sig"], "s-", label="measured, Sig (34)")
-        for key, color, ls in styles:
-            a1.axhline(s["bounds"][key], ls=ls, color=color, label=f"T2 − T1 (31) {key}")
-        a1.set_ylabel(f"time to $\\|S_1\\| \\leq$ {s['tol']:g} (s)")
-        a1.legend(fontsize=7)
-    a1.set_xlabel(r"$|S_1(0)|$")
-    a1.set_title(r"$S_1$ on the surface $s = 0$, $\bar h = 0$")
+    _sweep_panel(a0, sw["aux"], (("drake", "o-", "measured (Drake)"),
+                                 ("exact", "x", "exact (quadrature)")),
+                 bound="T1 (25)", ylabel="time to $|\\bar h_i| \\leq$ {tol:g} $|d_i|$ (s)",
+                 xlabel=r"$|\bar h(0)|$", title=r"Auxiliary system (24), $u = v$")
+    _sweep_panel(a1, sw["surface"], (("phi", "o-", r"measured, $\phi$ (29)-(30)"),
+                                     ("sig", "s-", "measured, Sig (34)")),
+                 bound="T2 − T1 (31)", ylabel="time to $\\|S_1\\| \\leq$ {tol:g} (s)",
+                 xlabel=r"$|S_1(0)|$", title=r"$S_1$ on the surface $s = 0$, $\bar h = 0$")
     for ax in (a0, a1):
         ax.grid(True, alpha=0.3)
     return fig
