@@ -24,11 +24,12 @@ import signal
 import sys
 import threading
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .names import CONTROLLER_NAMES, IMPLEMENTATIONS, config_name, paper_config_path
 
 if TYPE_CHECKING:
+    from .config import Config
     from .run import RunResult
 
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
@@ -220,12 +221,56 @@ def _target(out: Path | None, default: Path) -> Path:
     return out if out is not None else new_folder(default)
 
 
+def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
+                   opt: str | None = None) -> tuple[RunResult, dict[str, Any] | None] | int:
+    """Simulate ``cfg`` into the run folder ``out`` (:func:`~drake_fxt.outputs.run_and_write`).
+
+    Parameters
+    ----------
+    cfg : Config
+        The scenario and controller.
+    out : Path
+        The run folder.
+    quiet : bool
+        Whether to leave out the progress bar.
+    force : bool, optional
+        Whether results ``out`` already holds may be replaced (``--force``).
+    opt : str or None, optional
+        The option that named ``out`` (``"--out"``); it starts the message of
+        a refused folder or a failed write.  None for a folder the command
+        created itself: a refusal is then not caught, and a failed write says
+        ``cannot write the run folder <out>``.
+
+    Returns
+    -------
+    tuple or int
+        The run's ``(result, metrics)``; or, if the run could not be written,
+        the exit code, with the message printed.
+    """
+    from .io import FolderError
+    from .outputs import BuildError, run_and_write
+
+    try:
+        return run_and_write(cfg, out, progress=not quiet, force=force)
+    except FolderError as e:
+        if opt is None:
+            raise
+        return _error(f"{opt}: {e}")
+    except BuildError as e:
+        return _build_error(e, out)
+    except KeyboardInterrupt:
+        print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    except OSError as e:
+        return _error(f"{opt}: cannot write {out}: {e}" if opt is not None
+                      else f"cannot write the run folder {out}: {e}")
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``drake-fxt simulate``."""
     from .config import ConfigError, load_config
-    from .io import FolderError, read_manifest
+    from .io import read_manifest
     from .metrics import summary_lines
-    from .outputs import BuildError, run_and_write
 
     try:
         cfg = load_config(args.config)
@@ -235,17 +280,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         out = _target(args.out, RUNS / config_name(args.config))
     except OSError as e:
         return _error(f"cannot create a run folder under {RUNS}: {e}")
-    try:
-        res, metrics = run_and_write(cfg, out, progress=not args.quiet, force=args.force)
-    except FolderError as e:
-        return _error(f"--out: {e}")
-    except BuildError as e:
-        return _build_error(e, out)
-    except KeyboardInterrupt:
-        print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
-        return EXIT_INCOMPLETE
-    except OSError as e:
-        return _error(f"--out: cannot write {out}: {e}")
+    done = _simulate_into(cfg, out, quiet=args.quiet, force=args.force, opt="--out")
+    if isinstance(done, int):
+        return done
+    res, metrics = done
     for warning in (read_manifest(out) or {}).get("warnings", []):
         print(f"drake-fxt: warning: {warning}", file=sys.stderr)
     if not args.quiet and metrics is not None:
@@ -293,7 +331,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     """``drake-fxt verify``."""
     from .config import ConfigError, load_config
     from .io import FolderError, check_folder, new_folder
-    from .outputs import BuildError, read_run, run_and_write
+    from .outputs import read_run
 
     if args.samples < 100:
         return _error(f"--samples: must be at least 100, got {args.samples}")
@@ -328,15 +366,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
             run_dir = new_folder(RUNS / config_name(args.config))
         except OSError as e:
             return _error(f"cannot create a run folder under {RUNS}: {e}")
-        try:
-            res, _ = run_and_write(cfg, run_dir, progress=not args.quiet)
-        except BuildError as e:
-            return _build_error(e, run_dir)
-        except KeyboardInterrupt:
-            print(f"drake-fxt: interrupted; see {run_dir}/manifest.json", file=sys.stderr)
-            return EXIT_INCOMPLETE
-        except OSError as e:
-            return _error(f"cannot write the run folder {run_dir}: {e}")
+        done = _simulate_into(cfg, run_dir, quiet=args.quiet)
+        if isinstance(done, int):
+            return done
+        res, _ = done
         print(f"run folder: {run_dir}/ ({res.status})")
         out = args.out if args.out is not None else run_dir / "verification"
     if res.status != "complete":
