@@ -53,6 +53,21 @@ def _add_config(p: argparse.ArgumentParser, text: str) -> None:
                    help=f"{text} (default: the shipped paper config)")
 
 
+def _add_out(p: argparse.ArgumentParser, text: str, metavar: str = "DIR") -> None:
+    """Add ``--out``: a path, None if not given.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The subcommand's parser.
+    text : str
+        The option's help.
+    metavar : str, optional
+        What ``--help`` calls the path (``DIR``, ``FILE``).
+    """
+    p.add_argument("--out", metavar=metavar, type=Path, default=None, help=text)
+
+
 def _add_force(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--force", action="store_true",
                    help=f"replace the results {what} already holds: delete the files its "
@@ -77,9 +92,8 @@ def _parser() -> argparse.ArgumentParser:
                                    "block_diagram.svg to the output folder.",
                        epilog=FOLDER_RULE)
     _add_config(s, "YAML config; absent keys take the paper's defaults")
-    s.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="output folder (default: a new folder runs/<config name>, or "
-                        "runs/<config name>-2, -3, ... if that exists)")
+    _add_out(s, "output folder (default: a new folder runs/<config name>, or "
+                "runs/<config name>-2, -3, ... if that exists)")
     _add_force(s, "--out")
     s.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     s.add_argument("--html", action="store_true",
@@ -100,9 +114,8 @@ def _parser() -> argparse.ArgumentParser:
     src.add_argument("--config", metavar="FILE", type=Path, default=None,
                      help="simulate this config first (default: the paper config) into a "
                           "new folder runs/<config name>[-k], then check it")
-    v.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="report folder (default: <run folder>/verification/, which is "
-                        "added to the run's manifest)")
+    _add_out(v, "report folder (default: <run folder>/verification/, which is "
+                "added to the run's manifest)")
     _add_force(v, "the report folder")
     v.add_argument("--samples", metavar="N", type=int, default=100_000,
                    help="number of sampled states per check (default: 100000)")
@@ -125,9 +138,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--mismatch", action="store_true",
                    help="simulate the mismatched plant: link masses x1.1 and a 0.1 kg "
                         "payload at the tip; the controllers keep the nominal model")
-    c.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="output folder (default: a new folder "
-                        "runs/compare-<config name>[-mismatch], then -2, -3, ...)")
+    _add_out(c, "output folder (default: a new folder "
+                "runs/compare-<config name>[-mismatch], then -2, -3, ...)")
     _add_force(c, "--out")
     c.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -143,8 +155,7 @@ def _parser() -> argparse.ArgumentParser:
                               "A folder holding another spec's or command's results is "
                               "refused unless --force; --force also restarts this sweep.")
     w.add_argument("spec", metavar="SPEC", type=Path, help="the sweep spec (YAML)")
-    w.add_argument("--out", metavar="DIR", type=Path, default=None,
-                   help="sweep folder (default: runs/sweep/<spec name>)")
+    _add_out(w, "sweep folder (default: runs/sweep/<spec name>)")
     eng = w.add_mutually_exclusive_group()
     eng.add_argument("--workers", metavar="N", type=int, default=None,
                      help="local single-threaded worker processes (default: one per core)")
@@ -171,8 +182,7 @@ def _parser() -> argparse.ArgumentParser:
                               "port, or DRAKE_ALLOW_NETWORK disables it).")
     r.add_argument("run_dir", metavar="RUN_DIR", type=Path,
                    help="a folder written by 'drake-fxt simulate'")
-    r.add_argument("--out", metavar="FILE", type=Path, default=None,
-                   help="the HTML file (default: RUN_DIR/replay.html)")
+    _add_out(r, "the HTML file (default: RUN_DIR/replay.html)", metavar="FILE")
     r.add_argument("--fps", metavar="N", type=float, default=None,
                    help="frames per second of the animation (default: 30)")
 
