@@ -448,17 +448,9 @@ def test_a_missing_distribution_names_its_install_command(monkeypatch):
 
 # --- the Panda of example-robot-data --------------------------------------------------
 
-from _helpers import needs_models  # noqa: E402
+from _helpers import needs_models, panda_model  # noqa: E402
 
-PANDA = ModelConfig(
-    file="package://example-robot-data/robots/panda_description/urdf/panda.urdf",
-    package_map={"example-robot-data": "example-robot-data"},
-    base_frame="panda_link0",
-    joints=[f"panda_joint{i}" for i in range(1, 8)],
-    fixed_joints={"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
-    add_actuators=True,
-    collision=False,
-)
+PANDA = panda_model()
 
 
 def panda_in_builder(**keys):

@@ -36,18 +36,10 @@ from drake_fxt.run import simulate
 
 HERE = Path(__file__).parent
 THREE_LINK = ModelConfig(file="package://drake_fxt/three_link_arm.urdf")
-PANDA = ModelConfig(
-    file="package://example-robot-data/robots/panda_description/urdf/panda.urdf",
-    package_map={"example-robot-data": "example-robot-data"},
-    base_frame="panda_link0",
-    joints=[f"panda_joint{i}" for i in range(1, 8)],
-    fixed_joints={"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
-    add_actuators=True,
-    collision=False,
-)
 
+from _helpers import needs_models, panda_model  # noqa: E402
 
-from _helpers import needs_models  # noqa: E402
+PANDA = panda_model()
 
 CHROMIUM = shutil.which("chromium")
 needs_chromium = pytest.mark.skipif(
