@@ -47,3 +47,37 @@ def panda_model():
         collision=False,
     )
 
+
+THREE_LINK_YAML = """
+scenario:
+  model: {file: package://drake_fxt/three_link_arm.urdf}
+  t_final: T_FINAL
+  u_max: model
+  q0: [0.5, 0.3, 0.2]
+  q_desired: {offset: [0.5, 0.3, 0.2], cos_amplitude: 0.0, sin_amplitude: [0.3, 0.2, 0.1],
+              frequency: 1.0}
+controller: {M0: [1.5, 0.5, 0.1], Lambda1: 5.0, Lambda2: 5.0, k1: 1.0, k2: 1.0, eta: 3.0,
+             CONTROLLER}
+"""
+
+
+def three_link_yaml(t_final: str, controller: str) -> str:
+    """A config (YAML text) of the three-link arm of ``drake_fxt/three_link_arm.urdf``.
+
+    The arm's effort limits as ``u_max``, a sinusoid per joint as q_d, and the
+    controller's constants ``M0``, ``Lambda1``, ``Lambda2``, ``k1``, ``k2``, ``eta``.
+
+    Parameters
+    ----------
+    t_final : str
+        ``scenario.t_final`` as written in the text, e.g. ``"0.3"``.
+    controller : str
+        The further ``controller`` keys as written in its flow mapping, e.g.
+        ``"kN: 0.2"`` (the text ends with them and the mapping's ``}``).
+
+    Returns
+    -------
+    str
+        The text (the tests edit it further with ``str.replace``).
+    """
+    return THREE_LINK_YAML.replace("T_FINAL", t_final).replace("CONTROLLER", controller)

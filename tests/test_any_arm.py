@@ -5,23 +5,14 @@ import json
 
 import numpy as np
 import pytest
+from _helpers import three_link_yaml
 
 from drake_fxt.cli import EXIT_OK, EXIT_USAGE, main
 from drake_fxt.closed_loop import make_closed_loop
 from drake_fxt.config import ConfigError, choose_implementation, config_from_yaml_text
 from drake_fxt.run import simulate
 
-THREE = """
-scenario:
-  model: {file: package://drake_fxt/three_link_arm.urdf}
-  t_final: 0.3
-  u_max: model
-  q0: [0.5, 0.3, 0.2]
-  q_desired: {offset: [0.5, 0.3, 0.2], cos_amplitude: 0.0, sin_amplitude: [0.3, 0.2, 0.1],
-              frequency: 1.0}
-controller: {M0: [1.5, 0.5, 0.1], Lambda1: 5.0, Lambda2: 5.0, k1: 1.0, k2: 1.0, eta: 3.0,
-             kN: 0.2}
-"""
+THREE = three_link_yaml(t_final="0.3", controller="kN: 0.2")
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,7 @@ import logging
 
 import numpy as np
 import pytest
+from _helpers import three_link_yaml
 
 import drake_fxt.config as config_module
 from drake_fxt.config import ConfigError, config_from_yaml_text, dump_config, rbf_start_gain
@@ -27,17 +28,7 @@ from drake_fxt.math.rbf import (
 
 CENTRES = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
 
-THREE = """
-scenario:
-  model: {file: package://drake_fxt/three_link_arm.urdf}
-  t_final: 0.05
-  u_max: model
-  q0: [0.5, 0.3, 0.2]
-  q_desired: {offset: [0.5, 0.3, 0.2], cos_amplitude: 0.0, sin_amplitude: [0.3, 0.2, 0.1],
-              frequency: 1.0}
-controller: {M0: [1.5, 0.5, 0.1], Lambda1: 5.0, Lambda2: 5.0, k1: 1.0, k2: 1.0, eta: 3.0,
-             kN: KN, rbf: RBF}
-"""
+THREE = three_link_yaml(t_final="0.05", controller="kN: KN, rbf: RBF")
 
 
 def _three(kn: float = 0.2, rbf: str = "{}"):
