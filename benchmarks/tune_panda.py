@@ -36,10 +36,14 @@ K1 = K2 = 8, M0 = diag M(q) at the home pose; kN such that the scaled form start
 with the paper's gain, kN max_i phi_i^T phi_i(Z0) = 2.2e3, the rule of
 docs/paper-notes.md), one coordinate at a time over its grid (``GRID``, in the
 order ``ORDER``), each coordinate keeping its best value; passes repeat until one
-changes nothing (at most ``MAX_PASSES``).  K is searched jointly with its form
-(``K_form``): ``uniform``, the paper's one value for every joint, or ``inertia``,
-joint i's K scaled by its inertia, K m_i / max_j m_j with m = diag M(q0), so that the
-K terms of (41) add the same rate K_i / M_ii on every joint (:func:`variant`).
+changes nothing (at most ``MAX_PASSES``).  A coordinate whose best value is an end of
+its grid gets its grid extended one geometric step past that end, and is searched
+again, at most ``MAX_EXTEND`` times (:func:`extend_grid`): the objective trades gain
+for evaluations, so its optimum need not lie inside any fixed grid.  K is searched
+jointly with its form (``K_form``): ``uniform``, the paper's one value for every
+joint, or ``inertia``, joint i's K scaled by its inertia, K m_i / max_j m_j with
+m = diag M(q0), so that the K terms of (41) add the same rate K_i / M_ii on every
+joint (:func:`variant`).
 
 **Measurements** (``measure``): the shipped config's 10 s run (median wall time of 3),
 its accuracy against a converged run (the same config at accuracy 1e-5), the run at
@@ -95,16 +99,18 @@ START = {"kN": None, "kd": 15.0, "Lambda": 5.0, "K_form": "uniform", "K": 8.0,
          "M0_scale": 1.0}
 GRID = {
     "kN": ("start", 1000.0, 300.0, 100.0, 30.0, 10.0, 3.0),
-    "kd": (15.0, 1.0, 0.3, 0.1, 0.03, 0.01),
+    "kd": (15.0, 1.0, 0.3, 0.1, 0.03, 0.01, 0.003),
     "Lambda": (3.0, 5.0, 10.0, 20.0, 40.0, 80.0),
     "K_form": ("uniform", "inertia"),
-    "K": (8.0, 20.0, 50.0, 100.0, 200.0),
-    "M0_scale": (0.125, 0.25, 0.5, 1.0, 2.0),
+    "K": (8.0, 20.0, 50.0, 100.0, 200.0, 400.0, 800.0),
+    "M0_scale": (0.0625, 0.125, 0.25, 0.5, 1.0, 2.0),
 }
 #: The coordinates in search order; a tuple is searched jointly over the product of its
 #: grids (the K form only pays with a larger K: the same K on the inertia form is weaker).
 ORDER = ("kd", "kN", "Lambda", ("K_form", "K"), "M0_scale")
 MAX_PASSES = 4
+#: How many times a coordinate's grid is extended past a chosen end (:func:`extend_grid`).
+MAX_EXTEND = 3
 #: The paper's settings for the Panda (measure): its RBF form and its gains.
 PAPER_SETTINGS = {"rbf": {"form": "paper"}, "kN": 5.0, "kd": 15.0, "Lambda": 5.0, "K": 8.0,
                   "K_form": "uniform", "M0_scale": 1.0}
@@ -345,14 +351,21 @@ def search(args: argparse.Namespace) -> None:
 
     best = dict(start)
     evaluate(best)
+    extended = {k: 0 for k in grid}
     for n_pass in range(1, MAX_PASSES + 1):
         before = dict(best)
         for coord in ORDER:
             keys = coord if isinstance(coord, tuple) else (coord,)
-            for values in itertools.product(*(grid[k] for k in keys)):
-                cand = {**best, **dict(zip(keys, values, strict=True))}
-                if better(evaluate(cand), rows[_key(best)]):
-                    best = cand
+            while True:
+                for values in itertools.product(*(grid[k] for k in keys)):
+                    cand = {**best, **dict(zip(keys, values, strict=True))}
+                    if better(evaluate(cand), rows[_key(best)]):
+                        best = cand
+                edge = [k for k in keys if extend_grid(grid, k, best[k], extended)]
+                if not edge:
+                    break
+                print(f"pass {n_pass}: {edge} at the grid's edge, extended: "
+                      f"{ {k: grid[k] for k in edge} }", flush=True)
             print(f"pass {n_pass}, after {coord}: {best}", flush=True)
         if best == before:
             break
@@ -376,8 +389,30 @@ def search(args: argparse.Namespace) -> None:
                                     "envelope: the longer time reached",
                        "start": start, "grid": grid, "order": ORDER, "max_passes": MAX_PASSES,
                        "budget_s": BUDGET, "m0_diag": m0_diag.tolist(), "path": path,
+                       "extended": extended, "max_extend": MAX_EXTEND,
                        "runs": [_json(r) for r in rows.values()], "chosen": chosen,
                        "config_matches": same}, f, indent=2)
+
+
+def extend_grid(grid: dict, key: str, value, extended: dict) -> bool:
+    """Extend ``grid[key]`` one step past ``value`` if it is an end of a numeric grid.
+
+    The step is the ratio of the two values nearest that end (the grids are
+    geometric), at most ``MAX_EXTEND`` times per key; returns whether it extended.
+    """
+    vals = grid[key]
+    if isinstance(value, str) or len(vals) < 2 or extended[key] >= MAX_EXTEND:
+        return False
+    ordered = sorted(vals)
+    if value == ordered[-1]:
+        new = ordered[-1] * ordered[-1] / ordered[-2]
+    elif value == ordered[0]:
+        new = ordered[0] * ordered[0] / ordered[1]
+    else:
+        return False
+    grid[key] = (*vals, float(f"{new:.3g}"))
+    extended[key] += 1
+    return True
 
 
 # --- measurements ------------------------------------------------------------------------
