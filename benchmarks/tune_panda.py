@@ -6,7 +6,7 @@ Needs the ``models`` extra (``python -m pip install -e ".[models]"``).
 full 10 s (the 7-joint Panda, its effort limits through the Saturation block,
 tau_d = 0.3 sin t, the config's waypoints and q0) with the paper's controller,
 exact sign, the scaled RBF term (``controller.rbf.form: scaled``), the config's
-integrator settings (RK3, accuracy 3e-4), and only the searched gains replaced.
+integrator settings (RK3, accuracy 1e-4), and only the searched gains replaced.
 Short runs were tried first and misled: the cost per simulated second of the first
 3 s did not predict that of the 10 s run (17.5 k against 25.4 k evaluations per
 second for one candidate, 14.2 k against 13.9 k for another), so a 3 s screen
@@ -54,6 +54,8 @@ with the two candidate stiff terms along the run (docs/panda.md).
 
     python benchmarks/tune_panda.py search [--json docs/panda_search.json]
     python benchmarks/tune_panda.py measure [--json docs/panda_speed.json]
+    python benchmarks/tune_panda.py profile [--json FILE] [--figure PNG]
+    python benchmarks/tune_panda.py schemes [--t-final 2] [--json FILE]
     python benchmarks/tune_panda.py report   # the tables of docs/panda.md from both files
 """
 
@@ -680,6 +682,36 @@ def profile_command(args: argparse.Namespace) -> None:
             json.dump(_json(prof), f, indent=2)
 
 
+#: The integrators ``schemes`` compares on the shipped gains (Drake's names, accuracy 1e-4).
+SCHEMES = ("runge_kutta3", "bogacki_shampine3", "runge_kutta5", "implicit_euler", "radau3")
+
+
+def schemes(args: argparse.Namespace) -> None:
+    """The shipped gains with other error-controlled integrators: evaluations, steps, wall.
+
+    The implicit ones form their Jacobian by finite differences (the compiled
+    controller has no AutoDiff form), one evaluation per state per Jacobian.
+    """
+    raw = base_raw()
+    acc = float(raw["simulator"]["accuracy"])
+    out = {}
+    for scheme in SCHEMES:
+        cfg = load(variant(raw, t_final=args.t_final,
+                           simulator={"integration_scheme": scheme}), scheme)
+        walls, row = [], None
+        for _ in range(3):
+            row = run_row(cfg, (args.t_final / 2, args.t_final), MEASURE_BUDGET)
+            walls.append(row["wall_s"])
+        out[scheme] = {"accuracy": acc, "t_final": args.t_final, "status": row["status"],
+                       "evals": row["evals"], "steps": row["steps"],
+                       "wall_s": statistics.median(walls), "worst_z1": row["worst_z1"]}
+        print(f"| {scheme} | {row['status']} | {row['steps']} | {row['evals']} | "
+              f"{statistics.median(walls):.2f} | {row['worst_z1']:.3g} |", flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(_json(out), f, indent=2)
+
+
 # --- report ------------------------------------------------------------------------------
 
 def _joints(xs, digits: int = 3) -> str:
@@ -747,6 +779,10 @@ def main() -> None:
             p.add_argument("--figure", default="docs/figures/panda_steps.png",
                            help="the step-size figure of the profile")
         p.set_defaults(func=func)
+    sp = sub.add_parser("schemes")
+    sp.add_argument("--t-final", type=float, default=2.0)
+    sp.add_argument("--json", default=None)
+    sp.set_defaults(func=schemes)
     args = ap.parse_args()
     args.func(args)
 

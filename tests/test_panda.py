@@ -7,8 +7,10 @@ either way (it hides the distribution when it is installed).
 
 import dataclasses
 import functools
+import json
 import xml.etree.ElementTree as ET
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,6 +29,7 @@ from drake_fxt.run import simulate
 from drake_fxt.trajectories import waypoint_trajectory
 
 CONFIG_FILE = configs_dir() / "panda.yaml"
+REPO = Path(__file__).resolve().parents[1]
 JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 SHORT_T = 0.3
 
@@ -70,6 +73,31 @@ def test_panda_has_seven_joints_and_the_urdf_effort_limits(cfg, limits):
                                   [limits[j]["lower"] for j in JOINTS])
     np.testing.assert_array_equal(cfg.controller.rbf.velocity_max,
                                   [limits[j]["velocity"] for j in JOINTS])
+
+
+@needs_models
+def test_panda_gains_are_the_choice_of_the_search_record(cfg):
+    """panda.yaml's searched gains are those docs/panda_search.json chose (docs/panda.md).
+
+    The record names each gain as the search script varies it: one Lambda for
+    Lambda1 = Lambda2; K with its form (``inertia``: joint i gets K m_i / max_j m_j to
+    3 digits, m = diag M(q0)); M0 as a scale of diag M(q0) (2 digits, ``m0_diag``).
+    """
+    record = json.loads((REPO / "docs" / "panda_search.json").read_text())
+    chosen, m0 = record["chosen"], np.asarray(record["m0_diag"])
+    c = cfg.controller
+    assert (c.kN, c.kd) == (chosen["kN"], chosen["kd"])
+    for gain in (c.Lambda1, c.Lambda2):
+        np.testing.assert_array_equal(gain, chosen["Lambda"])
+    k = np.full(7, chosen["K"]) if chosen["K_form"] == "uniform" else \
+        np.array([float(f"{x:.3g}") for x in chosen["K"] * m0 / m0.max()])
+    np.testing.assert_array_equal(c.K1, k)
+    np.testing.assert_array_equal(c.K2, k)
+    np.testing.assert_allclose(c.M0, chosen["M0_scale"] * m0, rtol=1e-12)
+    # the record's m0_diag is diag M at the config's q0, to 2 digits
+    dyn = model_dynamics(*model_plant(cfg))
+    np.testing.assert_allclose(m0, np.diag(dyn.mass_matrix(np.asarray(cfg.scenario.q0))),
+                               rtol=0.05)
 
 
 @needs_models

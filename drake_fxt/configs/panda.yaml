@@ -56,16 +56,19 @@ scenario:
 controller:
   kind: paper                   # the paper's adaptive neural fixed-time controller
   implementation: auto          # compiled (the fused loop is the paper's 2-link arm only)
-  M0: [0.1325, 0.4, 0.245, 0.24, 0.01075, 0.0135, 0.001675]  # search: 0.25 x diag M(q) at
-                                # the home pose to 2 digits (0.53, 1.6, 0.98, 0.96, 0.043, 0.054,
-                                # 0.0067 kg m^2), the designed inertia of (3); the grid's smallest
-                                # scale (0.25, 0.5, 1, 2)
+  M0: [0.008268, 0.02496, 0.015288, 0.014976, 0.0006708, 0.0008424, 0.00010452]  # search:
+                                # 0.0156 x diag M(q) at the home pose to 2 digits (0.53, 1.6, 0.98,
+                                # 0.96, 0.043, 0.054, 0.0067 kg m^2), the designed inertia of (3);
+                                # from 2 down to 0.0078 tracking changes < 5 % and evaluations fall
+                                # (docs/panda.md)
   H1: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]  # paper: auxiliary system gains (24)
   H2: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
-  Lambda1: [40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0]  # search: sliding surface gains (29)
-  Lambda2: [40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0]  #   (paper 5; the grid's largest)
-  K1: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]  # search: control gains (41) (paper 8)
-  K2: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
+  Lambda1: [80.0, 80.0, 80.0, 80.0, 80.0, 80.0, 80.0]  # search: sliding surface gains (29)
+  Lambda2: [80.0, 80.0, 80.0, 80.0, 80.0, 80.0, 80.0]  #   (paper 5)
+  K1: [265.0, 800.0, 490.0, 480.0, 21.5, 27.0, 3.35]  # search: control gains (41) (paper 8):
+  K2: [265.0, 800.0, 490.0, 480.0, 21.5, 27.0, 3.35]  #   800 x diag M(q0)_i / max_j, so each K_i /
+                                # M_ii is the same: one value for all joints makes the light wrist
+                                # (M_77 = 0.0067 kg m^2) the stiffest mode (docs/performance.md)
   m1: 21                        # paper: exponents of (24): odd integers, m1 > n1, p1 < q1
   n1: 17
   p1: 11
@@ -85,12 +88,13 @@ controller:
     position_lower: model       # each angle's range: the URDF's joint limits
     position_upper: model
     velocity_max: model         # each velocity's range: +- the URDF's velocity limits
-  kN: 30.0                      # search: ||W*||_F^2 = kN theta* (Remark 1), for the scaled form;
+  kN: 300.0                     # search: ||W*||_F^2 = kN theta* (Remark 1), for the scaled form;
                                 # the paper's start gain would be kN = 2430 (docs/panda.md)
-  kd: 0.01                      # search: adaptive gain of tau_hat (43) (paper 15; the grid's
-                                # smallest): from kd = 1 down, tracking changes by < 3 %, and
-                                # tau_hat sign(s) on the light wrist joints switches at every step
-                                # once tau_hat nears the paper's 0.4 (docs/panda.md)
+  kd: 0.1                       # search: adaptive gain of tau_hat (43) (paper 15): from kd = 0.3
+                                # down, tracking changes < 1 % and evaluations < 4 %; kd = 1 costs
+                                # 2.5 times the evaluations, and at kd = 15 the run stalls: tau_hat
+                                # sign(s) on the light wrist joints switches at every step
+                                # (docs/panda.md)
   r1: 3.0                       # paper: leakage gains of (42)-(43)
   r2: 3.0
   r3: 0.9
@@ -106,11 +110,15 @@ controller:
   U: 0.0                        # as paper.yaml: bound of |u - v| in (2); the paper gives none
   sign_width: 0.0               # paper: exact sign()
 
-simulator:                      # as paper.yaml (docs/paper-notes.md, Integration)
-  integration_scheme: runge_kutta3
-  max_step_size: 0.01
-  accuracy: 0.001
-  use_error_control: true
+simulator:                      # Drake's SimulatorConfig (docs/paper-notes.md, Integration)
+  integration_scheme: runge_kutta3  # as paper.yaml
+  max_step_size: 0.01           # as paper.yaml (s)
+  accuracy: 0.0001              # chosen: tighter than the paper's 0.001 for the accuracy bar of
+                                # docs/performance.md: at 3e-4 joint 6's max |z1| on [5, 10] s
+                                # (6.6e-6 rad) is 5.6 % off a converged run (accuracy 1e-5, itself
+                                # within 1e-5 of one at 1e-6); at 1e-4 0.05 %, for 10 % more
+                                # evaluations (docs/panda.md)
+  use_error_control: true       # as paper.yaml
 
 output:
   log_period: 0.001             # sampling period of every logged signal (s)
