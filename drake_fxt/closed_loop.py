@@ -439,28 +439,10 @@ def _make_fused(config: Config, reason: str, log: bool) -> ClosedLoop:
     keep |= {"theta_hat", "tau_hat"} if ab.adaptation else set()
     sources = {"closed_loop_state": loop.GetOutputPort("closed_loop_state"),
                "signals": loop.GetOutputPort("signals")}
-    ports: dict[str, OutputPort] = {}
-    for src_name, src in sources.items():  # named ports as components, by Demultiplexer
-        parts = sorted((start, stop, name) for name, (port, start, stop) in outputs.items()
-                       if name in keep and port.get_index() == src.get_index())
-        sizes: list[int] = []
-        names: list[str | None] = []
-        at = 0
-        for start, stop, name in parts:
-            if start > at:
-                sizes.append(start - at)
-                names.append(None)
-            sizes.append(stop - start)
-            names.append(name)
-            at = stop
-        if at < src.size():
-            sizes.append(src.size() - at)
-            names.append(None)
-        demux = builder.AddNamedSystem(f"{src_name}_split", Demultiplexer(sizes))
-        builder.Connect(src, demux.get_input_port())
-        for i, name in enumerate(names):
-            if name is not None:
-                ports[name] = demux.get_output_port(i)
+    # The named signals are ports of the loop itself (cheaper than Demultiplexers
+    # of the two outputs, docs/performance.md).
+    ports: dict[str, OutputPort] = {name: loop.GetOutputPort(name) for name in outputs
+                                    if name in keep}
     names = [k for k in SIGNAL_PORTS if k in ports]
     for name in names:
         builder.ExportOutput(ports[name], name)

@@ -164,10 +164,10 @@ def test_console_script_help():
 def test_diagram_subcommand(tmp_path):
     assert main(["diagram", "--out", str(tmp_path)]) == EXIT_OK
     dot = (tmp_path / "paper_closed_loop.dot").read_text()
-    # the default is the fused loop: one CompiledClosedLoop named closed_loop, no plant, and
-    # the two demultiplexers that give its named ports
+    # the default is the fused loop: one CompiledClosedLoop named closed_loop, no plant; its
+    # named signals are ports of its own
     assert sorted(re.findall(r"name=(\w+)", dot)) == [
-        "closed_loop", "closed_loop_state_split", "paper_closed_loop", "signals_split"]
+        "closed_loop", "paper_closed_loop"]
     assert "CompiledClosedLoop" in dot and "MultibodyPlant" not in dot
     assert (tmp_path / "paper_closed_loop.svg").read_text().lstrip().startswith("<?xml")
     assert main(["diagram", "--out", str(tmp_path), "--implementation", "all"]) == EXIT_OK

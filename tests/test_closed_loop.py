@@ -23,7 +23,7 @@ EXPECTED_SYSTEMS = {
                   "disturbance", "torque_adder", "desired_trajectory", "log_signals"),
     "compiled": ("plant", "controller", "controller_state_split", "saturation", "disturbance",
                  "torque_adder", "desired_trajectory", "log_signals"),
-    "fused": ("closed_loop", "closed_loop_state_split", "signals_split", "log_signals"),
+    "fused": ("closed_loop", "log_signals"),
 }
 #: The named ports every implementation of the paper's controller exports (issue 10).
 PAPER_PORTS = ("plant_state", "desired_state", "commanded_torque", "applied_torque",

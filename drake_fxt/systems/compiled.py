@@ -17,6 +17,8 @@ the params vector carries the form's input map and divisors.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from pydrake.systems.framework import (
     BasicVector,
@@ -225,13 +227,15 @@ class CompiledClosedLoop(LeafSystem):
     torque is ``sat(v) + a sin(t)`` as in the diagram of the other
     implementations.  Outputs: ``closed_loop_state`` (the state) and
     ``signals`` = [v; u; s; q_d; q_d_dot; q_d_ddot] (6n), for logging.
-    :meth:`named_outputs` says where in them each signal that the other
-    implementations' systems output under a port name is (``plant_state``,
-    ``desired_state``, ``commanded_torque``, ...).  They are not ports of
-    their own: each output port adds a dependency tracker that every change
-    of time and state notifies, even when nothing is connected to it; nine
-    such ports measured 0.14 us more per derivative evaluation (median of
-    four paired runs), about 3 % of the fused diagram's evaluation.
+    Each signal that the other implementations' systems output under a port
+    name (``plant_state``, ``desired_state``, ``commanded_torque``, ...,
+    :data:`FUSED_NAMED_OUTPUTS`) is also an output port of its own, a slice
+    of one of those two; :meth:`named_outputs` says which.  Each output port
+    adds a dependency tracker that every change of time and state notifies;
+    nine such ports measured 0.14 us more per derivative evaluation (median of
+    four paired runs), about 3 % of the fused diagram's evaluation, but
+    ``Demultiplexer`` blocks that cut the same slices out of the two outputs
+    cost about four times as much (docs/performance.md).
 
     Errors as :class:`CompiledFixedTimeController`, except that the check of an
     accepted state is in ``signals``: it runs only where that port is
@@ -259,6 +263,15 @@ class CompiledClosedLoop(LeafSystem):
         self.DeclareVectorOutputPort("signals", len(FUSED_SIGNALS) * n, self._calc_signals,
                                      prerequisites_of_calc={self.time_ticket(),
                                                             self.xc_ticket()})
+        for name, (src, start, stop) in _fused_named_outputs(n).items():
+            if src == "state":
+                self.DeclareVectorOutputPort(
+                    name, stop - start, functools.partial(self._calc_state_slice, start, stop),
+                    prerequisites_of_calc={self.xc_ticket()})
+            else:
+                self.DeclareVectorOutputPort(
+                    name, stop - start, functools.partial(self._calc_signal_slice, start, stop),
+                    prerequisites_of_calc={self.time_ticket(), self.xc_ticket()})
 
     def named_outputs(self) -> dict[str, tuple[OutputPort, int, int]]:
         """``{name: (port, start, stop)}``: each named signal as components of an output.
@@ -294,6 +307,14 @@ class CompiledClosedLoop(LeafSystem):
         if code != -1:
             _raise_for(code, t, self._buf, self.P, accepted=False)
         derivatives.SetFromVector(xdot)
+
+    def _calc_state_slice(self, start: int, stop: int, context: Context,
+                          output: BasicVector) -> None:
+        output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[start:stop])
+
+    def _calc_signal_slice(self, start: int, stop: int, context: Context,
+                           output: BasicVector) -> None:
+        output.SetFromVector(self.GetOutputPort("signals").Eval(context)[start:stop])
 
     def _calc_signals(self, context: Context, output: BasicVector) -> None:
         # Logged at every sample, so this is where an accepted bad state stops the run.
