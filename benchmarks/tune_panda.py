@@ -445,8 +445,9 @@ def loop_rates(t: float, x: np.ndarray, desired: np.ndarray, hbar: np.ndarray,
     linearisation of q'' = M^-1 (v(q, qdot) - ...) in the arm's state, with dv/dq and
     dv/dqdot of the control law (41) by central differences (drake_fxt.math.control),
     rows of saturated joints zero (u = sat(v) does not move with v there), and
-    tau_hat = 0: its switching term has no derivative off s = 0.  The rates: all of
-    (41); without its RBF term (theta_hat = 0); and without the K1, K2 terms too.
+    tau_hat = 0: its switching term has no derivative off s = 0.  The rates (``TERMS``):
+    all of (41); without its RBF term (theta_hat = 0); without its K1, K2 terms; and
+    without its M0 terms (M0 = 0), each group removed alone.
     Also the joint that dominates the fastest mode of all of (41) (0-based), and for
     each of the three the largest step at which an explicit three-stage third-order
     Runge-Kutta step (Drake's ``runge_kutta3``) is stable on every decaying mode
@@ -459,8 +460,9 @@ def loop_rates(t: float, x: np.ndarray, desired: np.ndarray, hbar: np.ndarray,
     n = len(hbar)
     qd, qd_dot, qd_ddot = desired[:n], desired[n:2 * n], desired[2 * n:]
     no_k = dataclasses.replace(P, K1=0.0 * P.K1, K2=0.0 * P.K2)
+    no_m0 = dataclasses.replace(P, M0=0.0 * P.M0)
     out, joint, stable = [], -1, []
-    for th, PP in ((theta_hat, P), (0.0, P), (0.0, no_k)):
+    for th, PP in ((theta_hat, P), (0.0, P), (theta_hat, no_k), (theta_hat, no_m0)):
         def v(xx, th=th, PP=PP):
             return controller_signals(t, xx[:n], xx[n:], qd, qd_dot, qd_ddot, hbar, th,
                                       0.0, PP).v
@@ -481,6 +483,12 @@ def loop_rates(t: float, x: np.ndarray, desired: np.ndarray, hbar: np.ndarray,
         out.append(float(np.abs(lam[k])))
         stable.append(rk3_stable_step(lam))
     return out, joint, stable
+
+
+#: The linearisations of :func:`loop_rates`, and their labels in the figure.
+TERMS = ("all", "without_rbf", "without_K", "without_M0")
+TERM_LABELS = ("all of (41)", "(41) without its RBF term", "(41) without its $K_1, K_2$ terms",
+               "(41) without its $M_0$ terms")
 
 
 def rk3_stable_step(lam: np.ndarray) -> float:
@@ -555,11 +563,8 @@ def profile(cfg: Config, bins: int = 20, every: int = 50) -> dict:
                     "median_step": float(np.median(h[sel])) if sel.any() else None,
                     "min_step": float(h[sel].min()) if sel.any() else None,
                     "sign_flips_per_joint": flips[sel].sum(axis=0).tolist(),
-                    "fastest_rate_median": float(np.median(rates[xs, 0])) if xs.any()
-                    else None,
-                    "fastest_rate_without_rbf_median": float(np.median(rates[xs, 1]))
-                    if xs.any() else None,
-                    "fastest_rate_without_rbf_and_K_median": float(np.median(rates[xs, 2]))
+                    "fastest_rate_median": dict(zip(TERMS, np.median(rates[xs], axis=0)
+                                                    .tolist(), strict=True))
                     if xs.any() else None,
                     "fastest_mode_joint": np.bincount(joints[xs], minlength=loop.n).tolist()
                     if xs.any() else None,
@@ -648,15 +653,17 @@ def plot_profile(prof: dict, path: str) -> None:
     ax.semilogy(t, h, ".", ms=1.0, color="0.6", label="accepted step $h$")
     w = min(101, len(h))
     roll = np.array([np.median(h[max(0, i - w // 2):i + w // 2 + 1]) for i in range(len(h))])
-    ax.semilogy(t, roll, "-", color="k", lw=1.0, label=f"running median of {w} steps")
-    for k, (label, color) in enumerate((("all of (41)", "C3"),
-                                        ("(41) without its RBF term", "C1"),
-                                        ("(41) without RBF and $K_1, K_2$ terms", "C2"))):
-        ax.semilogy(xt, stable[:, k], "-", color=color, lw=1.2,
+    ax.semilogy(t, roll, "-", color="k", lw=0.8, label=f"running median of {w} steps")
+    for k, (label, color) in enumerate(zip(TERM_LABELS, ("C3", "C1", "C2", "C0"),
+                                           strict=True)):
+        ax.semilogy(xt, stable[:, k], "-" if k == 0 else "--", color=color,
+                    lw=2.0 if k == 0 else 1.1, zorder=3 if k == 0 else 4,
                     label=f"RK3 stability limit: {label}")
+    finite = stable[:, 0][np.isfinite(stable[:, 0])]
+    ax.set_ylim(0.3 * max(h.min(), 1e-9), 3.0 * max(h.max(), finite.max(initial=0.0)))
     ax.set_ylabel("step size (s)")
-    ax.set_title("Panda, shipped config: the step sits on the stability limit set by the "
-                 "$K$ terms of (41)", fontsize=10)
+    ax.set_title("Panda, shipped config: accepted steps against the RK3 stability limits "
+                 "of the linearised loop", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     hs = np.interp(xt, t, h)
@@ -737,16 +744,16 @@ def run_table(named: dict[str, dict]) -> str:
 def profile_table(prof: dict) -> str:
     """The profile's bins as a Markdown table (docs/panda.md, docs/performance.md)."""
     lines = ["| t (s) | steps | evaluations | median step (s) | smallest step (s) | fastest rate "
-             "λ (1/s): all of (41) | without the RBF term | without RBF and K terms | "
+             "λ (1/s): all of (41) | without its RBF term | without its K terms | "
+             "without its M0 terms | "
              "RK3 stability limit of (41) (s) | median step / limit | sign changes of s "
-             "(j1 … j7) |", "|" + "---|" * 11]
+             "(j1 … j7) |", "|" + "---|" * 12]
     for b in prof["bins"]:
         lim = b["rk3_stable_step_median"][0]
         lines.append(f"| {b['t'][0]:g}–{b['t'][1]:g} | {b['steps']} | {b['evals']} | "
                      f"{b['median_step']:.3g} | {b['min_step']:.2g} | "
-                     f"{b['fastest_rate_median']:.3g} | "
-                     f"{b['fastest_rate_without_rbf_median']:.3g} | "
-                     f"{b['fastest_rate_without_rbf_and_K_median']:.3g} | {lim:.3g} | "
+                     + "".join(f"{b['fastest_rate_median'][k]:.3g} | " for k in TERMS)
+                     + f"{lim:.3g} | "
                      f"{b['median_step'] / lim:.2f} | "
                      f"{', '.join(str(x) for x in b['sign_flips_per_joint'])} |")
     return "\n".join(lines)
