@@ -59,8 +59,8 @@ controller:
   M0: [0.008268, 0.02496, 0.015288, 0.014976, 0.0006708, 0.0008424, 0.00010452]  # search:
                                 # 0.0156 x diag M(q) at the home pose to 2 digits (0.53, 1.6, 0.98,
                                 # 0.96, 0.043, 0.054, 0.0067 kg m^2), the designed inertia of (3);
-                                # from 2 down to 0.0078 tracking changes < 5 % and evaluations fall
-                                # (docs/panda.md)
+                                # from 2 down to 0.0078 tracking changes < 0.2 %; evaluations fall
+                                # eightfold down to 0.0156, and 0.0078 costs 7 % more (docs/panda.md)
   H1: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]  # paper: auxiliary system gains (24)
   H2: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0]
   Lambda1: [80.0, 80.0, 80.0, 80.0, 80.0, 80.0, 80.0]  # search: sliding surface gains (29)
@@ -91,10 +91,10 @@ controller:
   kN: 300.0                     # search: ||W*||_F^2 = kN theta* (Remark 1), for the scaled form;
                                 # the paper's start gain would be kN = 2430 (docs/panda.md)
   kd: 0.1                       # search: adaptive gain of tau_hat (43) (paper 15): from kd = 0.3
-                                # down, tracking changes < 1 % and evaluations < 4 %; kd = 1 costs
-                                # 2.5 times the evaluations, and at kd = 15 the run stalls: tau_hat
-                                # sign(s) on the light wrist joints switches at every step
-                                # (docs/panda.md)
+                                # down, tracking changes < 1 %; kd = 0.3 costs 12 % more
+                                # evaluations, kd = 1 2.5 times as many, and at kd = 15 the run
+                                # stalls: tau_hat sign(s) on the light wrist joints switches at
+                                # every step (docs/panda.md)
   r1: 3.0                       # paper: leakage gains of (42)-(43)
   r2: 3.0
   r3: 0.9
