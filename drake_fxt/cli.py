@@ -19,6 +19,7 @@ deletes nothing.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -142,6 +143,9 @@ def _parser() -> argparse.ArgumentParser:
                 "runs/compare-<config name>[-mismatch], then -2, -3, ...)")
     _add_force(c, "--out")
     c.add_argument("--quiet", action="store_true", help="no progress output")
+    c.add_argument("--wall-budget", type=float, default=None, metavar="SECONDS",
+                   help="stop each controller's run after this much wall time; its row is "
+                        "then incomplete, with the simulated time it reached (default: none)")
 
     w = sub.add_parser("sweep", help="run a grid or Monte Carlo study on Dask (resumable)",
                        description="Run every case of a sweep spec (YAML: base, overrides, "
@@ -455,6 +459,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
                  if args.controllers else list(CONTROLLER_NAMES))
         if not names:
             raise ConfigError("--controllers: the list is empty")
+        budget = args.wall_budget
+        if budget is not None and not (math.isfinite(budget) and budget > 0):
+            raise ConfigError(f"--wall-budget: must be a positive number of seconds, "
+                              f"got {budget:g}")
         for name in names:
             variant(cfg, name)
     except ConfigError as e:
@@ -475,7 +483,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         return _error(f"cannot create a comparison folder under {RUNS}: {e}")
     try:
         rows = compare(cfg, names, out, title=title, progress=not args.quiet,
-                       force=args.force)
+                       force=args.force, wall_budget=args.wall_budget)
     except FolderError as e:
         return _error(f"--out: {e}")
     except KeyboardInterrupt as e:

@@ -337,8 +337,12 @@ def overlay_plots(results: dict[str, RunResult], out_dir: Path) -> list[str]:
 
 
 def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Comparison",
-            progress: bool = False, force: bool = False) -> list[dict[str, Any]]:
+            progress: bool = False, force: bool = False,
+            wall_budget: float | None = None) -> list[dict[str, Any]]:
     """Run each named controller on ``config`` and write the comparison into ``out_dir``.
+
+    ``wall_budget`` (s), if given, stops each controller's run after that much
+    wall time; its row is then ``incomplete`` with the time reached.
 
     ``out_dir`` follows the folder rule of :func:`drake_fxt.io.prepare_folder`
     (``force`` replaces the results it holds, the per-controller folders
@@ -382,7 +386,8 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
         if progress:
             print(f"compare: {name}", flush=True)
         try:
-            res, metrics = run_and_write(cfg, out_dir / name, progress=progress)
+            res, metrics = run_and_write(cfg, out_dir / name, progress=progress,
+                                         wall_budget=wall_budget)
         except KeyboardInterrupt:  # keep what has finished, then stop
             rows.append({"controller": name, "status": "incomplete", "envelope_held": False,
                          "reason": "interrupted by the user"})

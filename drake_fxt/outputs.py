@@ -130,7 +130,8 @@ def model_entry(config: Config) -> dict[str, Any]:
 
 
 def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool = False,
-                  force: bool = False) -> tuple[RunResult, dict[str, Any] | None]:
+                  force: bool = False,
+                  wall_budget: float | None = None) -> tuple[RunResult, dict[str, Any] | None]:
     """Simulate ``config`` and write the whole run folder ``out_dir``.
 
     Parameters
@@ -144,6 +145,9 @@ def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool 
         Show a progress bar.
     force : bool
         Replace the results ``out_dir`` already holds.
+    wall_budget : float, optional
+        Stop the run after this many seconds of wall time
+        (:func:`drake_fxt.run.simulate`).
 
     Returns
     -------
@@ -175,7 +179,7 @@ def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool 
             loop = build_closed_loop(config)
         # Forked now, they load matplotlib while the run uses another core (figures.py).
         workers = FigureWorkers.start(config)
-        res = simulate(config, progress=progress, loop=loop)
+        res = simulate(config, progress=progress, loop=loop, wall_budget=wall_budget)
     except KeyboardInterrupt:
         write_manifest(out_dir, status="incomplete",
                        reason="interrupted by the user before the simulation started",

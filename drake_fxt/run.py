@@ -129,6 +129,24 @@ def _envelope_text(i: int, t: float, z1: np.ndarray, lo: np.ndarray, hi: np.ndar
     return (f"at t = {t:.6g} s (z1 = {z1[i]:.4g}, bounds {lo[i]:.4g} .. {hi[i]:.4g})")
 
 
+def budget_monitor(loop: ClosedLoop, inner: Any, reason: dict[str, Any], start: list[float],
+                   budget: float):
+    """``inner`` (a monitor or None), and a stop once ``budget`` s of wall time have passed.
+
+    ``start[0]`` is the wall clock (``time.perf_counter``) at the run's start;
+    the stop's text goes into ``reason`` as the envelope monitor's does.
+    """
+    def monitor(root_context: Context) -> EventStatus:
+        if time.perf_counter() - start[0] > budget:
+            t = root_context.get_time()
+            reason.update(reason=f"stopped by the wall-time budget of {budget:g} s at "
+                                 f"t = {t:.6g} s", time=t)
+            return EventStatus.ReachedTermination(loop.diagram, reason["reason"])
+        return EventStatus.Succeeded() if inner is None else inner(root_context)
+
+    return monitor
+
+
 def envelope_monitor(loop: ClosedLoop):
     """A Simulator monitor that stops on non-finite or diverging state, and on leaving (16).
 
@@ -322,7 +340,8 @@ def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any
 
 
 def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int = 200,
-             loop: ClosedLoop | None = None, dense_start: float = DENSE_START) -> RunResult:
+             loop: ClosedLoop | None = None, dense_start: float = DENSE_START,
+             wall_budget: float | None = None) -> RunResult:
     """Simulate ``config`` for ``scenario.t_final`` seconds.
 
     Parameters
@@ -340,6 +359,9 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
     dense_start : float
         Also record every signal at each integrator step of [0, dense_start]
         (s) into ``RunResult.t_start`` / ``start`` (:class:`StartLog`); 0: off.
+    wall_budget : float, optional
+        Stop the run, status ``incomplete``, once this many seconds of wall
+        time have passed (checked at every integrator step); None: no budget.
 
     Returns
     -------
@@ -363,8 +385,14 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
     # from the config's): (16) must hold at t = 0.
     check_initial_error(np.asarray(config.scenario.q0, float),
                         loop.signal("desired_state", ctx)[:loop.n], config.controller)
+    if wall_budget is not None and not (np.isfinite(wall_budget) and wall_budget > 0):
+        raise ValueError(f"wall_budget must be a positive number of seconds or None, "
+                         f"got {wall_budget}")
     monitor = envelope_monitor(loop)
     installed = monitor if loop.needs_monitor else None
+    clock = [time.perf_counter()]
+    if wall_budget is not None:
+        installed = budget_monitor(loop, installed, monitor.reason, clock, float(wall_budget))
     if installed is not None:
         sim.set_monitor(installed)
     start_log = StartLog(loop, dense_start) if dense_start > 0 else None
@@ -374,7 +402,7 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
         from tqdm import tqdm
         bar = tqdm(total=t_final, unit="sim-s", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f}"
                    " sim-s [{elapsed}<{remaining}]")
-    start = time.perf_counter()
+    start = clock[0] = time.perf_counter()
     gc_was_enabled = gc.isenabled()
     try:
         # The loop allocates only short-lived arrays; collecting cycles during the

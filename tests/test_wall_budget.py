@@ -1,0 +1,68 @@
+"""A wall-time budget for long runs: ``simulate(wall_budget=...)``, ``compare --wall-budget``.
+
+A run stopped by its budget is ``incomplete`` with the simulated time it reached and a
+reason that says so, for every implementation; what it logged until then is kept.
+"""
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+
+from drake_fxt.cli import EXIT_USAGE, main
+from drake_fxt.run import simulate
+
+
+def with_t_final(cfg, t_final):
+    return dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, t_final=t_final))
+
+
+@pytest.mark.parametrize("implementation", ["fused", "compiled"])
+def test_a_run_over_its_budget_stops_incomplete_with_the_time_reached(paper_config,
+                                                                        implementation):
+    cfg = with_t_final(paper_config, 20.0)
+    cfg.controller.implementation = implementation
+    res = simulate(cfg, wall_budget=0.05)
+    assert res.status == "incomplete"
+    assert 0.0 < res.t_end < 20.0
+    assert res.reason == f"stopped by the wall-time budget of 0.05 s at t = {res.t_end:.6g} s"
+    # what ran is logged: samples up to the time reached, none after it
+    assert res.t[-1] <= res.t_end and res.t[-1] > res.t_end - 2 * cfg.output.log_period
+    # the check is per step: the run stops soon after the budget
+    assert res.wall_time < 0.05 + 0.5
+
+
+def test_a_budget_that_is_not_reached_changes_nothing(paper_config):
+    cfg = with_t_final(paper_config, 0.5)
+    a, b = simulate(cfg), simulate(cfg, wall_budget=600.0)
+    assert a.status == b.status == "complete"
+    assert a.stats["num_derivative_evaluations"] == b.stats["num_derivative_evaluations"]
+    np.testing.assert_array_equal(a.signals["z1"], b.signals["z1"])
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_a_bad_budget_is_an_error_naming_it(paper_config, bad):
+    with pytest.raises(ValueError, match="wall_budget must be a positive number"):
+        simulate(with_t_final(paper_config, 0.1), wall_budget=bad)
+
+
+def test_compare_wall_budget_rows_are_incomplete_with_the_reason(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    main(["compare", "--controllers", "paper,pd_gravity", "--wall-budget", "0.05",
+          "--out", str(out), "--quiet"])
+    with open(out / "comparison.csv", newline="") as f:
+        rows = {r["controller"]: r for r in csv.DictReader(f)}
+    assert set(rows) == {"paper", "pd_gravity"}
+    for r in rows.values():
+        assert r["status"] == "incomplete"
+        assert r["reason"].startswith("stopped by the wall-time budget of 0.05 s at t = ")
+    assert "stopped by the wall-time budget of 0.05 s" in (out / "comparison.md").read_text()
+    assert "not complete: paper, pd_gravity" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("bad", ["0", "-3", "nan"])
+def test_compare_bad_wall_budget_exits_2_naming_the_option(tmp_path, capsys, bad):
+    assert main(["compare", "--wall-budget", bad, "--out", str(tmp_path / "c")]) == EXIT_USAGE
+    assert "--wall-budget: must be a positive number of seconds" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
