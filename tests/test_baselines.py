@@ -522,10 +522,10 @@ def test_a_failing_controller_is_recorded_and_the_rest_run(tmp_path, short_cfg, 
 
     real = cmp.run_and_write
 
-    def flaky(cfg, out, progress=False):
+    def flaky(cfg, out, progress=False, wall_budget=None):
         if cfg.controller.kind == "pd_gravity":
             raise RuntimeError("synthetic failure")
-        return real(cfg, out, progress=progress)
+        return real(cfg, out, progress=progress, wall_budget=wall_budget)
 
     monkeypatch.setattr(cmp, "run_and_write", flaky)
     rows = compare(short_cfg, ["pd_gravity", "computed_torque"], tmp_path)

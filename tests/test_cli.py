@@ -247,7 +247,7 @@ def test_unwritable_out_is_a_clean_error(tmp_path, capsys):
 def test_compare_exit_code_when_a_controller_raises(tmp_path, monkeypatch):
     import drake_fxt.compare as cmp
 
-    def boom(cfg, out, progress=False):
+    def boom(cfg, out, progress=False, wall_budget=None):
         raise RuntimeError("synthetic")
 
     monkeypatch.setattr(cmp, "run_and_write", boom)
