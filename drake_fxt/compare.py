@@ -402,6 +402,8 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
             else:
                 results[name] = res
                 rows.append(comparison_row(name, res, metrics))
+            # simulate returns what ran until Ctrl-C: keep it, then stop like the except
+            interrupted = res.interrupted
         if (out_dir / name).is_dir():
             files.append(f"{name}/")
             register_files(out_dir, files)

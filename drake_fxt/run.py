@@ -79,6 +79,9 @@ class RunResult:
     stats: dict[str, Any] = field(default_factory=dict)
     t_start: np.ndarray = field(default_factory=lambda: np.zeros(0))
     start: dict[str, np.ndarray] = field(default_factory=dict)
+    #: Whether Ctrl-C (or SIGTERM under the CLI) stopped the run; a caller running
+    #: several runs stops there too.
+    interrupted: bool = False
 
     def arrays(self) -> dict[str, np.ndarray]:
         """``t``, every signal, and ``t_start`` with ``<signal>_start`` (if any), for the npz."""
@@ -403,6 +406,7 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
         bar = tqdm(total=t_final, unit="sim-s", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f}"
                    " sim-s [{elapsed}<{remaining}]")
     start = clock[0] = time.perf_counter()
+    interrupted = False
     gc_was_enabled = gc.isenabled()
     try:
         # The loop allocates only short-lived arrays; collecting cycles during the
@@ -415,6 +419,7 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
         status, reason = "incomplete", f"{e} during an integration step"
     except KeyboardInterrupt:
         status, reason = "incomplete", f"interrupted by the user at t = {ctx.get_time():.6g} s"
+        interrupted = True
     except RuntimeError as e:
         status, reason = _diagnose_failure(loop, ctx, e)
     finally:
@@ -431,4 +436,4 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
                                  for f in type(config.simulator).__fields__}
     return RunResult(config=config, t=t, signals=signals, status=status, reason=reason,
                      t_end=float(ctx.get_time()), wall_time=wall, stats=stats,
-                     t_start=t_start, start=start_signals)
+                     t_start=t_start, start=start_signals, interrupted=interrupted)

@@ -6,11 +6,12 @@ reason that says so, for every implementation; what it logged until then is kept
 
 import csv
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
-from drake_fxt.cli import EXIT_USAGE, main
+from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_USAGE, main
 from drake_fxt.run import simulate
 
 
@@ -66,3 +67,27 @@ def test_compare_bad_wall_budget_exits_2_naming_the_option(tmp_path, capsys, bad
     assert main(["compare", "--wall-budget", bad, "--out", str(tmp_path / "c")]) == EXIT_USAGE
     assert "--wall-budget: must be a positive number of seconds" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()
+
+
+def test_ctrl_c_during_compare_stops_it_after_that_controller(tmp_path, monkeypatch, capsys):
+    """simulate turns Ctrl-C into an incomplete result; compare must stop there too."""
+    import drake_fxt.run as run
+
+    real = run._advance
+
+    def interrupt_midway(sim, monitor, t_final, *args):
+        real(sim, monitor, 0.05, *args)  # some samples, then Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run, "_advance", interrupt_midway)
+    out = tmp_path / "cmp"
+    rc = main(["compare", "--controllers", "paper,pd_gravity", "--out", str(out), "--quiet"])
+    assert rc == EXIT_INCOMPLETE
+    with open(out / "comparison.csv", newline="") as f:
+        rows = {r["controller"]: r for r in csv.DictReader(f)}
+    assert set(rows) == {"paper"}  # pd_gravity did not run
+    assert rows["paper"]["status"] == "incomplete"
+    assert rows["paper"]["reason"].startswith("interrupted by the user at t = 0.05 s")
+    assert not (out / "pd_gravity").exists()
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "incomplete" and man["reason"] == "interrupted by the user"
