@@ -22,8 +22,9 @@ def with_t_final(cfg, t_final):
 @pytest.mark.parametrize("implementation", ["fused", "compiled"])
 def test_a_run_over_its_budget_stops_incomplete_with_the_time_reached(paper_config,
                                                                         implementation):
-    cfg = with_t_final(paper_config, 20.0)
-    cfg.controller.implementation = implementation
+    cfg = with_t_final(paper_config, 20.0)  # the fixture is shared: replace, do not mutate
+    cfg = dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, implementation=implementation))
     res = simulate(cfg, wall_budget=0.05)
     assert res.status == "incomplete"
     assert 0.0 < res.t_end < 20.0
