@@ -11,8 +11,11 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from drake_fxt.config import Config, load_config
+from drake_fxt.math.trajectory import sinusoidal_reference
 from drake_fxt.metrics import compute_metrics
+from drake_fxt.plant.dynamics import model_dynamics, model_plant
 from drake_fxt.run import simulate
+from drake_fxt.trajectories import desired_state_at, waypoint_trajectory
 
 
 def scheme_config(base: Config, scheme: str, step: float, error_control: bool,
@@ -102,3 +105,24 @@ def median_scipy(cfg: Config, t_final: float, repeats: int, rtol: float) -> dict
     out = dict(runs[0])
     out.update(wall_min=min(walls), wall_median=statistics.median(walls), wall_max=max(walls))
     return out
+
+
+def desired_path(cfg: Config, t_end: float, dt: float = 1e-3) -> dict[str, np.ndarray]:
+    """The configured q_d on a grid of [0, t_end] and the torques it needs on the model.
+
+    Rows per sample: ``q`` (q_d), ``abs_qdot`` |q_d'|, ``abs_gravity`` |G(q_d)| and
+    ``abs_torque`` |M q_d'' + C q_d' + G|, for the sinusoid or the waypoints.
+    """
+    dyn = model_dynamics(*model_plant(cfg))
+    qd = cfg.scenario.q_desired
+    wp = qd.waypoints
+    traj = waypoint_trajectory(wp.times, wp.positions, cfg.n) if qd.uses_waypoints else None
+    rows = []
+    for t in np.arange(0.0, t_end + dt / 2, dt):
+        q, v, a = (desired_state_at(traj, t) if traj is not None else
+                   sinusoidal_reference(t, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
+                                        qd.frequency))
+        M, Cv, G = dyn(q, v, v)
+        rows.append((q, np.abs(v), np.abs(G), np.abs(M @ a + Cv + G)))
+    q, v, g, tau = (np.array(x) for x in zip(*rows, strict=True))
+    return {"q": q, "abs_qdot": v, "abs_gravity": g, "abs_torque": tau}

@@ -74,6 +74,7 @@ from contextlib import contextmanager
 
 import numpy as np
 import yaml
+from _common import desired_path
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
@@ -83,7 +84,6 @@ from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
 from drake_fxt.plant.dynamics import model_dynamics, model_plant
 from drake_fxt.run import simulate
-from drake_fxt.trajectories import waypoint_trajectory
 
 CONFIG = configs_dir() / "panda.yaml"
 #: The window of max |z1| (s): the metrics' window [5, t_final].
@@ -272,25 +272,15 @@ def _fmt(xs, digits: int = 3) -> str:
 def path_check(raw: dict, dt: float = 1e-3) -> dict:
     """q_d's range against the joint limits, and the torque M q_d'' + C q_d' + G along it."""
     cfg = load(raw)
-    wp = cfg.scenario.q_desired.waypoints
-    traj = waypoint_trajectory(wp.times, wp.positions, cfg.n)
-    dyn = model_dynamics(*model_plant(cfg))
-    qs, vs, tau = [], [], []
-    for t in np.arange(0.0, float(cfg.scenario.t_final) + dt / 2, dt):
-        q = traj.value(t).ravel()
-        v = traj.EvalDerivative(t, 1).ravel()
-        a = traj.EvalDerivative(t, 2).ravel()
-        M, Cv, G = dyn(q, v, v)
-        qs.append(q)
-        vs.append(v)
-        tau.append(M @ a + Cv + G)
-    qs, vs, tau = np.array(qs), np.abs(vs), np.abs(tau)
+    path = desired_path(cfg, float(cfg.scenario.t_final), dt)
     arm = cfg.arm
-    return {"q_min": qs.min(0).tolist(), "q_max": qs.max(0).tolist(),
+    return {"q_min": path["q"].min(0).tolist(), "q_max": path["q"].max(0).tolist(),
             "position_lower": list(arm.position_lower),
             "position_upper": list(arm.position_upper),
-            "max_abs_qdot_d": vs.max(0).tolist(), "velocity_limit": list(arm.velocity_upper),
-            "max_abs_inverse_dynamics": tau.max(0).tolist(), "u_max": cfg.u_max().tolist()}
+            "max_abs_qdot_d": path["abs_qdot"].max(0).tolist(),
+            "velocity_limit": list(arm.velocity_upper),
+            "max_abs_inverse_dynamics": path["abs_torque"].max(0).tolist(),
+            "u_max": cfg.u_max().tolist()}
 
 
 # --- search ---------------------------------------------------------------------------------

@@ -53,9 +53,9 @@ import time
 
 import numpy as np
 import yaml
+from _common import desired_path
 
 from drake_fxt.config import Config, config_from_yaml_text
-from drake_fxt.math.trajectory import sinusoidal_reference
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
 from drake_fxt.plant.dynamics import model_dynamics, model_plant
@@ -113,23 +113,14 @@ def candidate_config(raw: dict, cand: dict, m0_diag: np.ndarray, t_final: float)
 def path_check(raw: dict, t_end: float = 20.0, dt: float = 1e-3) -> dict:
     """q_d's range and the torques along it: max |G(q_d)|, max |M q_d'' + C q_d' + G|."""
     cfg = config_from_yaml_text(yaml.safe_dump(raw), base_dir=CONFIG.parent)
-    dyn = model_dynamics(*model_plant(cfg))
-    qd = cfg.scenario.q_desired
-    qs, grav, tau = [], [], []
-    for t in np.arange(0.0, t_end + dt / 2, dt):
-        q, v, a = sinusoidal_reference(t, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
-                                       qd.frequency)
-        M, Cv, G = dyn(q, v, v)
-        qs.append(q)
-        grav.append(G)
-        tau.append(M @ a + Cv + G)
-    qs, grav, tau = np.array(qs), np.abs(grav), np.abs(tau)
+    path = desired_path(cfg, t_end, dt)
     arm = cfg.arm
-    return {"t_range": [0.0, t_end], "q_min": qs.min(0).tolist(), "q_max": qs.max(0).tolist(),
+    return {"t_range": [0.0, t_end], "q_min": path["q"].min(0).tolist(),
+            "q_max": path["q"].max(0).tolist(),
             "position_lower": list(arm.position_lower),
             "position_upper": list(arm.position_upper),
-            "max_abs_gravity": grav.max(0).tolist(),
-            "max_abs_inverse_dynamics": tau.max(0).tolist(),
+            "max_abs_gravity": path["abs_gravity"].max(0).tolist(),
+            "max_abs_inverse_dynamics": path["abs_torque"].max(0).tolist(),
             "u_max": cfg.u_max().tolist()}
 
 

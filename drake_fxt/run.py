@@ -132,15 +132,16 @@ def _envelope_text(i: int, t: float, z1: np.ndarray, lo: np.ndarray, hi: np.ndar
     return (f"at t = {t:.6g} s (z1 = {z1[i]:.4g}, bounds {lo[i]:.4g} .. {hi[i]:.4g})")
 
 
-def budget_monitor(loop: ClosedLoop, inner: Any, reason: dict[str, Any], start: list[float],
-                   budget: float):
+def budget_monitor(loop: ClosedLoop, inner: Any, reason: dict[str, Any], budget: float):
     """``inner`` (a monitor or None), and a stop once ``budget`` s of wall time have passed.
 
-    ``start[0]`` is the wall clock (``time.perf_counter``) at the run's start;
-    the stop's text goes into ``reason`` as the envelope monitor's does.
+    The budget counts from this call; the stop's text goes into ``reason`` as the
+    envelope monitor's does.
     """
+    deadline = time.perf_counter() + budget
+
     def monitor(root_context: Context) -> EventStatus:
-        if time.perf_counter() - start[0] > budget:
+        if time.perf_counter() > deadline:
             t = root_context.get_time()
             reason.update(reason=f"stopped by the wall-time budget of {budget:g} s at "
                                  f"t = {t:.6g} s", time=t)
@@ -393,11 +394,6 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
                          f"got {wall_budget}")
     monitor = envelope_monitor(loop)
     installed = monitor if loop.needs_monitor else None
-    clock = [time.perf_counter()]
-    if wall_budget is not None:
-        installed = budget_monitor(loop, installed, monitor.reason, clock, float(wall_budget))
-    if installed is not None:
-        sim.set_monitor(installed)
     start_log = StartLog(loop, dense_start) if dense_start > 0 else None
     t_final = float(config.scenario.t_final)
     bar = None
@@ -405,7 +401,11 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
         from tqdm import tqdm
         bar = tqdm(total=t_final, unit="sim-s", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f}"
                    " sim-s [{elapsed}<{remaining}]")
-    start = clock[0] = time.perf_counter()
+    if wall_budget is not None:  # installed last, so the budget counts from here
+        installed = budget_monitor(loop, installed, monitor.reason, float(wall_budget))
+    if installed is not None:
+        sim.set_monitor(installed)
+    start = time.perf_counter()
     interrupted = False
     gc_was_enabled = gc.isenabled()
     try:

@@ -260,9 +260,9 @@ class CompiledClosedLoop(LeafSystem):
                                      for k in FUSED_SIGNALS])
         self.DeclareContinuousState(3 * n + 2)
         self.DeclareStateOutputPort("closed_loop_state", ContinuousStateIndex(0))
-        self.DeclareVectorOutputPort("signals", len(FUSED_SIGNALS) * n, self._calc_signals,
-                                     prerequisites_of_calc={self.time_ticket(),
-                                                            self.xc_ticket()})
+        self._signals = self.DeclareVectorOutputPort(
+            "signals", len(FUSED_SIGNALS) * n, self._calc_signals,
+            prerequisites_of_calc={self.time_ticket(), self.xc_ticket()})
         for name, (src, start, stop) in _fused_named_outputs(n).items():
             if src == "state":
                 self.DeclareVectorOutputPort(
@@ -314,7 +314,7 @@ class CompiledClosedLoop(LeafSystem):
 
     def _calc_signal_slice(self, start: int, stop: int, context: Context,
                            output: BasicVector) -> None:
-        output.SetFromVector(self.GetOutputPort("signals").Eval(context)[start:stop])
+        output.SetFromVector(self._signals.Eval(context)[start:stop])
 
     def _calc_signals(self, context: Context, output: BasicVector) -> None:
         # Logged at every sample, so this is where an accepted bad state stops the run.
