@@ -179,7 +179,8 @@ def _parser() -> argparse.ArgumentParser:
                                    "early stop on a red arm. FILE#t=SECONDS opens paused at "
                                    "that time. The default file replaces the run folder's "
                                    "earlier replay.html and is added to its manifest.",
-                       epilog="Exit code 2: no run folder, no trajectory.npz, a model that "
+                       epilog="Exit code 2: no run folder, no trajectory.npz or one that is "
+                              "damaged or lacks t or q (or misshapes an array), a model that "
                               "cannot be rebuilt from config.yaml (a plant built in Python: "
                               "use drake_fxt.replay.write_replay with it), a FILE that is not "
                               "an earlier replay, or Meshcat cannot start (no free local "
@@ -346,6 +347,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .config import ConfigError, load_config
     from .io import FolderError, check_folder, new_folder
     from .outputs import read_run
+    from .verification.report import RUN_SIGNALS
 
     if args.samples < 100:
         return _error(f"--samples: must be at least 100, got {args.samples}")
@@ -354,7 +356,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     opt = "--out" if args.out is not None else "the report folder"
     if args.run is not None:
         try:
-            res = read_run(args.run)
+            res = read_run(args.run, needs=RUN_SIGNALS, command="verify")
         except (FileNotFoundError, ConfigError, ValueError) as e:
             return _error(f"--run: {e}")
         run_dir = args.run

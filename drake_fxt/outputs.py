@@ -9,6 +9,7 @@ it was and that it did not finish.
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -240,13 +241,20 @@ def _register_python_model(manifest: dict[str, Any]) -> None:
         resolved=ModelConfig(file=m["file"], gravity=[])))
 
 
-def read_run(run_dir: Path) -> RunResult:
-    """Rebuild the :class:`RunResult` of a run folder written by :func:`run_and_write`."""
+def read_run(run_dir: Path, needs: Sequence[str] = (), command: str = "this command"
+             ) -> RunResult:
+    """Rebuild the :class:`RunResult` of a run folder written by :func:`run_and_write`.
+
+    ``trajectory.npz`` is read by :func:`drake_fxt.trajectory_file.read_trajectory`,
+    which checks the signals ``needs`` that ``command`` reads (besides ``t``) and
+    the shapes of every signal present, and raises
+    :class:`~drake_fxt.trajectory_file.TrajectoryFileError` (a ``ValueError``)
+    for a file that is damaged, unreadable, or lacks or misshapes one.
+    """
     import json
 
-    import numpy as np
-
     from .config import load_config
+    from .trajectory_file import read_trajectory
 
     run_dir = Path(run_dir)
     for f in ("trajectory.npz", "config.yaml", "manifest.json"):
@@ -255,8 +263,7 @@ def read_run(run_dir: Path) -> RunResult:
     man = json.loads((run_dir / "manifest.json").read_text())
     _register_python_model(man)
     cfg = load_config(run_dir / "config.yaml")
-    with np.load(run_dir / "trajectory.npz") as d:
-        arrays = {k: d[k] for k in d.files}
+    arrays = read_trajectory(run_dir / "trajectory.npz", cfg.n, needs, command)
     t, arrays, t_start, start = split_arrays(arrays)
     metrics = {}
     if (run_dir / "metrics.json").exists():

@@ -82,6 +82,8 @@ GENERATOR_TAG = '<meta name="generator" content="drake-fxt replay">'
 _FOV_DEG = 75.0
 #: The desired styles of :func:`replay_html`.
 DESIRED_STYLES = ("auto", "ghost", "path", "none")
+#: The signals of a run folder that a replay reads (``q_des`` too, where present).
+RUN_SIGNALS = ("q",)
 #: The Meshcat port to use; None: Drake's default search from 7000 (tests set it).
 PORT: int | None = None
 
@@ -662,6 +664,7 @@ def _read_run(run_dir: Path) -> RunResult:
     from .config import ConfigError
     from .io import read_manifest
     from .outputs import read_run
+    from .trajectory_file import TrajectoryFileError
 
     if not run_dir.is_dir():
         raise ReplayError(f"{run_dir}: no such run folder")
@@ -675,7 +678,9 @@ def _read_run(run_dir: Path) -> RunResult:
         raise ReplayError(f"{run_dir}: no trajectory.npz, so there is no motion to replay "
                           f"({status})")
     try:
-        return read_run(run_dir)
+        return read_run(run_dir, needs=RUN_SIGNALS, command="replay")
+    except TrajectoryFileError as e:
+        raise ReplayError(str(e)) from None
     except (FileNotFoundError, ConfigError, ValueError, KeyError, OSError) as e:
         raise ReplayError(f"{run_dir}: cannot read the run: {e}") from None
 

@@ -81,3 +81,33 @@ def three_link_yaml(t_final: str, controller: str) -> str:
         The text (the tests edit it further with ``str.replace``).
     """
     return THREE_LINK_YAML.replace("T_FINAL", t_final).replace("CONTROLLER", controller)
+
+
+def bare_run_folder(folder, config_text: str, arrays: dict, *, status: str,
+                    reason: str | None, t_end: float):
+    """A run folder with only what replay and verify read: config.yaml, trajectory.npz, manifest.
+
+    Parameters
+    ----------
+    folder : Path
+        The folder to create (it must not exist).
+    config_text : str
+        The text of ``config.yaml``.
+    arrays : dict
+        The arrays of ``trajectory.npz`` (e.g. ``RunResult.arrays()``).
+    status, reason, t_end :
+        The manifest's.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+    """
+    from drake_fxt.io import write_manifest, write_npz, write_text
+
+    folder.mkdir(parents=True)
+    write_text(folder / "config.yaml", config_text)
+    write_npz(folder / "trajectory.npz", arrays)
+    write_manifest(folder, status=status, reason=reason, config_text=config_text,
+                   files=["config.yaml", "trajectory.npz"], extra={"t_end": t_end})
+    return folder

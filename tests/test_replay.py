@@ -19,8 +19,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_fxt import replay
 from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
-from drake_fxt.config import config_from_yaml_text, dump_config, load_config
-from drake_fxt.io import read_manifest, write_manifest, write_npz, write_text
+from drake_fxt.config import config_for_plant, config_from_yaml_text, dump_config, load_config
+from drake_fxt.io import read_manifest
 from drake_fxt.outputs import read_run
 from drake_fxt.plant.model import ModelConfig, load_model, paper_model
 from drake_fxt.replay import (
@@ -37,7 +37,7 @@ from drake_fxt.run import simulate
 HERE = Path(__file__).parent
 THREE_LINK = ModelConfig(file="package://drake_fxt/three_link_arm.urdf")
 
-from _helpers import needs_models, panda_model  # noqa: E402
+from _helpers import bare_run_folder, needs_models, panda_model, three_link_yaml  # noqa: E402
 
 PANDA = panda_model()
 
@@ -61,26 +61,15 @@ def paper_run(tmp_path_factory) -> Path:
     return out
 
 
-def _bare_run_folder(folder: Path, config_text: str, arrays: dict, *, status: str,
-                     reason: str | None, t_end: float) -> Path:
-    """A run folder with only what a replay reads: config.yaml, trajectory.npz, manifest."""
-    folder.mkdir(parents=True)
-    write_text(folder / "config.yaml", config_text)
-    write_npz(folder / "trajectory.npz", arrays)
-    write_manifest(folder, status=status, reason=reason, config_text=config_text,
-                   files=["config.yaml", "trajectory.npz"], extra={"t_end": t_end})
-    return folder
-
-
 @pytest.fixture(scope="module")
 def stopped_run(tmp_path_factory) -> Path:
     """A real paper run that leaves the envelope at about 0.38 s (u_max 1 N m), no figures."""
     cfg = config_from_yaml_text("scenario:\n  t_final: 1.0\n  u_max: 1.0\n", source="test")
     res = simulate(cfg)
     assert res.status == "incomplete" and res.t_end < 0.6
-    return _bare_run_folder(tmp_path_factory.mktemp("stopped") / "run", dump_config(cfg),
-                            res.arrays(), status=res.status, reason=res.reason,
-                            t_end=res.t_end)
+    return bare_run_folder(tmp_path_factory.mktemp("stopped") / "run", dump_config(cfg),
+                           res.arrays(), status=res.status, reason=res.reason,
+                           t_end=res.t_end)
 
 
 def _copy(run: Path, to: Path) -> Path:
@@ -229,15 +218,18 @@ def test_model_of_a_config_without_a_model_block_is_the_paper_arm(paper_config):
 # --- your own plant ------------------------------------------------------------------
 
 def test_your_own_plant_replays_a_run_the_config_cannot_rebuild(tmp_path):
-    """A 3-link run folder (synthetic q(t): the config has no model block yet)."""
+    """A 3-link run folder of a plant built in Python (synthetic q(t))."""
     diagram, arm = _display(THREE_LINK)
     motion = _motion(3, 0.5, np.array([0.6, 0.3, 0.2]))
-    text = dump_config(load_config())
-    run = _bare_run_folder(tmp_path / "run", text, {"t": motion.t, "q": motion.q,
-                                                    "q_des": motion.q_des},
-                           status="complete", reason=None, t_end=0.5)
-    with pytest.raises(ReplayError, match=r"q for 3 joint\(s\), but the model "
-                                          r"two_link_arm.sdf has 2"):
+    text = three_link_yaml("0.5", "kN: 0.2").replace(
+        "  model: {file: package://drake_fxt/three_link_arm.urdf}\n", "").replace(
+        "u_max: model", "u_max: [80, 40, 15]")
+    cfg = config_for_plant(arm.plant, text, name="replay_arm")
+    run = bare_run_folder(tmp_path / "run", dump_config(cfg),
+                          {"t": motion.t, "q": motion.q, "q_des": motion.q_des},
+                          status="complete", reason=None, t_end=0.5)
+    with pytest.raises(ReplayError, match=r"python://replay_arm.*write_replay\(run_dir, "
+                                          r"diagram=\.\.\., plant=\.\.\.\)"):
         write_replay(run)
     path = write_replay(run, diagram=diagram, plant=arm.plant, fps=10)
     assert GENERATOR_TAG in path.read_text()
@@ -375,8 +367,8 @@ def test_paper_run_replay_is_under_10_mb(tmp_path):
     cfg = load_config()
     res = simulate(cfg)
     assert res.status == "complete"
-    run = _bare_run_folder(tmp_path / "run", dump_config(cfg), res.arrays(),
-                           status=res.status, reason=None, t_end=res.t_end)
+    run = bare_run_folder(tmp_path / "run", dump_config(cfg), res.arrays(),
+                          status=res.status, reason=None, t_end=res.t_end)
     size = write_replay(run).stat().st_size
     assert size < 10e6, f"{size / 1e6:.2f} MB"
 

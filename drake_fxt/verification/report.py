@@ -68,6 +68,9 @@ FIT_SPREAD = 2.0
 HBAR_SETTLED = 1e-6
 #: Largest |u - v| that counts as "not saturated".
 SAT_TOL = 1e-12
+#: The signals every report reads (saturation, the measured times); each check
+#: that reads others says "not applicable" without them (:func:`.applicability.why_not`).
+RUN_SIGNALS = ("u", "v")
 PASS, FAIL, NA = "pass", "fail", "not applicable"
 _NA = "not_applicable"
 
