@@ -42,6 +42,7 @@ your own.
 
 from __future__ import annotations
 
+import html as html_text
 import json
 import logging
 import math
@@ -482,7 +483,8 @@ def _record(meshcat: Meshcat, scene: _Scene, motion: Motion, fps: float, style: 
 
 #: The inline script: the time, the legend, the stop cue and the ``#t=`` seek.  It
 #: talks to Meshcat's page through its global ``viewer`` (``viewer.animator`` has
-#: ``pause``, ``seek``, ``display_progress`` and ``time``).  ``__CONFIG__`` is JSON.
+#: ``pause``, ``seek``, ``display_progress`` and ``time``).  ``__CONFIG__`` is JSON
+#: (:func:`inline_json`).
 _SCRIPT = """
 <div id="fxt-label" style="position:fixed;left:8px;top:8px;padding:4px 8px;
   font:13px/1.4 sans-serif;background:rgba(255,255,255,0.85);border-radius:4px;
@@ -564,8 +566,8 @@ def _legend(style: str, tip_frame: str, has_desired: bool) -> str:
 
 def _page(html: str, *, title: str, config: dict[str, Any]) -> str:
     """Meshcat's static page with our title, generator tag and inline script."""
-    script = _SCRIPT.replace("__CONFIG__", json.dumps(config).replace("</", "<\\/"))
-    head = f"<title>{_escape(title)}</title>"
+    script = _SCRIPT.replace("__CONFIG__", inline_json(config))
+    head = f"<title>{html_text.escape(title)}</title>"
     if "<title>Drake MeshCat</title>" in html:
         html = html.replace("<title>Drake MeshCat</title>", f"{GENERATOR_TAG}\n  {head}", 1)
     else:
@@ -577,8 +579,18 @@ def _page(html: str, *, title: str, config: dict[str, Any]) -> str:
     return html[:at] + script + html[at:]
 
 
-def _escape(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+def inline_json(obj: Any) -> str:
+    r"""``obj`` as JSON that is safe inside an HTML ``<script>`` element.
+
+    Every ``<``, ``>`` and ``&`` (they occur only inside strings) is written as
+    ``\u003c``, ``\u003e``, ``\u0026``, which JavaScript reads as the same
+    characters, so no text of ``obj`` can end the element or turn the HTML
+    parser's script states (``</script``, ``<!--``, ``<script``), whatever a file
+    or folder name holds.  Non-ASCII characters are escaped too (U+2028 and
+    U+2029 included).
+    """
+    text = json.dumps(obj, ensure_ascii=True)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
 def replay_html(diagram: Diagram, plant: MultibodyPlant, motion: Motion, *,

@@ -5,11 +5,14 @@ package; ``.ci/run`` installs it) with the flags under which WebGL draws (SwiftS
 and compare screenshots pixel by pixel.
 """
 
+import html
 import json
 import re
 import shutil
 import socket
 import subprocess
+from dataclasses import replace
+from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +20,7 @@ import pytest
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
+import drake_fxt
 from drake_fxt import replay
 from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
 from drake_fxt.config import config_for_plant, config_from_yaml_text, dump_config, load_config
@@ -38,6 +42,7 @@ HERE = Path(__file__).parent
 THREE_LINK = ModelConfig(file="package://drake_fxt/three_link_arm.urdf")
 
 from _helpers import bare_run_folder, needs_models, panda_model, three_link_yaml  # noqa: E402
+from _html import scripts  # noqa: E402
 
 PANDA = panda_model()
 
@@ -295,6 +300,108 @@ def test_motion_of_a_stopped_run(stopped_run):
     assert motion.stopped_at == res.t_end and "envelope" in motion.reason
 
 
+# --- names with markup --------------------------------------------------------------
+
+#: A folder or config file name that turns the HTML parser's script states when it is
+#: left unescaped in the page's inline JSON (and ends a comment or a title, if it could).
+HOSTILE = "x_<!--<script>"
+#: Text for the fields that may hold anything (a reason, a frame name).
+HOSTILE_TEXT = "x_<!--<script></script></title><b>&amp;'\"\u2028"
+
+
+@pytest.fixture(scope="module")
+def hostile_run(tmp_path_factory) -> tuple[int, Path]:
+    """``simulate --html`` of a run that stops early, from the config file ``x_<!--<script>.yaml``.
+
+    Without ``--out`` the run folder is ``runs/x_<!--<script>``: the config file's
+    name reaches the page as the folder's.  Returns the exit code and the folder.
+    """
+    tmp = tmp_path_factory.mktemp("hostile")
+    cfg = tmp / f"{HOSTILE}.yaml"
+    cfg.write_text("scenario:\n  t_final: 1.0\n  u_max: 1.0\n")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(tmp)
+        rc = main(["simulate", "--config", str(cfg), "--quiet", "--html"])
+    return rc, tmp / "runs" / HOSTILE
+
+
+class _Title(HTMLParser):
+    """The text of a page's ``<title>`` (character references resolved)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.inside, self.text = False, ""
+
+    def handle_starttag(self, tag, attrs):
+        self.inside = self.inside or tag == "title"
+
+    def handle_endtag(self, tag):
+        self.inside = self.inside and tag != "title"
+
+    def handle_data(self, data):
+        self.text += data if self.inside else ""
+
+
+def _page_config(page: str, reference: Path) -> tuple[str, dict]:
+    """The page's title and the JSON of its inline script, read as a browser reads them.
+
+    The page must have as many script elements as the ``reference`` replay (the
+    split of :func:`_html.scripts`, the HTML tokenizer's script states).
+    """
+    found = scripts(page)
+    assert len(found) == len(scripts(reference.read_text()))
+    m = re.search(r"var cfg = (\{.*?\});\n", found[-1])
+    assert m, "the page's own script is not its last script element"
+    title = _Title()
+    title.feed(page)
+    return title.text, json.loads(m.group(1))
+
+
+def test_inline_json_holds_no_markup():
+    text = "</script><!--<script>&amp;\u2028\u00e9"
+    js = replay.inline_json({"a": [text]})
+    assert not set("<>&\u2028") & set(js) and js.isascii()
+    assert json.loads(js) == {"a": [text]}
+
+
+def test_a_config_named_with_markup_keeps_the_page_working(hostile_run, paper_run):
+    rc, run = hostile_run
+    assert rc == EXIT_INCOMPLETE  # --html keeps a stopped run's exit code 3
+    assert "replay.html" in read_manifest(run)["files"]
+    title, cfg = _page_config((run / "replay.html").read_text(), paper_run / "replay.html")
+    assert title == cfg["title"] == f"drake-fxt replay: {HOSTILE}"
+    res = read_run(run)
+    assert cfg["stopped_at"] == res.t_end and cfg["stop_text"].endswith(res.reason)
+
+
+def _hostile_three_link(folder: Path) -> Path:
+    """The three-link URDF with markup in its robot, link3, joint3 and tip frame names."""
+    name = html.escape(HOSTILE_TEXT.replace("\u2028", ""), quote=True)
+    src = (Path(drake_fxt.__file__).parent / "plant/models/three_link_arm.urdf").read_text()
+    for old in ("three_link_arm", "link3", "joint3", "tip"):
+        for attr in ("name", "link", "joint"):
+            src = src.replace(f'{attr}="{old}"', f'{attr}="{old}_{name}"')
+    path = folder / "hostile.urdf"
+    path.write_text(src)
+    return path
+
+
+def test_markup_in_every_field_of_the_page_stays_text(paper_run, tmp_path):
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.0)
+    arm = load_model(ModelConfig(file=str(_hostile_three_link(tmp_path))), tmp_path, plant)
+    tip = arm.tip_frame
+    assert tip.endswith(HOSTILE_TEXT.replace("\u2028", ""))
+    motion = _motion(3, 0.3, np.zeros(3), stopped_at=0.2)
+    motion = replace(motion, reason=HOSTILE_TEXT)
+    page = replay_html(builder.Build(), plant, motion, joints=list(arm.joint_names),
+                       tip_frame=tip, desired="path", title=HOSTILE_TEXT, fps=10)
+    title, cfg = _page_config(page, paper_run / "replay.html")
+    assert title == cfg["title"] == HOSTILE_TEXT
+    assert cfg["stop_text"] == f"Stopped early at t = 0.2 s: {HOSTILE_TEXT}"
+    assert cfg["legend"] == f"blue line and sphere: the desired path of {tip} at q_d(t)"
+
+
 # --- in a browser ----------------------------------------------------------------------
 
 def _screenshot(page: Path, out: Path, fragment: str = "") -> np.ndarray:
@@ -326,6 +433,13 @@ def _red(img: np.ndarray) -> float:
     """The fraction of strongly red pixels in the centre."""
     c = _centre(img)
     return float(np.mean((c[..., 0] > 0.6) & (c[..., 1] < 0.35) & (c[..., 2] < 0.35)))
+
+
+def _banner(img: np.ndarray) -> float:
+    """The fraction of the bottom-left corner (the stopped-early banner) in its red."""
+    h, w = img.shape[:2]
+    c = img[h - h // 8:, : w // 2]
+    return float(np.mean((c[..., 0] > 0.6) & (c[..., 1] < 0.2) & (c[..., 2] < 0.2)))
 
 
 @pytest.fixture(scope="module")
@@ -362,6 +476,17 @@ def test_browser_shows_the_stop(stopped_run, tmp_path):
     assert _red(after) > 0.01  # the arm is red from the stop on
 
 
+@needs_chromium
+def test_browser_shows_the_stop_of_a_run_named_with_markup(hostile_run, tmp_path):
+    _, run = hostile_run
+    page = run / "replay.html"
+    t_end = read_run(run).t_end
+    before = _screenshot(page, tmp_path / "before.png", f"#t={t_end / 2:.3f}")
+    after = _screenshot(page, tmp_path / "after.png", f"#t={t_end + 0.5:.3f}")
+    assert _red(before) < 1e-3 and _banner(before) < 1e-3
+    assert _red(after) > 0.01 and _banner(after) > 0.01  # red arm and the banner
+
+
 @pytest.mark.slow
 def test_paper_run_replay_is_under_10_mb(tmp_path):
     cfg = load_config()
@@ -373,10 +498,3 @@ def test_paper_run_replay_is_under_10_mb(tmp_path):
     assert size < 10e6, f"{size / 1e6:.2f} MB"
 
 
-def test_simulate_html_of_a_stopped_run_keeps_exit_code_3(tmp_path):
-    cfg = tmp_path / "weak.yaml"
-    cfg.write_text("scenario:\n  t_final: 1.0\n  u_max: 1.0\n")
-    out = tmp_path / "run"
-    assert main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet",
-                 "--html"]) == EXIT_INCOMPLETE
-    assert "replay.html" in read_manifest(out)["files"]
