@@ -18,6 +18,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from .describe import quote
 from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
 from .math.rbf import rbf_factor_max, rbf_sq_norm, resolve_input_ranges, scaled_input_map
@@ -34,6 +35,7 @@ from .names import (  # noqa: F401  (re-exported)
 from .plant.arm import ArmInfo, arm_info
 from .plant.model import PAPER_MODEL_FILE, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
+from .yamlio import load_yaml
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
@@ -371,9 +373,17 @@ class Config:
 
 #: Errors ``yaml_load_typed`` raises for data that does not fit the schema.
 _DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
-#: libyaml's loader when PyYAML has it (a third of the load time), else the Python one.
-_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _FAST_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+#: The most entries a list or mapping of the config may have when it is read
+#: (before the model gives n, which a per-joint list must then match), unless
+#: :data:`LIST_CAPS` gives its key another cap.  A row of waypoint positions too.
+MAX_ENTRIES = 100
+#: The caps of the lists whose length is free (README, Configuration).
+LIST_CAPS = {
+    "controller.rbf_centers": 100,
+    "scenario.q_desired.waypoints.times": 1000,
+    "scenario.q_desired.waypoints.positions": 1000,
+}
 #: The per-joint lists: n values each, n being the model's number of controlled
 #: joints; one value (a number or a 1-entry list) means the same on every joint.
 PER_JOINT_FIELDS = (
@@ -416,6 +426,8 @@ def _is_list(tp: object) -> bool:
 
 
 def _type_name(tp: type) -> str:
+    if typing.get_origin(tp) is dict:
+        return "a mapping"
     if _is_list(tp):
         return f"a list of {_type_name(typing.get_args(tp)[0])[2:]}s"
     return {float: "a number", int: "an integer", str: "a string",
@@ -436,22 +448,56 @@ def _drake_rejects(schema: type, defaults: object, key: str, value: object) -> b
     return False
 
 
+def _where(path: str, key: object) -> str:
+    """The dotted name of ``key`` under ``path`` (a key too long to name is quoted, cut)."""
+    name = key if isinstance(key, str) and len(key) <= 100 else quote(key, 100)
+    return f"{path}.{name}" if path else str(name)
+
+
+def _check_size(val: object, tp: object, where: str, cap: int) -> None:
+    """Refuse a value longer or more deeply nested than its field allows, before any dump.
+
+    A list or mapping of type ``tp`` has at most ``cap`` entries, each checked
+    against the entry type (with the cap :data:`MAX_ENTRIES`); a scalar gets no
+    list or mapping.  Only the entries up to the first refused one are read, so
+    a YAML alias bomb costs no more than its first path.  A value of another
+    container type is left to the caller's type check.
+    """
+    origin = typing.get_origin(tp)
+    if origin in (list, dict):
+        if not isinstance(val, origin):
+            return
+        if len(val) > cap:
+            hint = (" (a per-joint list has n values, n the model's number of controlled "
+                    "joints, or one)" if where in _ONE_OR_PER_JOINT else "")
+            raise ConfigError(f"{where}: {len(val)} entries, more than the {cap} this key "
+                              f"allows{hint}")
+        entry = typing.get_args(tp)[-1]
+        for k, x in (val.items() if origin is dict else enumerate(val)):
+            _check_size(x, entry, _where(where, k) if origin is dict else f"{where}[{k}]",
+                        MAX_ENTRIES)
+    elif isinstance(val, (list, dict)):
+        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {quote(val)}")
+
+
 def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> object:
     """``yaml_load_typed`` of one mapping, its errors named by the dotted field.
 
     Drake's loader converts the types and rejects unknown keys, but its
     messages do not say where the value is.  This layer loads the nested
     sections one by one; when a load fails, it finds the key (and list
-    entry) that Drake rejects by loading it alone.  It adds one rule Drake
-    lacks: a list field must get a YAML list (Drake would split a string).
+    entry) that Drake rejects by loading it alone.  It adds rules Drake
+    lacks: a list field must get a YAML list (Drake would split a string),
+    and a value longer or deeper than its field allows is refused before
+    anything is dumped (:func:`_check_size`, :data:`LIST_CAPS`).
     """
     fields = _fields_of(schema)
     if not isinstance(raw, dict):
         raise ConfigError(f"{path or 'config'}: expected a mapping with the keys "
-                          f"{', '.join(fields)}; got {raw!r}")
+                          f"{', '.join(fields)}; got {quote(raw)}")
     leaves, wrapped = {}, set()
     for key, val in raw.items():
-        where = f"{path}.{key}" if path else str(key)
+        where = _where(path, key)
         if key not in fields:
             raise ConfigError(f"{where}: unknown key; valid keys here are {', '.join(fields)}")
         tp = fields[key]
@@ -460,37 +506,46 @@ def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> obj
         if where in _ONE_OR_PER_JOINT and not isinstance(val, (list, dict)):
             if isinstance(val, (str, bool)) or val is None:
                 raise ConfigError(f"{where}: expected a number or a list of numbers (one per "
-                                  f"joint), got {val!r}")
+                                  f"joint), got {quote(val)}")
             val = [val]
             wrapped.add(key)
         if _is_list(tp) and not isinstance(val, list):
             what = "a number or " if where in _ONE_OR_PER_JOINT else ""
             raise ConfigError(f"{where}: expected {what}{_type_name(tp)} (one per joint), "
-                              f"got {val!r}")
+                              f"got {quote(val)}")
+        _check_size(val, tp, where, LIST_CAPS.get(where, MAX_ENTRIES))
         leaves[key] = val
     try:
         result = yaml_load_typed(schema=schema, data=_dump(leaves), defaults=defaults)
     except _DRAKE_ERRORS as e:
         for key, val in leaves.items():
-            tp, where = fields[key], f"{path}.{key}" if path else str(key)
+            tp, where = fields[key], _where(path, key)
             if key in wrapped:
                 if _drake_rejects(schema, defaults, key, val):
                     raise ConfigError(f"{where}: expected a number or a list of numbers "
-                                      f"(one per joint), got {val[0]!r}") from None
+                                      f"(one per joint), got {quote(val[0])}") from None
             elif _is_list(tp):
                 for i, x in enumerate(val):
                     if _drake_rejects(schema, defaults, key, [x]):
                         raise ConfigError(f"{where}[{i}]: expected "
-                                          f"{_type_name(typing.get_args(tp)[0])}, got {x!r}"
+                                          f"{_type_name(typing.get_args(tp)[0])}, got {quote(x)}"
                                           ) from None
             elif _drake_rejects(schema, defaults, key, val):
-                raise ConfigError(f"{where}: expected {_type_name(tp)}, got {val!r}") from None
+                raise ConfigError(f"{where}: expected {_type_name(tp)}, got {quote(val)}") from None
         raise ConfigError(f"{path or 'config'}: {e}") from None  # not traced to one key
     for key, val in raw.items():
         if _is_struct(fields[key]):
-            where = f"{path}.{key}" if path else str(key)
+            where = _where(path, key)
             setattr(result, key, _load_mapping(val, fields[key], getattr(defaults, key), where))
     return result
+
+
+def _yaml_data(text: str, source: str) -> object:
+    """The data of YAML ``text`` (:func:`drake_fxt.yamlio.load_yaml`); errors as ConfigError."""
+    try:
+        return load_yaml(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(_yaml_error_message(e, source)) from None
 
 
 def _yaml_error_message(e: yaml.YAMLError, source: str) -> str:
@@ -537,7 +592,7 @@ def _prepare_raw(raw: dict) -> None:
         elif scen["u_max"] == [] or isinstance(scen["u_max"], str):
             raise ConfigError(f"scenario.u_max: expected a number or a list of numbers (one "
                               f"per joint), or model (the actuators' effort limits); got "
-                              f"{scen['u_max']!r}")
+                              f"{quote(scen['u_max'])}")
     model = scen.get("model")
     if isinstance(model, dict) and "gravity" not in model \
             and model.get("file", PAPER_MODEL_FILE) != PAPER_MODEL_FILE:
@@ -558,7 +613,7 @@ def _prepare_rbf(raw: dict) -> None:
         elif r[key] == [] or isinstance(r[key], str):
             raise ConfigError(f"controller.rbf.{key}: expected a number or a list of numbers "
                               f"(one per joint), or model (the model's joint limits); got "
-                              f"{r[key]!r}")
+                              f"{quote(r[key])}")
 
 
 def _get(cfg: object, path: str) -> object:
@@ -745,25 +800,20 @@ def config_from_yaml_text(text: str, source: str = "config text",
 
     Keys that are absent take the paper's defaults; the text must give at
     least one.  A single number for a per-joint list means the same value on
-    every joint.  ``source`` names the text in error messages; ``base_dir`` is
-    the folder that relative paths of ``scenario.model`` are relative to (the
-    config file's folder; default the current folder).
+    every joint.  A key given twice in a mapping is an error naming both lines
+    (:func:`drake_fxt.yamlio.load_yaml`).  ``source`` names the text in error
+    messages; ``base_dir`` is the folder that relative paths of
+    ``scenario.model`` are relative to (the config file's folder; default the
+    current folder).
     """
-    try:
-        raw = yaml.load(text, Loader=_FAST_LOADER)
-    except yaml.YAMLError:
-        try:  # the pure-Python parser's messages say more (``but got '}'``)
-            yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            raise ConfigError(_yaml_error_message(e, source)) from None
-        raise  # pragma: no cover - the two parsers disagree
+    raw = _yaml_data(text, source)
     if raw is None:
         raise ConfigError(f"{source} is empty; give at least one key, or omit --config for "
                           f"the defaults")
     if isinstance(raw, dict):
         _prepare_raw(raw)
-    given = _given_paths(raw)
     cfg = _load_mapping(raw, Config, Config(), "")
+    given = _given_paths(raw)  # after the load, which refuses values too big to walk
     _resolve_model(cfg, Path.cwd() if base_dir is None else Path(base_dir))
     _fit_joints(cfg, given)
     _resolve_rbf(cfg)
@@ -787,12 +837,12 @@ def config_for_plant(plant: typing.Any, text: str = "", *, name: str = "my_arm")
         register_python_arm(name, plant)
     except ValueError as e:
         raise ConfigError(f"scenario.model: {e}") from None
-    raw = yaml.safe_load(text) if text.strip() else {}
+    raw = _yaml_data(text, "config_for_plant text") if text.strip() else {}
     if not isinstance(raw, dict):
-        raise ConfigError(f"config_for_plant text: expected a mapping, got {raw!r}")
+        raise ConfigError(f"config_for_plant text: expected a mapping, got {quote(raw)}")
     scen = raw.setdefault("scenario", {})
     if not isinstance(scen, dict):
-        raise ConfigError(f"scenario: expected a mapping, got {scen!r}")
+        raise ConfigError(f"scenario: expected a mapping, got {quote(scen)}")
     if "model" in scen:
         raise ConfigError("scenario.model: not with config_for_plant (the plant is the model)")
     scen["model"] = {"file": f"{PYTHON_SCHEME}{name}"}
@@ -809,12 +859,17 @@ def load_config(path: str | Path | None = None) -> Config:
         p = find_config(path)
     except FileNotFoundError as e:
         raise ConfigError(str(e)) from None
+    source = f"config file {str(p)!r}"
     try:
-        text = p.read_text()
+        data = p.read_bytes()
     except OSError as e:
-        raise ConfigError(f"cannot read config file {str(p)!r}: {e.strerror}") from None
-    return config_from_yaml_text(text, source=f"config file {str(p)!r}",
-                                 base_dir=p.resolve().parent)
+        raise ConfigError(f"cannot read {source}: {e.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{source} is not UTF-8 YAML text (byte 0x{data[e.start]:02x} at "
+                          f"offset {e.start} is not UTF-8); give a YAML config file") from None
+    return config_from_yaml_text(text, source=source, base_dir=p.resolve().parent)
 
 
 def dump_config(cfg: Config) -> str:
@@ -884,10 +939,10 @@ def _vector(cfg_section: object, section: str, name: str, n: int, *, positive: b
     _require(val.ndim == 1 and val.size in sizes, field,
              f"{val.size} value{'s' if val.size != 1 else ''}, but {where}; give "
              f"{'one value or ' if allow_one else ''}{n} values (one per joint)")
-    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {val.tolist()}")
+    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {quote(val)}")
     if positive:
         _require(bool(np.all(val > 0)), field,
-                 f"every value must be > 0, got {val.tolist()}")
+                 f"every value must be > 0, got {quote(val)}")
     return val
 
 
@@ -895,9 +950,9 @@ def _values(cfg_section: object, section: str, name: str, *, positive: bool = Tr
     """The values of a list whose length does not matter here (its controller does not run)."""
     val = np.asarray(getattr(cfg_section, name), float)
     field = f"{section}.{name}"
-    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {val.tolist()}")
+    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {quote(val)}")
     if positive:
-        _require(bool(np.all(val > 0)), field, f"every value must be > 0, got {val.tolist()}")
+        _require(bool(np.all(val > 0)), field, f"every value must be > 0, got {quote(val)}")
 
 
 def _gains(cfg_section: object, section: str, names: tuple[str, ...], n: int, label: str,
@@ -938,7 +993,7 @@ def _number(val: float, field: str, *, minimum: float = 0.0, strict: bool = True
     """Require a finite number ``> minimum`` (``>= minimum`` if not ``strict``)."""
     ok = math.isfinite(val) and (val > minimum if strict else val >= minimum)
     _require(ok, field, f"must be a finite number {'>' if strict else '>='} {minimum:g}, "
-             f"got {val}")
+             f"got {quote(val)}")
 
 
 def _odd(x: int) -> bool:
@@ -948,7 +1003,7 @@ def _odd(x: int) -> bool:
 def _validate_rbf(r: RbfConfig, n: int, label: str) -> None:
     """``controller.rbf``: the form; n finite ranges where given or the scaled form needs them."""
     _require(r.form in RBF_FORMS, "controller.rbf.form",
-             f"must be one of {', '.join(RBF_FORMS)}; got {r.form!r}")
+             f"must be one of {', '.join(RBF_FORMS)}; got {quote(r.form)}")
     vals = {}
     for key in RBF_RANGE_KEYS:
         field = f"controller.rbf.{key}"
@@ -962,8 +1017,8 @@ def _validate_rbf(r: RbfConfig, n: int, label: str) -> None:
     if "position_lower" in vals and "position_upper" in vals:
         lo, hi = vals["position_lower"], vals["position_upper"]
         _require(bool(np.all(lo < hi)), "controller.rbf.position_upper",
-                 f"must exceed position_lower joint by joint, got {hi.tolist()} vs "
-                 f"{lo.tolist()}")
+                 f"must exceed position_lower joint by joint, got {quote(hi)} vs "
+                 f"{quote(lo)}")
 
 
 def validate(cfg: Config) -> None:
@@ -983,7 +1038,7 @@ def validate(cfg: Config) -> None:
                  f"model: model {label} gives no effort limit for joint(s) "
                  f"{', '.join(unlimited)}; give u_max as numbers instead")
     _require(math.isfinite(sc.disturbance_amplitude), "scenario.disturbance_amplitude",
-             f"must be a finite number, got {sc.disturbance_amplitude}")
+             f"must be a finite number, got {quote(sc.disturbance_amplitude)}")
     if sc.q_desired.uses_waypoints:
         wp = sc.q_desired.waypoints
         try:
@@ -997,7 +1052,8 @@ def validate(cfg: Config) -> None:
            label, c.kind == "paper")
     _gains(c, "controller", ("k1", "k2", "sigma0", "sigma_inf", "varpi"), n, label, True)
     _require(bool(np.all(np.asarray(c.sigma0) > np.asarray(c.sigma_inf))), "controller.sigma0",
-             f"must exceed sigma_inf elementwise (17), got {c.sigma0} vs {c.sigma_inf}")
+             f"must exceed sigma_inf elementwise (17), got {quote(c.sigma0)} vs "
+             f"{quote(c.sigma_inf)}")
     centres = np.asarray(c.rbf_centers, float)
     _require(centres.ndim == 1 and centres.size >= 1 and bool(np.all(np.isfinite(centres))),
              "controller.rbf_centers", "expected a non-empty list of finite numbers")
@@ -1007,7 +1063,7 @@ def validate(cfg: Config) -> None:
         for x in "mnpq":
             val = getattr(c, f"{x}{k}")
             _require(val > 0 and _odd(val), f"controller.{x}{k}",
-                     f"must be a positive odd integer (Lemma 1), got {val}")
+                     f"must be a positive odd integer (Lemma 1), got {quote(val)}")
         _require(m > nn, f"controller.m{k}", f"must exceed n{k} (Lemma 1: m > n), "
                  f"got m{k}={m}, n{k}={nn}")
         _require(p < q, f"controller.p{k}", f"must be less than q{k} (Lemma 1: p < q), "
@@ -1017,9 +1073,9 @@ def validate(cfg: Config) -> None:
     for name in ("U", "sign_width"):
         _number(getattr(c, name), f"controller.{name}", strict=False)
     _require(c.kind in KINDS, "controller.kind",
-             f"must be one of {', '.join(KINDS)}; got {c.kind!r}")
+             f"must be one of {', '.join(KINDS)}; got {quote(c.kind)}")
     _require(c.implementation in IMPLEMENTATION_CHOICES, "controller.implementation",
-             f"must be one of {', '.join(IMPLEMENTATION_CHOICES)}; got {c.implementation!r}")
+             f"must be one of {', '.join(IMPLEMENTATION_CHOICES)}; got {quote(c.implementation)}")
     pm = sc.plant_mismatch
     _vector(pm, "scenario.plant_mismatch", "link_mass_scale", n, model=label)
     _number(pm.payload_mass, "scenario.plant_mismatch.payload_mass", strict=False)
@@ -1040,7 +1096,7 @@ def validate(cfg: Config) -> None:
     _number(o.log_period, "output.log_period")
     schemes = GetIntegrationSchemes()
     _require(sim.integration_scheme in schemes, "simulator.integration_scheme",
-             f"must be one of {', '.join(schemes)}; got {sim.integration_scheme!r}")
+             f"must be one of {', '.join(schemes)}; got {quote(sim.integration_scheme)}")
     if c.kind == "paper":
         choose_implementation(cfg)  # an explicit fused where it does not apply is refused
     _number(sim.max_step_size, "simulator.max_step_size")
@@ -1048,5 +1104,5 @@ def validate(cfg: Config) -> None:
     _number(sim.target_realtime_rate, "simulator.target_realtime_rate", strict=False)
     _require(sim.start_time == 0.0, "simulator.start_time",
              f"must be 0 (the paper's initial conditions are given at t = 0), "
-             f"got {sim.start_time}")
+             f"got {quote(sim.start_time)}")
     check_initial_error(q0, desired_at_zero(cfg), c)

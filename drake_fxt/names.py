@@ -10,6 +10,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from .describe import not_a_file
+
 #: Implementations of the paper controller, selected by ``controller.implementation``.
 IMPLEMENTATIONS = ("fused", "compiled", "reference")
 #: What ``controller.implementation`` accepts: ``auto`` chooses one of them by a rule.
@@ -57,7 +59,8 @@ def find_config(arg: str | Path | None) -> Path:
     None: the shipped paper config.  An existing file wins; otherwise a
     name without a folder or suffix names a shipped config
     (``three_link`` -> ``drake_fxt/configs/three_link.yaml``).  Raises
-    FileNotFoundError naming the shipped configs.
+    FileNotFoundError naming the shipped configs, or saying what the path is
+    when it is no regular file (a directory, a FIFO, ...; never opened).
     """
     if arg is None:
         return paper_config_path()
@@ -67,6 +70,10 @@ def find_config(arg: str | Path | None) -> Path:
     shipped = configs_dir() / f"{p.name}.yaml"
     if p.name == str(arg) and not p.suffix and shipped.exists():
         return shipped
+    kind = not_a_file(p)
+    if kind is not None:
+        raise FileNotFoundError(f"cannot read config file {str(arg)!r}: it is {kind}, not a "
+                                f"YAML file")
     if p.suffix or p.name != str(arg):  # a path, not a name
         raise FileNotFoundError(f"cannot read config file {str(arg)!r}: no such file")
     raise FileNotFoundError(f"--config: no file {str(arg)!r} and no shipped config of that "

@@ -76,6 +76,8 @@ from numpy.typing import ArrayLike, NDArray
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from .describe import quote
+
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types of WaypointsConfig's fields.
 
@@ -114,17 +116,17 @@ def _entries(x: object, where: str, what: str) -> list:
     """The entries of the list ``x``, or a :class:`WaypointError` naming ``where``."""
     if (isinstance(x, np.ndarray) and x.ndim >= 1) or isinstance(x, (list, tuple)):
         return list(x)
-    raise WaypointError(f"{where}: expected {what}, got {x!r}")
+    raise WaypointError(f"{where}: expected {what}, got {quote(x)}")
 
 
 def _finite(x: object, where: str) -> float:
     """``x`` as a finite float, or a :class:`WaypointError` naming ``where``."""
     if isinstance(x, bool):
-        raise WaypointError(f"{where}: expected a finite number, got {x!r}")
+        raise WaypointError(f"{where}: expected a finite number, got {quote(x)}")
     try:
         value = float(x)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise WaypointError(f"{where}: expected a finite number, got {x!r}") from None
+        raise WaypointError(f"{where}: expected a finite number, got {quote(x)}") from None
     if not math.isfinite(value):
         raise WaypointError(f"{where}: expected a finite number, got {value!r}")
     return value

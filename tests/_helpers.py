@@ -81,3 +81,14 @@ def three_link_yaml(t_final: str, controller: str) -> str:
         The text (the tests edit it further with ``str.replace``).
     """
     return THREE_LINK_YAML.replace("T_FINAL", t_final).replace("CONTROLLER", controller)
+
+
+def alias_bomb(levels: int, width: int = 8) -> str:
+    """A YAML flow list that its aliases expand to ``width ** levels`` numbers.
+
+    About 45 bytes a level: ``alias_bomb(7)`` is 2 097 152 numbers in 320 bytes.
+    """
+    inner = "&l0 [" + ", ".join(["1.0"] * width) + "]"
+    for k in range(1, levels):
+        inner = f"&l{k} [{inner}, " + ", ".join([f"*l{k - 1}"] * (width - 1)) + "]"
+    return inner

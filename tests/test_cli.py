@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import alias_bomb
 
 from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
 
@@ -119,6 +120,33 @@ def test_bad_config_exits_nonzero_naming_the_field(tmp_path, capsys):
     assert rc == EXIT_USAGE
     assert "controller.K1" in err and "> 0" in err
     assert "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+
+
+HOSTILE_CONFIGS = {
+    "png": (b"\x89PNG\r\n\x1a\n\x00\x00", "is not UTF-8 YAML text"),
+    "directory": (None, "it is a directory, not a YAML file"),
+    "duplicate": (b"scenario:\n  t_final: 1.0\n  t_final: 2.0\n",
+                  "duplicate key 't_final' (lines 2 and 3)"),
+    "bomb": (f"controller:\n  rbf_centers: {alias_bomb(7)}\n".encode(),
+             "controller.rbf_centers[0]: expected a number"),
+    "escape": (b"scenario:\n  model: {file: 'package://drake_fxt/../../../../../../../../../"
+               b"etc/passwd'}\n", "leads out of package 'drake_fxt'"),
+}
+
+
+@pytest.mark.parametrize("kind", HOSTILE_CONFIGS)
+def test_a_hostile_config_is_one_line_and_exit_2(tmp_path, capsys, kind):
+    data, words = HOSTILE_CONFIGS[kind]
+    cfg = tmp_path / f"{kind}.yaml"
+    if data is None:
+        cfg.mkdir()
+    else:
+        cfg.write_bytes(data)
+    rc = main(["simulate", "--config", str(cfg), "--out", str(tmp_path / "r"), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE
+    assert err.count("\n") == 1 and words in err and len(err) < 600, err
     assert not (tmp_path / "r").exists()
 
 

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from _helpers import alias_bomb
 
 from drake_fxt.config import Config, ConfigError, config_from_yaml_text, dump_config, load_config
 
@@ -165,3 +166,157 @@ def test_config_name_comes_from_file_name(tmp_path):
 
     assert config_name(tmp_path / "short_case.yaml") == "short_case"
     assert config_name(None) == "paper"
+
+
+# ----------------------------------------------------------------------------
+# Hostile files and values: one short line, refused before anything big is done
+
+
+def _refusal(text: str) -> tuple[str, float]:
+    """The ConfigError message of ``text`` and the seconds the refusal took."""
+    import time
+
+    start = time.perf_counter()
+    with pytest.raises(ConfigError) as e:
+        config_from_yaml_text(text)
+    return str(e.value), time.perf_counter() - start
+
+
+@pytest.mark.parametrize("key", ["controller.rbf_centers", "scenario.q0", "controller.kind",
+                                 "scenario.model.gravity", "simulator.accuracy"])
+def test_an_alias_bomb_is_refused_fast_with_a_short_message(key):
+    section, name = key.rsplit(".", 1)
+    text = "".join(f"{'  ' * i}{part}:\n" for i, part in enumerate(section.split(".")))
+    text += f"{'  ' * (section.count('.') + 1)}{name}: {alias_bomb(7)}\n"  # 8^7 = 2M numbers
+    assert len(text) < 400
+    msg, seconds = _refusal(text)
+    assert msg.startswith(f"{key}"), msg
+    assert ": expected a " in msg and "got [[[" in msg
+    assert msg.endswith(" items)") and len(msg) < 400, msg[:500]
+    assert seconds < 2.0
+
+
+def test_quote_cuts_long_values_and_says_their_size():
+    from drake_fxt.describe import QUOTE_LIMIT, quote
+
+    assert quote([1.0, 2.0]) == "[1.0, 2.0]" and quote("ab") == "'ab'"
+    assert quote(np.array([0.5, np.nan])) == "[0.5, nan]" and quote(np.float64(2.5)) == "2.5"
+    long = quote([0.5] * 2_000_000)
+    assert long.startswith("[0.5, 0.5, ") and long.endswith("... (a list of 2000000 items)")
+    assert len(long) < QUOTE_LIMIT + 40
+    assert quote("x" * 12345).endswith("... (12345 characters)")
+    assert quote({f"k{i}": i for i in range(1000)}).endswith("(a mapping of 1000 keys)")
+    assert quote(np.zeros((1000, 3))).endswith("(an array of shape (1000, 3))")
+
+
+def _list(n: int, value: str = "0.5") -> str:
+    return "[" + ", ".join([value] * n) + "]"
+
+
+def _longest(data: object) -> int:
+    """The most entries of any list or mapping in ``data``, nested ones included."""
+    if isinstance(data, dict):
+        return max([len(data), *map(_longest, data.values())])
+    if isinstance(data, list):
+        return max([len(data), *map(_longest, data)])
+    return 0
+
+
+LONG_LISTS = [
+    (f"controller:\n  rbf_centers: {_list(101)}\n", "controller.rbf_centers", 101, 100),
+    (f"scenario:\n  q0: {_list(5000)}\n", "scenario.q0", 5000, 100),
+    (f"controller:\n  computed_torque: {{kp: {_list(101)}}}\n", "controller.computed_torque.kp",
+     101, 100),
+    (f"scenario:\n  q_desired:\n    waypoints: {{times: {_list(1001)}, positions: []}}\n",
+     "scenario.q_desired.waypoints.times", 1001, 1000),
+    (f"scenario:\n  q_desired:\n    waypoints: {{times: [0], positions: {_list(1001, '[0]')}}}\n",
+     "scenario.q_desired.waypoints.positions", 1001, 1000),
+    (f"scenario:\n  q_desired:\n    waypoints: {{times: [0], positions: [{_list(101)}]}}\n",
+     "scenario.q_desired.waypoints.positions[0]", 101, 100),
+    (f"scenario:\n  model: {{joints: {_list(101, 'j')}}}\n", "scenario.model.joints", 101, 100),
+    ("scenario:\n  model: {fixed_joints: {" + ", ".join(f"j{i}: 0" for i in range(101)) + "}}\n",
+     "scenario.model.fixed_joints", 101, 100),
+]
+
+
+@pytest.mark.parametrize("text, field, count, cap", LONG_LISTS, ids=[c[1] for c in LONG_LISTS])
+def test_a_list_longer_than_its_key_allows_is_refused_before_any_dump(monkeypatch, text, field,
+                                                                      count, cap):
+    import drake_fxt.config as config_module
+
+    dumped = []
+    real_dump = config_module._dump
+    monkeypatch.setattr(config_module, "_dump", lambda data: dumped.append(data) or
+                        real_dump(data))
+    msg, _ = _refusal(text)
+    assert msg.startswith(f"{field}: {count} entries, more than the {cap} this key allows"), msg
+    assert max(map(_longest, dumped), default=0) <= cap  # refused before it was dumped
+
+
+def test_a_list_at_its_cap_loads():
+    cfg = config_from_yaml_text(f"controller:\n  rbf_centers: {_list(100)}\n")
+    assert len(cfg.controller.rbf_centers) == 100
+
+
+@pytest.mark.parametrize("text, key, first, second", [
+    ("scenario:\n  t_final: 1.0\ncontroller:\n  kN: 5\nscenario:\n  t_final: 2.0\n",
+     "scenario", 1, 5),
+    ("scenario:\n  t_final: 1.0\n  q0: [1.4, 0.8]\n  t_final: 2.0\n", "t_final", 2, 4),
+    ("controller: {rbf: {form: paper, form: scaled}}\n", "form", 1, 1),
+], ids=["scenario", "t_final", "flow"])
+def test_a_duplicate_key_names_the_key_and_both_lines(tmp_path, text, key, first, second):
+    path = tmp_path / "twice.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(path)
+    msg = str(e.value)
+    assert msg.startswith(f"config file {str(path)!r}, line {second}, column "), msg
+    assert f"duplicate key '{key}' (lines {first} and {second})" in msg and "\n" not in msg
+
+
+def test_a_merge_key_may_still_be_overridden():
+    cfg = config_from_yaml_text("scenario:\n  q_desired: &qd {offset: [0.6, 0.3]}\n"
+                                "  plant_mismatch: {payload_mass: 0.0}\n"
+                                "controller:\n  pd_gravity: {<<: {kp: [1, 1]}, kp: [2, 2]}\n")
+    assert cfg.controller.pd_gravity.kp == [2.0, 2.0]
+
+
+def test_a_binary_config_file_is_one_line_naming_it(tmp_path):
+    path = tmp_path / "figure.png"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+    with pytest.raises(ConfigError) as e:
+        load_config(path)
+    assert str(e.value) == (f"config file {str(path)!r} is not UTF-8 YAML text (byte 0x89 at "
+                            f"offset 0 is not UTF-8); give a YAML config file")
+
+
+def _load_in_thread(path) -> str:
+    """load_config(path)'s ConfigError message; fails if the load blocks (opening a FIFO)."""
+    import threading
+
+    out: list[str] = []
+
+    def load() -> None:
+        try:
+            load_config(path)
+        except ConfigError as e:
+            out.append(str(e))
+
+    thread = threading.Thread(target=load, daemon=True)
+    thread.start()
+    thread.join(10.0)
+    assert not thread.is_alive(), f"load_config({path}) blocked"
+    return out[0]
+
+
+def test_a_config_that_is_a_directory_or_a_fifo_says_what_it_is(tmp_path):
+    import os
+
+    folder = tmp_path / "configs.yaml"
+    folder.mkdir()
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)
+    assert _load_in_thread(folder) == (f"cannot read config file {str(folder)!r}: it is a "
+                                       f"directory, not a YAML file")
+    assert _load_in_thread(fifo) == (f"cannot read config file {str(fifo)!r}: it is a FIFO "
+                                     f"(named pipe), not a YAML file")

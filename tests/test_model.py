@@ -499,3 +499,39 @@ def test_panda_parser_warnings_are_summarised_once(monkeypatch, caplog):
     assert raw == []
     assert summaries == [summaries[0]] and "panda.urdf" in summaries[0]
     assert "<safety_controller> in <joint> x7" in summaries[0]
+
+
+# --- hostile model paths ---------------------------------------------------------------
+
+
+def test_a_model_file_that_is_a_directory_or_a_fifo_says_what_it_is(tmp_path):
+    import os
+
+    folder = tmp_path / "arm.urdf"
+    folder.mkdir()
+    fifo = tmp_path / "pipe.urdf"
+    os.mkfifo(fifo)  # opened, it would block: only os.stat may look at it
+    for path, kind in ((folder, "a directory"), (fifo, "a FIFO (named pipe)")):
+        with pytest.raises(ModelError) as info:
+            load_model(ModelConfig(file=path.name), tmp_path)
+        assert str(info.value) == (f"scenario.model.file: {path} is {kind}, not a model file "
+                                   f"(model {path.name})")
+
+
+def test_a_package_uri_must_stay_inside_its_package(tmp_path):
+    import os
+
+    outside = tmp_path / "three_link_arm.urdf"
+    outside.write_bytes(THREE_LINK_FILE.read_bytes())
+    uri = f"package://drake_fxt/{os.path.relpath(outside, MODELS_DIR.resolve())}"
+    assert "/../" in uri
+    with pytest.raises(ModelError) as info:
+        load_model(ModelConfig(file=uri), HERE)
+    assert str(info.value).startswith(f"scenario.model.file: {uri!r} leads out of package "
+                                      f"'drake_fxt' (its folder {MODELS_DIR.resolve()}, the "
+                                      f"URI's file {outside})")
+    with pytest.raises(ModelError, match="leads out of package"):
+        load_model(ModelConfig(file=f"package://drake_fxt/{outside}"), HERE)  # rest absolute
+    inside = load_model(ModelConfig(file="package://drake_fxt/../models/three_link_arm.urdf"),
+                        HERE)  # a '..' that stays inside is fine
+    assert inside.file == THREE_LINK_FILE.resolve()

@@ -82,6 +82,17 @@ def test_base_is_a_shipped_name_or_a_file_relative_to_the_spec(tmp_path):
     assert spec.base_path.name == "paper.yaml" and spec.base_path.parent.name == "configs"
 
 
+def test_a_duplicate_key_in_the_spec_or_its_base_names_the_key_and_both_lines(tmp_path):
+    with pytest.raises(SpecError) as e:
+        parse_spec("base: paper\nsave: metrics\nsave: trajectories\n", tmp_path / "s.yaml")
+    assert str(e.value) == (f"sweep spec {str(tmp_path / 's.yaml')!r} is not valid YAML: line 3, "
+                            f"column 1: duplicate key 'save' (lines 2 and 3); give each key once")
+    (tmp_path / "mine.yaml").write_text("scenario:\n  t_final: 0.5\n  t_final: 0.7\n")
+    with pytest.raises(SpecError, match=r"mine.yaml': line 3, column 3: duplicate key 't_final' "
+                                        r"\(lines 2 and 3\)"):
+        parse_spec("base: mine.yaml\n", tmp_path / "s.yaml")
+
+
 def test_a_bad_case_names_its_index_and_field_and_nothing_runs(tmp_path):
     path, spec = spec_of(tmp_path, "base: paper\noverrides: {scenario.t_final: 0.1}\n"
                                    "grid:\n  scenario.u_max: [40, -1]\n"

@@ -38,6 +38,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
 
+from ..describe import QUOTE_LIMIT, not_a_file, quote
+
 #: The package name of the shipped models: ``package://drake_fxt/<file>``.
 PACKAGE = "drake_fxt"
 #: The folder that :data:`PACKAGE` maps to.
@@ -155,7 +157,7 @@ class ModelError(ValueError):
     def __init__(self, field: str, message: str, model: str = "") -> None:
         self.field = field
         self.model = model
-        where = f" (model {model})" if model else ""
+        where = f" (model {quote(model) if len(model) > QUOTE_LIMIT else model})" if model else ""
         super().__init__(f"{field}: {message}{where}")
 
 
@@ -434,7 +436,7 @@ class _Loader:
         values = np.asarray(g, dtype=float)
         if values.shape != (3,) or not np.all(np.isfinite(values)):
             raise self.error("gravity", f"expected 3 finite values (m/s^2, world frame), or an "
-                             f"empty list for Drake's default; got {list(g)}")
+                             f"empty list for Drake's default; got {quote(list(g))}")
         return values
 
     def _package_map(self, parser: Parser) -> dict[str, str]:
@@ -482,7 +484,7 @@ class _Loader:
         if "://" in file:
             match = re.fullmatch(r"package://([^/]+)/(.+)", file)
             if not match:
-                raise self.error("file", f"'{file}': the only URI scheme is "
+                raise self.error("file", f"{quote(file)}: the only URI scheme is "
                                  f"package://<name>/<path>")
             name, rest = match.groups()
             packages = parser.package_map()
@@ -491,10 +493,17 @@ class _Loader:
                 raise self.error("file", f"unknown package '{name}'; known: {_names(known)}; "
                                  f"map it in {self.field}.package_map to a folder or an "
                                  f"installed Python distribution")
-            path = Path(packages.GetPath(name)) / rest
+            root = Path(packages.GetPath(name)).resolve()
+            path = (root / rest).resolve()
+            if not path.is_relative_to(root):
+                raise self.error("file", f"{quote(file)} leads out of package '{name}' (its "
+                                 f"folder {root}, the URI's file {path}); a package:// path "
+                                 f"must stay inside its package")
         else:
-            path = self.base_dir / Path(file).expanduser()
-        path = path.resolve()
+            path = (self.base_dir / Path(file).expanduser()).resolve()
+        kind = not_a_file(path)
+        if kind is not None:
+            raise self.error("file", f"{path} is {kind}, not a model file")
         if not path.is_file():
             raise self.error("file", f"no such file {path} (relative paths are relative to the "
                              f"config's folder {self.base_dir}; the shipped models: {shipped})")

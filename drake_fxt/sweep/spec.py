@@ -53,6 +53,7 @@ import numpy as np
 import yaml
 
 from ..names import paper_config_path
+from ..yamlio import load_yaml
 
 if TYPE_CHECKING:
     from ..config import Config
@@ -454,7 +455,7 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     """
     path = Path(path)
     try:
-        raw = yaml.safe_load(text)
+        raw = load_yaml(text)
     except yaml.YAMLError as e:
         raise SpecError(f"sweep spec {str(path)!r} is not valid YAML: {e}") from None
     _check_keys(raw, SPEC_KEYS,
@@ -493,7 +494,7 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
                      "random.params": random_spec.params if random_spec else {}})
     base_path = resolve_base(base, path.parent)
     try:
-        base_mapping = yaml.safe_load(base_path.read_text(encoding="utf-8")) or {}
+        base_mapping = load_yaml(base_path.read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as e:
         raise SpecError(f"base: cannot read the config {str(base_path)!r}: {e}") from None
     if not isinstance(base_mapping, dict):
