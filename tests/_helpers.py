@@ -111,3 +111,14 @@ def bare_run_folder(folder, config_text: str, arrays: dict, *, status: str,
     write_manifest(folder, status=status, reason=reason, config_text=config_text,
                    files=["config.yaml", "trajectory.npz"], extra={"t_end": t_end})
     return folder
+
+
+def alias_bomb(levels: int, width: int = 8) -> str:
+    """A YAML flow list that its aliases expand to ``width ** levels`` numbers.
+
+    About 45 bytes a level: ``alias_bomb(7)`` is 2 097 152 numbers in 320 bytes.
+    """
+    inner = "&l0 [" + ", ".join(["1.0"] * width) + "]"
+    for k in range(1, levels):
+        inner = f"&l{k} [{inner}, " + ", ".join([f"*l{k - 1}"] * (width - 1)) + "]"
+    return inner
