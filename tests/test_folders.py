@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from _helpers import three_link_yaml
 
 from drake_fxt.cli import EXIT_FAILED, EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
 from drake_fxt.io import (
@@ -504,3 +505,33 @@ def test_the_cli_sets_the_figure_backend_without_overriding_the_users(monkeypatc
     monkeypatch.setenv("MPLBACKEND", "pdf")
     assert main(["config"]) == EXIT_OK
     assert os.environ["MPLBACKEND"] == "pdf"
+
+
+# --------------------------------------------------------------------------- the model first
+
+
+def _model_without_its_mesh(tmp_path):
+    urdf = (Path(__file__).resolve().parents[1] / "drake_fxt" / "plant" / "models"
+            / "three_link_arm.urdf").read_text()
+    box = '<geometry><box size="0.12 0.12 0.1"/></geometry>'
+    assert box in urdf
+    (tmp_path / "arm.urdf").write_text(
+        urdf.replace(box, '<geometry><mesh filename="meshes/base.obj"/></geometry>', 1))
+    cfg = tmp_path / "arm.yaml"
+    cfg.write_text(three_link_yaml("0.05", "kN: 0.2").replace(
+        "package://drake_fxt/three_link_arm.urdf", "arm.urdf"))
+    return cfg
+
+
+@pytest.mark.parametrize("command", [["simulate"], ["verify"], ["compare", "--controllers",
+                                                                "paper"]])
+def test_a_missing_mesh_is_refused_before_any_folder_exists(tmp_path, monkeypatch, capsys,
+                                                            command):
+    cfg = _model_without_its_mesh(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    rc = main([command[0], "--config", str(cfg), *command[1:], "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "meshes/base.obj" in err and "does not exist" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no runs/

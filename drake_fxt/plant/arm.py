@@ -210,7 +210,11 @@ def _arm_info(key: tuple, base_dir: str) -> ArmInfo:
     model = ModelConfig(file=file, package_map=dict(pmap), base_frame=base_frame,
                         joints=list(joints), fixed_joints=dict(fixed), tip_frame=tip,
                         add_actuators=add_act, collision=collision, gravity=list(gravity))
-    arm = load_model(model, Path(base_dir))
+    # With a SceneGraph, so that the parser checks the geometry too: a missing mesh is then
+    # an error of the config, found before a command creates any folder.
+    builder = DiagramBuilder()  # owns the plant while it is read
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    arm = load_model(model, Path(base_dir), plant)
     try:
         lumped_parameters(arm.plant, arm.plant.CreateDefaultContext())
         closed, why = True, ""
