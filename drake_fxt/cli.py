@@ -37,16 +37,21 @@ EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_FAILED = 0, 2, 3, 4
 #: Where the default folders go.
 RUNS = Path("runs")
 
+#: The rule of ``--force`` (README, "Run folders"), R being the folder it clears.
+FORCE_RULE = (
+    "--force deletes the files that R's manifest lists and the subfolders that R's manifest "
+    "registered (verification/, per-controller folders, cases/). Every other file or folder "
+    "in R is kept and named in the warning, even one that holds a manifest of ours.")
 FOLDER_RULE = (
     "Folders: without --out, simulate writes to a new folder runs/<config name>, "
     "compare to runs/compare-<config name>[-mismatch] (if taken: -2, -3, ...; the path is "
-    "printed); verify --run DIR reports into DIR/verification, verify --config simulates into "
+    "printed); verify --run R reports into R/verification, verify --config simulates into "
     "a new runs/<config name>[-k] and reports into its verification. A folder holds results "
-    "when it has "
-    "a manifest.json written by drake-fxt; such a folder is refused (exit 2) unless --force, "
-    "which deletes only what its manifest lists and drake-fxt's own subfolders. A non-empty "
-    "folder without such a manifest is refused even with --force. diagram writes only the "
-    "files it names and is exempt.")
+    "when it has a manifest.json written by drake-fxt; such a folder is refused (exit 2) "
+    "unless --force, and one holding another kind of results (its manifest's content) even "
+    "with it. " + FORCE_RULE + " A non-empty folder without such a manifest is refused even "
+    "with --force. No command writes or deletes through a symbolic link inside the folder it "
+    "was given. diagram writes only the files it names and is exempt.")
 
 
 def _add_config(p: argparse.ArgumentParser, text: str) -> None:
@@ -71,9 +76,8 @@ def _add_out(p: argparse.ArgumentParser, text: str, metavar: str = "DIR") -> Non
 
 def _add_force(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--force", action="store_true",
-                   help=f"replace the results {what} already holds: delete the files its "
-                        "manifest.json lists and drake-fxt's own subfolders (never other "
-                        "files), then write")
+                   help=f"replace the results {what} (R) already holds, then write. "
+                        + FORCE_RULE.replace("%", "%%"))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -156,8 +160,9 @@ def _parser() -> argparse.ArgumentParser:
                                    "Needs the extra: pip install -e \".[sweep]\".",
                        epilog="Folders: without --out, runs/sweep/<spec name> (or -2, -3, "
                               "...: the first that holds this same sweep, else a new one). "
-                              "A folder holding another spec's or command's results is "
-                              "refused unless --force; --force also restarts this sweep.")
+                              "A folder holding another spec's results is refused unless "
+                              "--force (another command's even with it); --force also "
+                              "restarts this sweep. " + FORCE_RULE)
     w.add_argument("spec", metavar="SPEC", type=Path, help="the sweep spec (YAML)")
     _add_out(w, "sweep folder (default: runs/sweep/<spec name>)")
     eng = w.add_mutually_exclusive_group()
@@ -261,7 +266,7 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
         The run's ``(result, metrics)``; or, if the run could not be written,
         the exit code, with the message printed.
     """
-    from .io import FolderError
+    from .io import FolderError, WriteError
     from .outputs import BuildError, run_and_write
 
     try:
@@ -270,6 +275,8 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
         if opt is None:
             raise
         return _error(f"{opt}: {e}")
+    except WriteError as e:
+        return _error(f"{opt}: {e}" if opt is not None else str(e))
     except BuildError as e:
         return _build_error(e, out)
     except KeyboardInterrupt:
@@ -321,8 +328,10 @@ def _write_replay(run_dir: Path, out: Path | None, fps: float | None) -> int:
         path = write_replay(run_dir, out, fps=DEFAULT_FPS if fps is None else fps)
     except ReplayError as e:
         return _error(f"replay: {e}")
-    except OSError as e:
-        return _error(f"replay: cannot write {out or run_dir}: {e}")
+    except OSError as e:  # the file is written atomically: no part of it is left
+        from .io import os_error_text
+
+        return _error(f"replay: cannot write {out or run_dir}: {os_error_text(e)}")
     print(f"replay: {path}")
     return EXIT_OK
 
@@ -344,7 +353,7 @@ def _inside(a: Path, b: Path) -> bool:
 def cmd_verify(args: argparse.Namespace) -> int:
     """``drake-fxt verify``."""
     from .config import ConfigError, load_config
-    from .io import FolderError, check_folder, new_folder
+    from .io import FolderError, WriteError, check_folder, new_folder
     from .outputs import read_run
 
     if args.samples < 100:
@@ -363,7 +372,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
             return _error(f"--out: {out} is (or holds) the run folder {run_dir}; the report "
                           "needs a folder of its own")
         try:
-            check_folder(out, force=args.force)
+            check_folder(out, force=args.force, content="verification",
+                         inside=run_dir if args.out is None else None)
         except FolderError as e:
             return _error(f"{opt}: {e}" + ("" if args.out else " with --out"))
     else:
@@ -373,7 +383,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             return _error(str(e))
         if args.out is not None:
             try:  # refuse before the simulation, not after it
-                check_folder(args.out, force=args.force)
+                check_folder(args.out, force=args.force, content="verification")
             except FolderError as e:
                 return _error(f"--out: {e}")
         try:
@@ -391,7 +401,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
               f"{len(res.t)} samples it has", file=sys.stderr)
     try:
         report = _verify_into(res, run_dir, out, args)
-    except FolderError as e:
+    except (FolderError, WriteError) as e:
         return _error(f"{opt}: {e}")
     except KeyboardInterrupt:
         print(f"drake-fxt: interrupted; see {out}/manifest.json", file=sys.stderr)
@@ -412,38 +422,40 @@ def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namesp
 
     ``out`` gets a manifest (content ``verification``) listing what verify
     wrote; a report folder inside the run folder is added to the run's manifest
-    before anything is written into it.
+    before it is created.  The default ``out`` (``<run>/verification``) may not
+    be a symbolic link.
     """
     from .config import dump_config
-    from .io import holds_results, prepare_folder, register_files, write_manifest
+    from .io import FolderWriter, check_folder, holds_results, prepare_folder, register_files
     from .verification.report import verify
 
-    prepare_folder(out, force=args.force)
+    rule = {"force": args.force, "content": "verification",
+            "inside": run_dir if args.out is None else None}
+    check_folder(out, **rule)
     if holds_results(run_dir) and _inside(out, run_dir):
         rel = Path(out).resolve().relative_to(Path(run_dir).resolve()).as_posix()
         register_files(run_dir, [f"{rel}/"])
-    before = {p.name for p in Path(out).iterdir()}
-    text = dump_config(res.config)
-    extra = {"run": str(run_dir)}
-
-    def manifest(status: str, reason: str | None, listed: tuple[str, ...] = ()) -> None:
-        new = [p.name for p in Path(out).iterdir() if p.name not in before
-               and not (p.name.startswith(".") and p.name.endswith(".tmp"))]
-        write_manifest(out, status=status, reason=reason, config_text=text,
-                       files=[*new, *listed], content="verification", extra=extra)
-
-    manifest("incomplete", "started; the verification has not finished")
+    prepare_folder(out, **rule)
+    writer = FolderWriter(out, config_text=dump_config(res.config), content="verification",
+                          extra={"run": str(run_dir)})
     try:
-        report = verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points,
-                        progress=not args.quiet)
-    except KeyboardInterrupt:
-        manifest("incomplete", "interrupted by the user")
-        raise
-    except BaseException as e:
-        manifest("failed", f"{type(e).__name__}: {e}")
-        raise
-    manifest("complete", None, ("verification.json", "verification.md",
-                                *report.get("figures", [])))
+        writer.manifest("incomplete", "started; the verification has not finished",
+                        writer.written())
+        try:
+            report = verify(res, out, n_samples=args.samples, sweep_points=args.sweep_points,
+                            progress=not args.quiet)
+        except KeyboardInterrupt:
+            writer.manifest("incomplete", "interrupted by the user", writer.written())
+            raise
+        except OSError:
+            raise
+        except BaseException as e:
+            writer.manifest("failed", f"{type(e).__name__}: {e}", writer.written())
+            raise
+        writer.manifest("complete", None, [*writer.written(), "verification.json",
+                                           "verification.md", *report.get("figures", [])])
+    except OSError as e:
+        raise writer.failure(e) from e
     return report
 
 
@@ -451,7 +463,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """``drake-fxt compare``."""
     from .compare import compare, variant, with_mismatch
     from .config import ConfigError, load_config
-    from .io import FolderError
+    from .io import FolderError, WriteError
 
     try:
         cfg = load_config(args.config)
@@ -484,7 +496,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     try:
         rows = compare(cfg, names, out, title=title, progress=not args.quiet,
                        force=args.force, wall_budget=args.wall_budget)
-    except FolderError as e:
+    except (FolderError, WriteError) as e:
         return _error(f"--out: {e}")
     except KeyboardInterrupt as e:
         print(f"drake-fxt: {e}", file=sys.stderr)

@@ -29,13 +29,10 @@ from matplotlib.figure import Figure
 from .config import AblationConfig, Config, ConfigError, dump_config
 from .figures import legend_outside, minmax_decimate, render_png
 from .io import (
-    FolderError,
-    holds_results,
-    kept_by_clear,
+    FolderWriter,
+    WriteError,
     prepare_folder,
-    register_files,
     write_bytes,
-    write_manifest,
     write_text,
 )
 from .math.envelope import envelope_bounds
@@ -345,83 +342,84 @@ def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Co
     wall time; its row is then ``incomplete`` with the time reached.
 
     ``out_dir`` follows the folder rule of :func:`drake_fxt.io.prepare_folder`
-    (``force`` replaces the results it holds, the per-controller folders
-    included).  It gets its own ``manifest.json`` (content ``comparison``)
-    listing ``comparison.csv``, ``comparison.md``, the overlays and one run
-    folder ``<out_dir>/<controller>/`` per name.
+    (``force`` replaces the results it holds, the per-controller folders it
+    registered included).  It gets its own ``manifest.json`` (content
+    ``comparison``) listing ``comparison.csv``, ``comparison.md``, the overlays
+    and one run folder ``<out_dir>/<controller>/`` per name, each registered
+    before it is created.
 
     Raises
     ------
     drake_fxt.io.FolderError
         If the folder rule refuses ``out_dir`` or a controller's folder in it
-        (checked before anything runs).
+        (checked before anything runs or is deleted).
+    drake_fxt.io.WriteError
+        If writing fails (a full disk): the comparison stops, and its manifest
+        says ``failed`` and what was written.
     """
     out_dir = Path(out_dir)
     configs = {name: variant(config, name) for name in names}  # bad names fail first
-    if force and holds_results(out_dir):  # refuse before deleting anything
-        for name in configs:
-            child = out_dir / name
-            empty = child.is_dir() and not any(child.iterdir())
-            if child.exists() and not empty and (not holds_results(child)
-                                                 or kept_by_clear(child)):
-                raise FolderError(f"{child} holds files that drake-fxt did not write; compare "
-                                  f"writes the run of {name} there: move them or choose "
-                                  "another folder")
     kept = kept_files_warning(out_dir) if force else []
-    out_dir = prepare_folder(out_dir, force=force)
-    config_text = dump_config(config)
+    out_dir = prepare_folder(out_dir, force=force, content="comparison", writes=tuple(configs))
+    writer = FolderWriter(out_dir, config_text=dump_config(config), content="comparison")
+    started = "started; the comparison has not finished"
     files: list[str] = []
-    write_manifest(out_dir, status="incomplete", reason="started; the comparison has not "
-                   "finished", config_text=config_text, files=files, content="comparison")
     rows, results = [], {}
     interrupted = False
-    for name, cfg in configs.items():
-        why = left_out(cfg)
-        if why is not None:  # a controller that cannot run at this n: a row that says why
-            rows.append({"controller": name, "status": "left out", "envelope_held": None,
-                         "reason": why})
+    try:
+        writer.manifest("incomplete", started, files)
+        for name, cfg in configs.items():
+            why = left_out(cfg)
+            if why is not None:  # a controller that cannot run at this n: a row that says why
+                rows.append({"controller": name, "status": "left out", "envelope_held": None,
+                             "reason": why})
+                if progress:
+                    print(f"compare: {name} left out: {why}", flush=True)
+                continue
             if progress:
-                print(f"compare: {name} left out: {why}", flush=True)
-            continue
-        if progress:
-            print(f"compare: {name}", flush=True)
-        try:
-            res, metrics = run_and_write(cfg, out_dir / name, progress=progress,
-                                         wall_budget=wall_budget)
-        except KeyboardInterrupt:  # keep what has finished, then stop
-            rows.append({"controller": name, "status": "incomplete", "envelope_held": False,
-                         "reason": "interrupted by the user"})
-            interrupted = True
-        except Exception as e:  # record the failure; the others still run
-            print(f"compare: {name} failed: {type(e).__name__}: {e}", file=sys.stderr)
-            rows.append(_failed_row(name, e))
-        else:
-            if metrics is None:
-                rows.append({"controller": name, "status": res.status, "envelope_held": False,
-                             "reason": f"{res.reason}; no samples were logged"})
-            else:
-                results[name] = res
-                rows.append(comparison_row(name, res, metrics))
-            # simulate returns what ran until Ctrl-C: keep it, then stop like the except
-            interrupted = res.interrupted
-        if (out_dir / name).is_dir():
+                print(f"compare: {name}", flush=True)
             files.append(f"{name}/")
-            register_files(out_dir, files)
+            writer.manifest("incomplete", started, files)  # registered before it exists
+            try:
+                res, metrics = run_and_write(cfg, out_dir / name, progress=progress,
+                                             wall_budget=wall_budget)
+            except KeyboardInterrupt:  # keep what has finished, then stop
+                rows.append({"controller": name, "status": "incomplete",
+                             "envelope_held": False, "reason": "interrupted by the user"})
+                interrupted = True
+            except WriteError:  # the disk, not the controller: the others would fail too
+                raise
+            except Exception as e:  # record the failure; the others still run
+                print(f"compare: {name} failed: {type(e).__name__}: {e}", file=sys.stderr)
+                rows.append(_failed_row(name, e))
+            else:
+                if metrics is None:
+                    rows.append({"controller": name, "status": res.status,
+                                 "envelope_held": False,
+                                 "reason": f"{res.reason}; no samples were logged"})
+                else:
+                    results[name] = res
+                    rows.append(comparison_row(name, res, metrics))
+                # simulate returns what ran until Ctrl-C: keep it, then stop like the except
+                interrupted = res.interrupted
+            if not (out_dir / name).is_dir():
+                files.remove(f"{name}/")
+            if interrupted:
+                break
+        write_text(out_dir / "comparison.csv", render_csv(rows))
+        write_text(out_dir / "comparison.md", render_markdown(rows, title))
+        files += ["comparison.csv", "comparison.md", *overlay_plots(results, out_dir)]
+        failed = [r["controller"] for r in rows if r["status"] == "failed"]
+        status, reason = "complete", None
         if interrupted:
-            break
-    write_text(out_dir / "comparison.csv", render_csv(rows))
-    write_text(out_dir / "comparison.md", render_markdown(rows, title))
-    files += ["comparison.csv", "comparison.md", *overlay_plots(results, out_dir)]
-    failed = [r["controller"] for r in rows if r["status"] == "failed"]
-    status, reason = "complete", None
-    if interrupted:
-        status, reason = "incomplete", "interrupted by the user"
-    elif failed:
-        status, reason = "failed", f"these controllers raised: {', '.join(failed)}"
-    write_manifest(out_dir, status=status, reason=reason, config_text=config_text, files=files,
-                   content="comparison",
-                   extra={"controllers": {r["controller"]: r["status"] for r in rows},
-                          "warnings": kept})
+            status, reason = "incomplete", "interrupted by the user"
+        elif failed:
+            status, reason = "failed", f"these controllers raised: {', '.join(failed)}"
+        writer.manifest(status, reason, files,
+                        {"controllers": {r["controller"]: r["status"] for r in rows},
+                         "warnings": kept})
+    except (OSError, WriteError) as e:
+        raise writer.failure(e) from e
     if interrupted:
         raise KeyboardInterrupt(f"compare interrupted; partial results in {out_dir}")
     return rows

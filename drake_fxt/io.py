@@ -1,29 +1,35 @@
 """Atomic file writers, the manifest and the folder rule of every command.
 
 Every file is written to a temporary file in the same folder and then renamed
-over the target, so a reader never sees half a file and a crash never leaves
-one behind.
+over the target, so a reader never sees half a file; a failed write removes
+its temporary file, and :func:`remove_temp_files` those a killed process left.
 
-The folder rule (``simulate``, ``verify``, ``compare``): a folder *holds
-results* when it has a ``manifest.json`` written by drake-fxt
+The folder rule (``simulate``, ``verify``, ``compare``, ``sweep``): a folder
+*holds results* when it has a ``manifest.json`` written by drake-fxt
 (:func:`read_manifest`).  Without ``--out`` a command writes to a new folder
 (:func:`new_folder`: ``runs/paper``, ``runs/paper-2``, ...).  An explicit
-folder that holds results is refused unless ``force`` is given; then
-:func:`clear_results` deletes only what its manifest lists plus the
-subfolders that hold a manifest of ours (``verification/``, the per-controller
-folders of ``compare``), and never anything else.  A non-empty folder without
-a manifest of ours is refused even with ``force`` (:func:`prepare_folder`).
-Whatever a command later adds to a folder is added to its manifest
-(:func:`register_files`).
+folder that holds results of the command's kind (the manifest's ``content``)
+is refused unless ``force`` is given, one of another kind even with it; then
+:func:`clear_results` deletes only the files its manifest lists and the
+subfolders it registered (each cleared by its own manifest), never anything
+else.  A non-empty folder without a manifest of ours is refused even with
+``force`` (:func:`prepare_folder`).  No command writes or deletes through a
+symbolic link inside the folder it was given (:func:`refuse_symlink`).  Every
+subfolder a command creates is registered in the parent's manifest before it
+is created, and whatever a command later adds is added too
+(:func:`register_files`).  A write that fails leaves a ``failed`` manifest
+saying what was written (:class:`FolderWriter`).
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
 import os
 import platform
+import re
 import tempfile
 from collections.abc import Callable
 from datetime import datetime, timezone
@@ -127,7 +133,7 @@ _LEGACY_KEYS = frozenset({"status", "config_sha256", "files"})
 
 def write_manifest(out_dir: Path, *, status: str, reason: str | None, config_text: str,
                    files: list[str], content: str = "run",
-                   extra: dict[str, Any] | None = None) -> Path:
+                   extra: dict[str, Any] | None = None, last_resort: bool = False) -> Path:
     """Write ``manifest.json``: marker, status, reason, versions, config hash, files written.
 
     Parameters
@@ -144,9 +150,13 @@ def write_manifest(out_dir: Path, *, status: str, reason: str | None, config_tex
         The folder's entries written by drake-fxt; a subfolder ends with ``/``.
         ``manifest.json`` is added.
     content : str
-        What the folder holds: ``run``, ``verification`` or ``comparison``.
+        What the folder holds: ``run``, ``verification``, ``comparison``,
+        ``sweep`` or ``sweep cases``.
     extra : dict, optional
         More keys.
+    last_resort : bool
+        If the atomic write fails (a full disk), overwrite the old manifest in
+        place when the new one fits in the space the old one holds.
     """
     if status not in ("complete", "incomplete", "failed"):
         raise ValueError(f"status must be complete, incomplete or failed, got {status!r}")
@@ -161,7 +171,20 @@ def write_manifest(out_dir: Path, *, status: str, reason: str | None, config_tex
         "files": sorted(set(files) | {MANIFEST}),
     }
     man.update(extra or {})
-    return write_json(Path(out_dir) / MANIFEST, man)
+    path = Path(out_dir) / MANIFEST
+    data = (json.dumps(_jsonable(man), indent=2, allow_nan=False) + "\n").encode("utf-8")
+    try:
+        return write_bytes(path, data)
+    except OSError:
+        if (not last_resort or path.is_symlink() or not path.is_file()
+                or len(data) > path.stat().st_blocks * 512):
+            raise
+    with open(path, "r+b") as f:  # the blocks the old manifest holds take the new one
+        f.write(data)
+        f.truncate()
+        f.flush()
+        os.fsync(f.fileno())
+    return path
 
 
 def is_our_manifest(man: Any) -> bool:
@@ -237,7 +260,7 @@ def _listed_path(folder: Path, name: Any) -> Path | None:
     if not isinstance(name, str) or not name.strip("/"):
         return None
     rel = Path(name.rstrip("/"))
-    if rel.is_absolute() or ".." in rel.parts:
+    if rel.is_absolute() or ".." in rel.parts or not rel.parts:  # no parts: the folder itself
         return None
     return folder / rel
 
@@ -269,13 +292,102 @@ def _our_manifest(folder: Path, refusal: str = "") -> dict[str, Any]:
     return man
 
 
-def clear_results(folder: Path) -> list[Path]:
-    """Delete what the manifest of ``folder`` lists and the subfolders that hold our manifest.
+#: The names of the temporary files of the atomic writers: ``.<name>.<8 characters>.tmp``.
+TEMP_NAME = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp")
 
-    A listed entry that is a folder is cleared only if it holds a manifest of
-    ours (and removed if that leaves it empty); files nobody listed stay.  The
-    manifest goes last, so an interrupted clear can be repeated.  Returns what
-    was deleted.
+
+def is_temp_file(path: Path) -> bool:
+    """Whether ``path`` is a regular file named like a temporary file of the atomic writers."""
+    path = Path(path)
+    return bool(TEMP_NAME.fullmatch(path.name)) and path.is_file() and not path.is_symlink()
+
+
+def remove_temp_files(folder: Path) -> list[Path]:
+    """Delete the temporary files of the atomic writers directly in ``folder``; return them.
+
+    A writer that fails removes its own; these are what a killed process left.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = [p for p in sorted(folder.iterdir()) if is_temp_file(p)]
+    for p in removed:
+        p.unlink(missing_ok=True)
+    return removed
+
+
+def refuse_symlink(path: Path, inside: Path) -> None:
+    """Refuse ``path`` if it, or a folder between ``inside`` and it, is a symbolic link.
+
+    A command never writes or deletes through a symbolic link inside the folder
+    it was given (``inside`` itself may be one).
+
+    Raises
+    ------
+    FolderError
+        Naming the link and where it leads.
+    """
+    inside = Path(inside)
+    p = inside
+    for part in Path(path).relative_to(inside).parts:
+        p = p / part
+        if p.is_symlink():
+            raise FolderError(f"{p} is a symbolic link (to {os.readlink(p)}); drake-fxt never "
+                              f"writes or deletes through a symbolic link inside {inside}: "
+                              "remove the link, or choose another folder")
+
+
+#: A manifest key: ``"subfolders_by": K`` registers every subfolder whose own manifest of
+#: ours has ``K`` equal to the subfolder's name (a sweep's ``cases/``: ``case_id``), so
+#: that the manifest need not list each one.
+SUBFOLDERS_BY = "subfolders_by"
+#: What a manifest's ``content`` holds, in words (for messages).
+CONTENTS = {"run": "a run", "verification": "a verification report",
+            "comparison": "a comparison", "sweep": "a sweep", "sweep cases": "a sweep's cases"}
+
+
+def _content(man: dict[str, Any]) -> str:
+    """A manifest's ``content`` in words (manifests of earlier versions without it: a run)."""
+    content = str(man.get("content", "run"))
+    return CONTENTS.get(content, repr(content))
+
+
+def _registered(folder: Path, man: dict[str, Any]) -> tuple[set[Path], list[Path]]:
+    """The files and the subfolders that the manifest ``man`` of ``folder`` registers.
+
+    A subfolder is an entry of ``files`` that ends with ``/`` (or one matched by
+    :data:`SUBFOLDERS_BY`).  Entries reached through a symbolic link out of
+    ``folder`` are left out: they are not ours.
+    """
+    files: set[Path] = set()
+    subfolders: list[Path] = []
+    top = folder.resolve()
+    for name in man["files"]:
+        path = _listed_path(folder, name)
+        if path is None or not path.parent.resolve().is_relative_to(top):
+            continue
+        if name.endswith("/"):
+            subfolders.append(path)
+        else:
+            files.add(path)
+    key = man.get(SUBFOLDERS_BY)
+    if isinstance(key, str) and key:
+        subfolders += [p for p in sorted(folder.iterdir())
+                       if p.is_dir() and not p.is_symlink() and p not in subfolders
+                       and (read_manifest(p) or {}).get(key) == p.name]
+    return files, subfolders
+
+
+def clear_results(folder: Path) -> list[Path]:
+    """Delete what the manifest of ``folder`` registers, and nothing else; return it.
+
+    The files it lists go (a symbolic link as a link: it is never followed).  A
+    subfolder it registered is cleared by its own manifest's rule, recursively,
+    and removed if that leaves it empty; a registered subfolder without a
+    manifest of ours is removed only if it is empty.  Stale temporary files of
+    the atomic writers (:data:`TEMP_NAME`) go too.  Everything else stays, even
+    a subfolder that holds a manifest of ours.  The manifest goes last, so an
+    interrupted clear can be repeated.
 
     Raises
     ------
@@ -284,55 +396,92 @@ def clear_results(folder: Path) -> list[Path]:
     """
     folder = Path(folder)
     man = _our_manifest(folder, "; nothing in it is deleted")
+    files, subfolders = _registered(folder, man)
     deleted: list[Path] = []
-    children: list[Path] = []
-    for name in man["files"]:
-        path = _listed_path(folder, name)
-        if path is None or path == folder / MANIFEST:
-            continue
-        if not path.parent.resolve().is_relative_to(folder.resolve()):
-            continue  # reached through a symbolic link out of the folder: not ours
+    for path in sorted(files - {folder / MANIFEST}):
         if path.is_symlink() or path.is_file():
             path.unlink()
             deleted.append(path)
+    for path in subfolders:
+        if path.is_symlink():
+            path.unlink()
+            deleted.append(path)
         elif path.is_dir():
-            children.append(path)
-    children += [p for p in sorted(folder.iterdir())
-                 if p.is_dir() and not p.is_symlink() and p not in children]
-    for child in children:
-        if holds_results(child):
-            deleted += clear_results(child)
-            if not any(child.iterdir()):
-                child.rmdir()
-                deleted.append(child)
-    if (folder / MANIFEST).exists():  # absent in a report of an earlier version
-        (folder / MANIFEST).unlink()
-        deleted.append(folder / MANIFEST)
+            deleted += clear_results(path) if holds_results(path) else remove_temp_files(path)
+            if not any(path.iterdir()):
+                path.rmdir()
+                deleted.append(path)
+    deleted += remove_temp_files(folder)
+    manifest = folder / MANIFEST
+    if manifest.is_file() and not manifest.is_symlink():  # absent in an earlier version's report
+        manifest.unlink()
+        deleted.append(manifest)
     return deleted
 
 
 def kept_by_clear(folder: Path) -> list[Path]:
-    """What :func:`clear_results` would leave in ``folder``: files no manifest of ours lists.
+    """What :func:`clear_results` would leave in ``folder``, its registered subfolders included.
 
-    ``folder`` must hold a manifest of ours.  A subfolder holding our manifest
-    is kept (with what it keeps) if anything in it would be kept.
+    ``folder`` must hold a manifest of ours.  Every entry its manifest does not
+    register is kept (named as a whole); in a registered subfolder, what that
+    subfolder's own rule keeps.
     """
     folder = Path(folder)
     man = _our_manifest(folder)
-    listed = {p for p in (_listed_path(folder, n) for n in man["files"]) if p is not None}
+    files, subfolders = _registered(folder, man)
     kept: list[Path] = []
     for p in sorted(folder.iterdir()):
-        if p.is_dir() and not p.is_symlink() and holds_results(p):
-            kept += kept_by_clear(p)
-        elif p not in listed or p.is_dir() and not p.is_symlink():
+        if p in subfolders and p.is_dir() and not p.is_symlink():
+            if holds_results(p):
+                kept += kept_by_clear(p)
+            elif any(not is_temp_file(c) for c in p.iterdir()):
+                kept.append(p)
+        elif not (p in subfolders or p.name == MANIFEST or is_temp_file(p)
+                  or p in files and (p.is_symlink() or p.is_file())):
             kept.append(p)
     return kept
 
 
-def check_folder(folder: Path, *, force: bool = False) -> bool:
+def _refuse_kept_where_written(folder: Path, writes: tuple[str, ...]) -> None:
+    """Refuse ``--force`` if the clear would keep anything where the command writes."""
+    kept = kept_by_clear(folder)
+    for name in writes:
+        target = folder / name
+        for k in kept:
+            if k == target and k.is_dir() and not k.is_symlink() and not any(k.iterdir()):
+                continue  # an empty folder is written into
+            if k == target or target in k.parents:
+                raise FolderError(f"--force would keep {k} (its manifest does not register "
+                                  f"it) where this command writes: move it, or choose another "
+                                  "folder; nothing was deleted")
+
+
+def check_folder(folder: Path, *, force: bool = False, content: str = "run",
+                 inside: Path | None = None, writes: tuple[str, ...] = ()) -> bool:
     """Whether the folder rule lets a command write into ``folder``; changes nothing.
 
-    Returns whether ``folder`` holds results (which ``force`` will replace).
+    Parameters
+    ----------
+    folder : Path
+        The folder the command writes its results into.
+    force : bool
+        Whether results it holds may be replaced (``--force``).
+    content : str
+        The ``content`` of the manifest the command writes: a folder holding
+        results of another content is refused, even with ``force``.
+    inside : Path, optional
+        The folder the command was given, when ``folder`` is one the command
+        chose in it (``R/verification``): neither ``folder`` nor a folder
+        between them may then be a symbolic link.
+    writes : tuple of str
+        The subfolders of ``folder`` the command writes into (per-controller
+        folders, ``cases``): with ``force``, refused if the clear would keep
+        anything there.
+
+    Returns
+    -------
+    bool
+        Whether ``folder`` holds results (which ``force`` will replace).
 
     Raises
     ------
@@ -340,18 +489,27 @@ def check_folder(folder: Path, *, force: bool = False) -> bool:
         If the rule refuses ``folder``; the message says what to do instead.
     """
     folder = Path(folder)
+    if inside is not None:
+        refuse_symlink(folder, inside)
     if folder.exists() and not folder.is_dir():
         raise FolderError(f"{folder} exists and is not a folder; choose another folder")
     if not folder.exists():
         return False
-    if holds_results(folder):
+    man = read_manifest(folder)
+    if man is not None:
+        if man.get("content", "run") != content:
+            raise FolderError(
+                f"{folder} holds {_content(man)} (its manifest.json), not "
+                f"{CONTENTS.get(content, content)}; --force replaces only results of the same "
+                "kind: choose another folder")
         if not force:
             raise FolderError(
                 f"{folder} already holds drake-fxt results (its manifest.json); use --force "
-                "to replace them (only the files its manifest lists and drake-fxt's own "
-                "subfolders are deleted), or choose another folder")
+                "to replace them (only the files its manifest lists and the subfolders it "
+                "registered are deleted), or choose another folder")
+        _refuse_kept_where_written(folder, writes)
         return True
-    if any(folder.iterdir()):
+    if any(not is_temp_file(p) for p in folder.iterdir()):
         raise FolderError(
             f"{folder} is not empty and holds no drake-fxt manifest.json; drake-fxt never "
             "writes into or deletes a folder of other files, even with --force: choose "
@@ -359,14 +517,15 @@ def check_folder(folder: Path, *, force: bool = False) -> bool:
     return False
 
 
-def prepare_folder(folder: Path, *, force: bool = False) -> Path:
+def prepare_folder(folder: Path, *, force: bool = False, content: str = "run",
+                   inside: Path | None = None, writes: tuple[str, ...] = ()) -> Path:
     """Make ``folder`` ready for a command's results under the folder rule; return it.
 
-    A folder that does not exist is created; an empty one is used as it is.
-    One that holds results is cleared by :func:`clear_results` if ``force``
-    (files of others in it stay, and the new results are written beside them),
-    else refused.  A non-empty folder without a manifest of ours is refused
-    even with ``force`` (:func:`check_folder`).
+    A folder that does not exist is created; an empty one (or one holding only
+    temporary files of ours, which are removed) is used as it is.  One that
+    holds results is cleared by :func:`clear_results` if ``force`` (what it
+    keeps stays, and the new results are written beside it), else refused.
+    The parameters are those of :func:`check_folder`.
 
     Raises
     ------
@@ -374,9 +533,10 @@ def prepare_folder(folder: Path, *, force: bool = False) -> Path:
         If the rule refuses ``folder``; the message says what to do instead.
     """
     folder = Path(folder)
-    if check_folder(folder, force=force):
+    if check_folder(folder, force=force, content=content, inside=inside, writes=writes):
         clear_results(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    remove_temp_files(folder)
     return folder
 
 
@@ -393,3 +553,84 @@ def register_files(folder: Path, names: list[str]) -> Path:
     man["files"] = sorted(set(man["files"]) | set(names))
     man[GENERATOR[0]] = GENERATOR[1]
     return write_json(folder / MANIFEST, man)
+
+
+# --- a write that fails ---------------------------------------------------------------
+
+class WriteError(Exception):
+    """Writing a folder failed (a full disk, ...).
+
+    The message is one line: what failed, what had been written and what the
+    folder's manifest now says.
+    """
+
+
+def os_error_text(error: BaseException) -> str:
+    """An error of writing in words, e.g. ``the disk is full ([Errno 28] ...)``."""
+    if isinstance(error, OSError):
+        what = {errno.ENOSPC: "the disk is full",
+                errno.EDQUOT: "the disk quota is exceeded"}.get(error.errno,
+                                                                  "the system refused a write")
+        return f"{what} ({error})"
+    return str(error) if isinstance(error, WriteError) else f"{type(error).__name__}: {error}"
+
+
+class FolderWriter:
+    """The manifest of a folder that a command writes, and its record of a failed write.
+
+    Made once :func:`prepare_folder` has made the folder ready: what the folder
+    holds then (what ``--force`` kept) is not the command's.
+
+    Parameters
+    ----------
+    folder : Path
+        The folder.
+    config_text : str
+        The config (or spec) as run, hashed into every manifest.
+    content : str
+        The manifest's ``content``.
+    extra : dict, optional
+        Keys of every manifest it writes.
+    """
+
+    def __init__(self, folder: Path, *, config_text: str, content: str = "run",
+                 extra: dict[str, Any] | None = None) -> None:
+        self.folder = Path(folder)
+        self.config_text = config_text
+        self.content = content
+        self.extra = dict(extra or {})
+        self._before = {p.name for p in self.folder.iterdir()}
+
+    def written(self) -> list[str]:
+        """The entries the command added (a subfolder ends with ``/``), no temporary files."""
+        return sorted(p.name + ("/" if p.is_dir() and not p.is_symlink() else "")
+                      for p in self.folder.iterdir()
+                      if p.name not in self._before and p.name != MANIFEST
+                      and not is_temp_file(p))
+
+    def manifest(self, status: str, reason: str | None, files: list[str],
+                 extra: dict[str, Any] | None = None, *, last_resort: bool = False) -> None:
+        """Write the manifest (:func:`write_manifest`) with this writer's keys and ``extra``."""
+        write_manifest(self.folder, status=status, reason=reason, config_text=self.config_text,
+                       files=files, content=self.content, extra={**self.extra, **(extra or {})},
+                       last_resort=last_resort)
+
+    def failure(self, error: BaseException, context: str = "") -> WriteError:
+        """Record that writing failed with ``error``; return the :class:`WriteError` to raise.
+
+        The temporary files of ours in the folder are removed, and the manifest
+        says ``failed``, with the error and what was written, and lists it.
+        ``context`` starts the reason (e.g. how the run ended).
+        """
+        remove_temp_files(self.folder)
+        written = self.written()
+        what = os_error_text(error)
+        if not isinstance(error, WriteError):  # a WriteError says what it had written
+            what += f"; written: {', '.join(written) or 'nothing'}"
+        reason = f"{context}writing failed: {what}"
+        try:
+            self.manifest("failed", reason, written, last_resort=True)
+            note = f"{self.folder / MANIFEST} says failed"
+        except OSError as e:
+            note = f"{self.folder / MANIFEST} could not be updated either ({os_error_text(e)})"
+        return WriteError(f"cannot write {self.folder}: {reason}; {note}")

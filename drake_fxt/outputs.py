@@ -16,13 +16,13 @@ from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import REBUILD_HINT, ExtensionError
 from .config import Config, ConfigError, dump_config
 from .diagram import GraphvizMissingError, write_block_diagram, write_diagram
-from .figures import FigureWorkers, write_figures
+from .figures import FigureWorkers, PendingFigures, write_figures
 from .io import (
+    FolderWriter,
     holds_results,
     kept_by_clear,
     prepare_folder,
     write_json,
-    write_manifest,
     write_npz,
     write_text,
 )
@@ -71,14 +71,32 @@ def build_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
 
 
 def kept_files_warning(folder: Path) -> list[str]:
-    """The warning that ``--force`` keeps files of ``folder`` no manifest of ours lists, or []."""
+    """The warning naming what ``--force`` keeps in ``folder``, or [].
+
+    :func:`~drake_fxt.io.kept_by_clear`; a kept subfolder ends with ``/``.
+    """
     if not holds_results(folder):
         return []
-    kept = [p.relative_to(folder).as_posix() for p in kept_by_clear(folder)]
+    kept = [p.relative_to(folder).as_posix() + ("/" if p.is_dir() and not p.is_symlink() else "")
+            for p in kept_by_clear(folder)]
     if not kept:
         return []
-    return [f"--force kept what drake-fxt did not list (not deleted; it may not belong to "
-            f"this run): {', '.join(kept)}"]
+    return [f"--force kept what the manifest of {folder} did not register (not deleted; it "
+            f"may not belong to these results): {', '.join(kept)}"]
+
+
+def _figures(res: RunResult, out_dir: Path, pending: PendingFigures | None) -> list[str]:
+    """The figures of ``res``, from ``pending`` workers or drawn here; their names.
+
+    A worker's error arrives as text; the figures are then drawn here, so that
+    the error (a full disk: an ``OSError``) is raised as itself.
+    """
+    if pending is None:
+        return write_figures(res, out_dir)
+    try:
+        return pending.result()
+    except RuntimeError:
+        return write_figures(res, out_dir, workers=1)
 
 
 def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = None,
@@ -103,7 +121,7 @@ def write_run(res: RunResult, out_dir: Path, files: list[str], diagram: Any = No
         metrics = compute_metrics(res)
         write_json(out_dir / "metrics.json", metrics)
         files.append("metrics.json")
-        files.extend(figures.result() if figures is not None else write_figures(res, out_dir))
+        files.extend(_figures(res, out_dir, figures))
     try:
         if diagram is not None:
             write_diagram(diagram, out_dir / "diagram.svg")
@@ -162,17 +180,23 @@ def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool 
     BuildError
         If the closed loop cannot be built; the manifest then says ``failed``
         with the reason.
+    drake_fxt.io.WriteError
+        If writing the folder fails (a full disk): the manifest then says
+        ``failed`` and what was written (if it can be written at all).
     """
     loop = config if isinstance(config, ClosedLoop) else None
     config = loop.config if loop is not None else config
     kept = kept_files_warning(out_dir) if force else []
-    out_dir = prepare_folder(out_dir, force=force)
+    out_dir = prepare_folder(out_dir, force=force, content="run")
     config_text = dump_config(config)
-    write_text(out_dir / "config.yaml", config_text)
     files = ["config.yaml"]
     model = {"model": model_entry(config)}
-    write_manifest(out_dir, status="incomplete", reason="started; the run has not finished",
-                   config_text=config_text, files=files, extra=model)
+    writer = FolderWriter(out_dir, config_text=config_text, extra=model)
+    try:  # the manifest first: a folder holding anything of ours always says what it is
+        writer.manifest("incomplete", "started; the run has not finished", files)
+        write_text(out_dir / "config.yaml", config_text)
+    except OSError as e:
+        raise writer.failure(e) from e
     workers = None
     try:
         if loop is None:
@@ -181,38 +205,40 @@ def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool 
         workers = FigureWorkers.start(config)
         res = simulate(config, progress=progress, loop=loop, wall_budget=wall_budget)
     except KeyboardInterrupt:
-        write_manifest(out_dir, status="incomplete",
-                       reason="interrupted by the user before the simulation started",
-                       config_text=config_text, files=files)
+        writer.manifest("incomplete", "interrupted by the user before the simulation started",
+                        files)
         raise
     except BuildError as e:
-        write_manifest(out_dir, status="failed", reason=str(e), config_text=config_text,
-                       files=files, extra=model)
+        writer.manifest("failed", str(e), files)
         raise
     except ConfigError as e:  # found when the run starts (q0 against the connected q_d)
-        write_manifest(out_dir, status="failed", reason=str(e), config_text=config_text,
-                       files=files, extra=model)
+        writer.manifest("failed", str(e), files)
         raise BuildError(str(e), internal=False) from e
     except BaseException as e:  # keep the folder honest on any crash, then re-raise
-        write_manifest(out_dir, status="failed", reason=f"{type(e).__name__}: {e}",
-                       config_text=config_text, files=files, extra=model)
+        writer.manifest("failed", f"{type(e).__name__}: {e}", files)
         raise
     finally:
         if workers is not None and sys.exc_info()[0] is not None:
             workers.close(terminate=True)
     try:
-        metrics, warnings = write_run(res, out_dir, files, diagram=loop.diagram,
-                                      figure_workers=workers)
-    finally:
-        if workers is not None:
-            workers.close(terminate=sys.exc_info()[0] is not None)
-    warnings = kept + warnings
-    write_manifest(out_dir, status=res.status, reason=res.reason, config_text=config_text,
-                   files=files, extra={"t_end": res.t_end, "t_final": config.scenario.t_final,
-                                       "wall_time_s": res.wall_time, "warnings": warnings,
-                                       "implementation": loop.implementation,
-                                       "implementation_reason": loop.implementation_reason,
-                                       **model})
+        try:
+            metrics, warnings = write_run(res, out_dir, files, diagram=loop.diagram,
+                                          figure_workers=workers)
+        finally:
+            if workers is not None:
+                workers.close(terminate=sys.exc_info()[0] is not None)
+        writer.manifest(res.status, res.reason, files, {
+            "t_end": res.t_end, "t_final": config.scenario.t_final,
+            "wall_time_s": res.wall_time, "warnings": kept + warnings,
+            "implementation": loop.implementation,
+            "implementation_reason": loop.implementation_reason})
+    except KeyboardInterrupt:
+        writer.manifest("incomplete", f"the run ended {res.status} at t = {res.t_end:g} s, "
+                        "then writing its files was interrupted by the user", writer.written())
+        raise
+    except OSError as e:
+        raise writer.failure(e, f"the run ended {res.status} at t = {res.t_end:g} s, "
+                                "then ") from e
     return res, metrics
 
 

@@ -1,7 +1,9 @@
 """The folder rule of simulate, verify and compare, and the errors of building the loop."""
 
+import errno
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +17,7 @@ from drake_fxt.io import (
     FolderError,
     clear_results,
     holds_results,
+    kept_by_clear,
     new_folder,
     prepare_folder,
     register_files,
@@ -121,25 +124,40 @@ def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path, cap
     assert any("notes.txt" in w for w in new["warnings"])
 
 
-def test_force_removes_a_report_of_an_earlier_version(tmp_path):
+def test_force_removes_a_registered_report_of_an_earlier_version(tmp_path, capsys):
     """verify reports without a manifest.json are known by their verification.json."""
     out = tmp_path / "run"
     assert main(["simulate", "--config", str(_short(tmp_path, 0.2)), "--out", str(out),
                  "--quiet"]) == EXIT_OK
     rep = out / "verification"
-    rep.mkdir()
-    (rep / "verification.json").write_text(json.dumps(
-        {"run": {"status": "complete", "samples": 20001}, "bounds": {},
-         "decrease_trajectory": [], "figures": ["fig_T3_delta.png"]}))
-    for f in ("verification.md", "fig_T3_delta.png"):
-        (rep / f).write_text("old")
-    assert holds_results(rep)
+
+    def old_report():
+        rep.mkdir()
+        (rep / "verification.json").write_text(json.dumps(
+            {"run": {"status": "complete", "samples": 20001}, "bounds": {},
+             "decrease_trajectory": [], "figures": ["fig_T3_delta.png"]}))
+        for f in ("verification.md", "fig_T3_delta.png"):
+            (rep / f).write_text("old")
+        assert holds_results(rep)
+
+    old_report()
+    register_files(out, ["verification/"])
     assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet",
                  "--force"]) == EXIT_OK
     assert not rep.exists()
+    # The versions that wrote such reports did not register them: kept, and named.
+    old_report()
+    capsys.readouterr()
+    assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet",
+                 "--force"]) == EXIT_OK
+    assert sorted(p.name for p in rep.iterdir()) == [
+        "fig_T3_delta.png", "verification.json", "verification.md"]
+    assert "kept" in capsys.readouterr().err and "verification/" in _manifest(out)["warnings"][0]
     # Without its figures list, the folder is not known to be ours: it stays.
+    shutil.rmtree(rep)
     rep.mkdir()
     (rep / "verification.json").write_text('{"run": {}, "bounds": {}}')
+    register_files(out, ["verification/"])
     assert not holds_results(rep)
     assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(out), "--quiet",
                  "--force"]) == EXIT_OK
@@ -190,7 +208,7 @@ def test_clear_never_leaves_the_folder(tmp_path):
     out.mkdir()
     (out / "link").symlink_to(tmp_path)
     write_manifest(out, status="complete", reason=None, config_text="c",
-                   files=["../outside.txt", str(outside), "link/outside.txt"])
+                   files=["../outside.txt", str(outside), "link/outside.txt", "./", "."])
     clear_results(out)
     assert outside.read_text() == "not ours"
     assert (out / "link").is_symlink()
@@ -505,6 +523,279 @@ def test_the_cli_sets_the_figure_backend_without_overriding_the_users(monkeypatc
     monkeypatch.setenv("MPLBACKEND", "pdf")
     assert main(["config"]) == EXIT_OK
     assert os.environ["MPLBACKEND"] == "pdf"
+
+
+# --------------------------------------------------------------------------- symbolic links
+
+
+def _files(folder):
+    """Every file under ``folder`` with its bytes."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes()
+            for p in sorted(Path(folder).rglob("*")) if p.is_file()}
+
+
+def test_verify_never_deletes_or_writes_through_a_symlink(verified_run, tmp_path, capsys):
+    _, src = verified_run
+    run, other = tmp_path / "run", tmp_path / "other"
+    shutil.copytree(src, run, ignore=shutil.ignore_patterns("verification"))
+    shutil.copytree(src, other)
+    before = _files(other)
+    (run / "verification").symlink_to(other)  # a link to another, complete run folder
+    rc = main(["verify", "--run", str(run), "--force", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"{run / 'verification'} is a symbolic link" in err
+    assert _files(other) == before
+    # Without --force, a link to an empty folder outside: no report is written there.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    listed = _manifest(run)
+    (run / "verification").unlink()
+    (run / "verification").symlink_to(empty)
+    rc = main(["verify", "--run", str(run), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "symbolic link" in err and list(empty.iterdir()) == []
+    assert _manifest(run) == listed
+
+
+def test_force_replaces_only_results_of_the_same_kind(verified_run, tmp_path, capsys):
+    _, src = verified_run
+    run, rep = tmp_path / "run", tmp_path / "rep"
+    shutil.copytree(src, run, ignore=shutil.ignore_patterns("verification"))
+    shutil.copytree(src, rep, ignore=shutil.ignore_patterns("verification"))
+    before = _files(rep)
+    rc = main(["verify", "--run", str(run), "--out", str(rep), "--force", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and len(err.splitlines()) == 1
+    assert "holds a run" in err and "not a verification report" in err
+    assert _files(rep) == before  # the run there is untouched
+    # and the other way round: simulate --force on a report folder
+    shutil.copytree(src / "verification", tmp_path / "report")
+    before = _files(tmp_path / "report")
+    rc = main(["simulate", "--config", str(_short(tmp_path)), "--out",
+               str(tmp_path / "report"), "--force", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and "holds a verification report" in err and "not a run" in err
+    assert _files(tmp_path / "report") == before
+
+
+def test_compare_never_writes_through_a_symlink_where_a_run_would_go(tmp_path, capsys):
+    cfg, out, victim = _short(tmp_path, 0.05), tmp_path / "cmp", tmp_path / "victim"
+    assert main(["compare", "--config", str(cfg), "--controllers", "paper", "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    victim.mkdir()
+    (out / "pd_gravity").symlink_to(victim)
+    before = _files(out)
+    rc = main(["compare", "--config", str(cfg), "--controllers", "pd_gravity", "--out",
+               str(out), "--quiet", "--force"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and str(out / "pd_gravity") in err and len(err.splitlines()) == 1
+    assert list(victim.iterdir()) == [] and _files(out) == before
+
+
+def test_sweep_never_writes_through_a_cases_symlink(tmp_path):
+    from drake_fxt.sweep import results as rs
+
+    out, victim = tmp_path / "sweep", tmp_path / "victim"
+    out.mkdir()
+    victim.mkdir()
+    (out / rs.CASES).symlink_to(victim)
+    with pytest.raises(FolderError, match="cases is a symbolic link"):
+        rs.start_folder(out, "base: paper\n")
+    assert list(victim.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- what --force clears
+
+
+def test_force_keeps_a_copy_of_a_run_that_the_manifest_did_not_register(old_run, tmp_path,
+                                                                        capsys):
+    backup = old_run / "my_backup_of_last_week"
+    shutil.copytree(old_run, backup, ignore=shutil.ignore_patterns("mine", "notes.txt"))
+    before = _files(backup)
+    (old_run / ".trajectory.npz.k2j4_x9q.tmp").write_text("left by a killed writer")
+    (old_run / ".notes.tmp").write_text("not a name of ours")
+    assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(old_run),
+                 "--quiet", "--force"]) == EXIT_OK
+    assert _files(backup) == before  # the manifest of ours in it does not make it ours
+    assert not (old_run / "verification").exists()  # registered: cleared by its own rule
+    assert not (old_run / ".trajectory.npz.k2j4_x9q.tmp").exists()
+    assert (old_run / ".notes.tmp").exists()
+    warning = capsys.readouterr().err
+    assert "my_backup_of_last_week/" in warning and "kept" in warning
+
+
+def test_clear_follows_the_registration_of_each_subfolder(tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    for name in ("registered", "unregistered", "deeper"):
+        _our_child(out / name)
+    (out / "registered" / "mine.txt").write_text("mine")
+    _our_child(out / "deeper" / "child")
+    register_files(out / "deeper", ["child/"])
+    (out / "gone").mkdir()  # registered, never written into: removed
+    write_manifest(out, status="complete", reason=None, config_text="c",
+                   files=["registered/", "deeper/", "gone/"])
+    kept = {p.relative_to(out).as_posix() for p in kept_by_clear(out)}
+    assert kept == {"registered/mine.txt", "unregistered"}
+    clear_results(out)
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == [
+        "registered", "registered/mine.txt", "unregistered", "unregistered/manifest.json",
+        "unregistered/report.md"]
+
+
+def test_sweep_cases_register_their_case_folders_by_case_id(tmp_path):
+    from drake_fxt.sweep import results as rs
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    rs.start_folder(out, "base: paper\n")
+    rs.write_sweep_manifest(out, status="complete", reason=None, spec_text="base: paper\n",
+                            files=[], extra={rs.IDENTITY_KEY: "x"})
+    outcome = {"status": "complete", "reason": None, "metrics": {"a": 1}}
+    for cid in ("a" * 64, "b" * 64):
+        rs.write_case(out, cid, "c", outcome, None, {})
+    shutil.copytree(rs.case_dir(out, "a" * 64), out / rs.CASES / "my_copy")
+    assert [p.name for p in kept_by_clear(out)] == ["my_copy"]
+    clear_results(out)
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == [
+        "cases", "cases/my_copy", "cases/my_copy/config.yaml", "cases/my_copy/manifest.json",
+        "cases/my_copy/metrics.json"]
+
+
+def test_compare_registers_each_controller_folder_before_it_exists(tmp_path, monkeypatch):
+    import drake_fxt.compare as cmp
+
+    seen = {}
+
+    def run(cfg, out, **kwargs):
+        seen[out.name] = (out.exists(), f"{out.name}/" in _manifest(out.parent)["files"])
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(cmp, "run_and_write", run)
+    out = tmp_path / "cmp"
+    assert main(["compare", "--config", str(_short(tmp_path, 0.05)), "--controllers",
+                 "paper,pd_gravity", "--out", str(out), "--quiet"]) == EXIT_FAILED
+    assert seen == {"paper": (False, True), "pd_gravity": (False, True)}
+
+
+# --------------------------------------------------------------------------- a full disk
+
+
+def _disk_full(module, name, monkeypatch, fail=lambda path: True, leave_temp=True):
+    """Make ``module.name`` (a writer taking a path first) fail as on a full disk.
+
+    With ``leave_temp``, like a writer killed mid-file, it leaves a temporary
+    file of ours behind.
+    """
+    real = getattr(module, name)
+
+    def writer(path, *args, **kwargs):
+        path = Path(path)
+        if not fail(path):
+            return real(path, *args, **kwargs)
+        if leave_temp:
+            (path.parent / f".{path.name}.abcd1234.tmp").write_bytes(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(module, name, writer)
+
+
+def _no_temp_files(folder):
+    return not [p for p in Path(folder).rglob(".*.tmp")]
+
+
+def test_a_full_disk_during_simulate_is_one_line_and_a_failed_manifest(tmp_path, monkeypatch,
+                                                                      capsys):
+    import drake_fxt.figures as figures
+
+    _disk_full(figures, "write_bytes", monkeypatch,
+               fail=lambda path: path.name.startswith("fig03"))
+    out = tmp_path / "r"
+    rc = main(["simulate", "--config", str(_short(tmp_path, 0.05)), "--out", str(out),
+               "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "the disk is full" in err and "trajectory.npz" in err and "fig03" in err
+    man = _manifest(out)
+    assert man["status"] == "failed" and "the disk is full" in man["reason"]
+    assert "the run ended complete" in man["reason"]
+    assert {"config.yaml", "trajectory.npz", "metrics.json"} <= set(man["files"])
+    assert set(man["files"]) == {p.name for p in out.iterdir()}
+    assert _no_temp_files(out)
+
+
+def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_manifest(tmp_path,
+                                                                        monkeypatch):
+    import drake_fxt.outputs as outputs
+
+    def interrupted(path, arrays):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(outputs, "write_npz", interrupted)
+    out = tmp_path / "r"
+    assert main(["simulate", "--config", str(_short(tmp_path, 0.05)), "--out", str(out),
+                 "--quiet"]) == EXIT_INCOMPLETE
+    man = _manifest(out)
+    assert man["status"] == "incomplete" and "writing its files was interrupted" in man["reason"]
+
+
+def test_a_full_disk_during_verify_is_one_line_and_a_failed_manifest(verified_run, tmp_path,
+                                                                    monkeypatch, capsys):
+    import drake_fxt.verification.report as report
+
+    _, src = verified_run
+    run = tmp_path / "run"
+    shutil.copytree(src, run, ignore=shutil.ignore_patterns("verification"))
+
+    def verify(res, out, **options):
+        (Path(out) / "fig_a.png").write_text("a")
+        (Path(out) / ".fig_b.png.abcd1234.tmp").write_text("half")
+        raise OSError(errno.ENOSPC, "No space left on device", str(Path(out) / "fig_b.png"))
+
+    monkeypatch.setattr(report, "verify", verify)
+    rc = main(["verify", "--run", str(run), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "the disk is full" in err
+    assert "written: fig_a.png" in err
+    man = _manifest(run / "verification")
+    assert man["status"] == "failed" and "the disk is full" in man["reason"]
+    assert man["files"] == ["fig_a.png", "manifest.json"]
+    assert _no_temp_files(run)
+
+
+def test_a_full_disk_stops_compare_with_a_failed_manifest(tmp_path, monkeypatch, capsys):
+    import drake_fxt.outputs as outputs
+
+    _disk_full(outputs, "write_npz", monkeypatch)
+    out = tmp_path / "cmp"
+    rc = main(["compare", "--config", str(_short(tmp_path, 0.05)), "--controllers",
+               "paper,pd_gravity", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "the disk is full" in err
+    assert not (out / "pd_gravity").exists()  # stopped: the disk, not the controller
+    top, run = _manifest(out), _manifest(out / "paper")
+    assert top["status"] == "failed" and "the disk is full" in top["reason"]
+    assert top["files"] == ["manifest.json", "paper/"]
+    assert run["status"] == "failed" and "config.yaml" in run["files"]
+    assert _no_temp_files(out)
+
+
+def test_a_failed_manifest_is_written_in_place_when_nothing_else_fits(tmp_path, monkeypatch):
+    import drake_fxt.io as dio
+
+    out = tmp_path / "r"
+    out.mkdir()
+    writer = dio.FolderWriter(out, config_text="c")
+    writer.manifest("incomplete", "started; the run has not finished", [])
+    (out / "trajectory.npz").write_text("x")
+    (out / ".fig01.png.abcd1234.tmp").write_text("half")
+    _disk_full(dio, "write_bytes", monkeypatch, leave_temp=False)
+    err = writer.failure(OSError(errno.ENOSPC, "No space left on device", "fig01.png"))
+    assert "manifest.json says failed" in str(err)
+    man = _manifest(out)
+    assert man["status"] == "failed" and man["files"] == ["manifest.json", "trajectory.npz"]
+    assert _no_temp_files(out)
 
 
 # --------------------------------------------------------------------------- the model first

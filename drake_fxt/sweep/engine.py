@@ -32,7 +32,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..io import FolderError, versions
+from ..io import FolderError, os_error_text, versions
 from . import results as rs
 from .spec import Case, SpecError, build_cases, load_spec
 
@@ -330,7 +330,7 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     folder, resumed = rs.sweep_folder(
         out, Path(runs_dir) / "sweep" / spec.name, identity, force=force,
         warn=lambda text: print(f"drake-fxt: warning: {text}", file=sys.stderr))
-    rs.start_folder(folder, spec.text)
+    rs.start_folder(folder, spec.text, {rs.IDENTITY_KEY: identity})
     trajectories = spec.save == "trajectories"
     table = _Table(folder, cases, feasibility)
     for case in cases:
@@ -462,6 +462,9 @@ def command(args: argparse.Namespace) -> int:
         return error(f"{args.spec}: {e}")
     except FolderError as e:
         return error(f"--out: {e}")
+    except OSError as e:  # the manifest says where the sweep stopped; the cases written stay
+        return error(f"cannot write the sweep folder: {os_error_text(e)}; the finished cases "
+                     f"are kept: rerun the same command once it can be written")
     except EngineError as e:
         return error(str(e))
     except KeyboardInterrupt:

@@ -5,7 +5,7 @@ Layout::
     <out>/manifest.json       content "sweep", the spec's identity, status, files
     <out>/spec.yaml           the spec as given
     <out>/sweep.csv           one row per case (:func:`csv_table`)
-    <out>/cases/manifest.json marks cases/ as ours (so --force clears every case)
+    <out>/cases/manifest.json registers every case folder by its case_id (--force clears them)
     <out>/cases/<case_id>/    config.yaml, metrics.json, manifest.json[, trajectory.npz]
     <out>/*.png               the plots (:mod:`drake_fxt.sweep.plots`)
 
@@ -30,10 +30,13 @@ from pathlib import Path
 from typing import Any
 
 from ..io import (
+    SUBFOLDERS_BY,
     FolderError,
+    check_folder,
     new_folder,
     prepare_folder,
     read_manifest,
+    refuse_symlink,
     write_json,
     write_manifest,
     write_npz,
@@ -68,9 +71,10 @@ def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool 
     this same sweep (resumed, or extended if ``count`` grew), else a new one
     (:func:`drake_fxt.io.new_folder`).  With ``out``: resumed if it holds this
     sweep; otherwise the folder rule of :func:`drake_fxt.io.prepare_folder`
-    (results of another spec, or of another command, are refused unless
-    ``force``).  ``force`` on a folder holding this sweep starts it again; what it
-    keeps (files no manifest of ours lists) is passed to ``warn``, as
+    (results of another spec are refused unless ``force``, those of another
+    command even with it, and so is anything ``force`` would keep in
+    ``cases/``).  ``force`` on a folder holding this sweep starts it again; what
+    it keeps (what its manifest does not register) is passed to ``warn``, as
     ``simulate --force`` warns.
 
     Raises
@@ -93,37 +97,51 @@ def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool 
     out = Path(out)
     if _holds_sweep(out, identity) and not force:
         return out, True
-    if out.exists() and read_manifest(out) is not None and not force:
-        man = read_manifest(out) or {}
-        what = ("a different sweep spec's results" if man.get("content") == SWEEP_CONTENT
-                else f"drake-fxt results ({man.get('content', 'run')})")
-        raise FolderError(f"{out} holds {what}; use --force to replace them (only the files "
-                          f"its manifest lists and drake-fxt's own subfolders are deleted), "
-                          f"or choose another folder")
+    man = read_manifest(out) if out.is_dir() else None
+    if man is not None and man.get("content") == SWEEP_CONTENT and not force:
+        raise FolderError(f"{out} holds a different sweep spec's results; use --force to "
+                          f"replace them (only the files its manifest lists and the "
+                          f"subfolders it registered are deleted), or choose another folder")
+    rule = {"force": force, "content": SWEEP_CONTENT, "writes": (CASES,)}
+    check_folder(out, **rule)  # before the warning of what --force keeps
     if force and warn is not None:
         from ..outputs import kept_files_warning
 
         for text in kept_files_warning(out):
             warn(text)
-    return prepare_folder(out, force=force), False
+    return prepare_folder(out, **rule), False
 
 
-def start_folder(folder: Path, spec_text: str) -> None:
-    """Write ``spec.yaml`` and the manifest of ``cases/``; remove temporary case folders.
+def start_folder(folder: Path, spec_text: str, extra: dict[str, Any] | None = None) -> None:
+    """Write ``spec.yaml`` and ``cases/`` with its manifest; remove temporary case folders.
 
-    A temporary folder (``cases/.<case_id>.*.tmp``) is what a killed sweep
-    left while writing a case; the case is run again.
+    A folder whose manifest does not register ``cases/`` yet (a new one) first
+    gets an ``incomplete`` sweep manifest (with ``extra``) that does.  The
+    manifest of ``cases/`` registers every case folder by its ``case_id``
+    (:data:`drake_fxt.io.SUBFOLDERS_BY`).  A temporary folder
+    (``cases/.<case_id>.*.tmp``) is what a killed sweep left while writing a
+    case; the case is run again.
+
+    Raises
+    ------
+    FolderError
+        If ``cases`` is a symbolic link.
     """
-    write_text(folder / SPEC_COPY, spec_text)
     cases = folder / CASES
+    refuse_symlink(cases, folder)
+    if f"{CASES}/" not in (read_manifest(folder) or {}).get("files", []):
+        write_sweep_manifest(folder, status="incomplete", reason="started; the sweep has not "
+                             "finished", spec_text=spec_text, files=[], extra=extra or {})
+    write_text(folder / SPEC_COPY, spec_text)
     cases.mkdir(exist_ok=True)
     for p in cases.iterdir():
         if p.is_dir() and _TEMP.fullmatch(p.name):
             shutil.rmtree(p)
-    if read_manifest(cases) is None:
+    if (read_manifest(cases) or {}).get(SUBFOLDERS_BY) != "case_id":
         write_manifest(cases, status="complete", reason=None, config_text=spec_text, files=[],
                        content="sweep cases",
-                       extra={"about": "one folder per case, named by its case_id"})
+                       extra={"about": "one folder per case, named by its case_id",
+                              SUBFOLDERS_BY: "case_id"})
 
 
 def write_sweep_manifest(folder: Path, *, status: str, reason: str | None, spec_text: str,
