@@ -24,6 +24,7 @@ saying what was written (:class:`FolderWriter`).
 from __future__ import annotations
 
 import errno
+import fnmatch
 import hashlib
 import io
 import json
@@ -31,10 +32,11 @@ import os
 import platform
 import re
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -442,9 +444,34 @@ def kept_by_clear(folder: Path) -> list[Path]:
     return kept
 
 
-def _refuse_kept_where_written(folder: Path, writes: tuple[str, ...]) -> None:
-    """Refuse ``--force`` if the clear would keep anything where the command writes."""
+#: The names (``fnmatch`` patterns) a command writes directly into a folder of each
+#: ``content``: ``--force`` refuses to keep a file of another's under one of them, since the
+#: command would then overwrite it.
+WRITTEN_NAMES: Mapping[str, tuple[str, ...]] = MappingProxyType({
+    "run": ("config.yaml", "trajectory.npz", "metrics.json", "diagram.svg",
+            "block_diagram.svg", "fig[0-9][0-9]_*.png", "replay.html"),
+    "verification": ("verification.json", "verification.md", "fig_*.png"),
+    "comparison": ("comparison.csv", "comparison.md", "overlay_*.png"),
+    "sweep": ("spec.yaml", "sweep.csv", "hist_*.png", "scatter_*.png", "*_vs_*.png",
+              "heatmap_*.png"),
+})
+
+
+def _refuse_kept_where_written(folder: Path, writes: tuple[str, ...],
+                               content: str = "run") -> None:
+    """Refuse ``--force`` if the clear would keep anything where the command writes.
+
+    That is a kept entry at a subfolder in ``writes`` (an empty folder is
+    written into), or a kept file whose name matches :data:`WRITTEN_NAMES` of
+    ``content`` (the command would overwrite it).
+    """
     kept = kept_by_clear(folder)
+    for k in kept:
+        if k.parent == folder and any(fnmatch.fnmatchcase(k.name, pattern)
+                                      for pattern in WRITTEN_NAMES.get(content, ())):
+            raise FolderError(f"--force would keep {k} (its manifest does not list it) under "
+                              f"a name this command writes, and so overwrite it: move it, or "
+                              "choose another folder; nothing was deleted")
     for name in writes:
         target = folder / name
         for k in kept:
@@ -507,7 +534,7 @@ def check_folder(folder: Path, *, force: bool = False, content: str = "run",
                 f"{folder} already holds drake-fxt results (its manifest.json); use --force "
                 "to replace them (only the files its manifest lists and the subfolders it "
                 "registered are deleted), or choose another folder")
-        _refuse_kept_where_written(folder, writes)
+        _refuse_kept_where_written(folder, writes, content)
         return True
     if any(not is_temp_file(p) for p in folder.iterdir()):
         raise FolderError(

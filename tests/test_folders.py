@@ -826,3 +826,21 @@ def test_a_missing_mesh_is_refused_before_any_folder_exists(tmp_path, monkeypatc
     assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "Traceback" not in err
     assert "meshes/base.obj" in err and "does not exist" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # no runs/
+
+
+@pytest.mark.parametrize("name", ["metrics.json", "fig03_s1.png"])
+def test_force_refuses_to_overwrite_a_kept_file_under_a_name_it_writes(old_run, tmp_path,
+                                                                        capsys, name):
+    listed = set(_manifest(old_run)["files"])
+    if name in listed:  # the old run's own file: make it one the manifest does not list
+        man = _manifest(old_run)
+        man["files"] = sorted(listed - {name})
+        (old_run / "manifest.json").write_text(json.dumps(man))
+    (old_run / name).write_text("the user's own file")
+    before = _files(old_run)
+    assert main(["simulate", "--config", str(_short(tmp_path)), "--out", str(old_run),
+                 "--quiet", "--force"]) == EXIT_USAGE
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and name in err and "nothing was deleted" in err
+    assert _files(old_run) == before
+    assert (old_run / name).read_text() == "the user's own file"
