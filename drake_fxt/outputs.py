@@ -23,6 +23,7 @@ from .io import (
     holds_results,
     kept_by_clear,
     prepare_folder,
+    read_manifest,
     write_json,
     write_npz,
     write_text,
@@ -286,14 +287,26 @@ def read_run(run_dir: Path, needs: Sequence[str] = (), command: str = "this comm
     for f in ("trajectory.npz", "config.yaml", "manifest.json"):
         if not (run_dir / f).exists():
             raise FileNotFoundError(f"{run_dir}: no {f}; is this a 'drake-fxt simulate' folder?")
-    man = json.loads((run_dir / "manifest.json").read_text())
+    man = read_manifest(run_dir)
+    if man is None or man.get("content", "run") != "run" or not isinstance(
+            man.get("status"), str):
+        raise ValueError(f"{run_dir / 'manifest.json'} is not a run manifest that drake-fxt "
+                         "wrote (unreadable, or without its content and status); is this a "
+                         "'drake-fxt simulate' folder?")
     _register_python_model(man)
     cfg = load_config(run_dir / "config.yaml")
     arrays = read_trajectory(run_dir / "trajectory.npz", cfg.n, needs, command)
     t, arrays, t_start, start = split_arrays(arrays)
     metrics = {}
     if (run_dir / "metrics.json").exists():
-        metrics = json.loads((run_dir / "metrics.json").read_text())
+        try:
+            metrics = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as e:
+            raise ValueError(f"{run_dir / 'metrics.json'} cannot be read ({e}); run "
+                             "'drake-fxt simulate' again to write the run anew") from None
+        if not isinstance(metrics, dict):
+            raise ValueError(f"{run_dir / 'metrics.json'} is not a JSON object; run "
+                             "'drake-fxt simulate' again to write the run anew")
     t_end = float(man.get("t_end", t[-1] if len(t) else 0.0))
     return RunResult(config=cfg, t=t, signals=arrays, status=man["status"],
                      reason=man.get("reason"), t_end=t_end,

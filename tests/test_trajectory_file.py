@@ -6,6 +6,7 @@ the ways a disk, a copy or a colleague does and check the one line.
 """
 
 import io
+import json
 import zipfile
 from pathlib import Path
 
@@ -181,3 +182,26 @@ def test_an_unreadable_file_says_why(tmp_path):
     with pytest.raises(TrajectoryFileError, match=r"trajectory.npz: cannot be read \(Is a "
                                                   r"directory\)$"):
         read_trajectory(tmp_path / "trajectory.npz", 2)
+
+
+DAMAGED_FOLDER = {"manifest without status": ("manifest.json", None),
+                  "manifest not JSON": ("manifest.json", "{not json"),
+                  "metrics not JSON": ("metrics.json", "\x00\x01 not json"),
+                  "metrics a list": ("metrics.json", "[1, 2]")}
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("how", DAMAGED_FOLDER)
+def test_a_damaged_manifest_or_metrics_file_is_one_line_and_exit_2(command, how, run, capsys):
+    argv, _, output = COMMANDS[command]
+    name, text = DAMAGED_FOLDER[how]
+    if text is None:
+        man = json.loads((run / name).read_text())
+        del man["status"]
+        text = json.dumps(man)
+    (run / name).write_text(text)
+    assert main([str(run) if x == "RUN" else x for x in argv]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert name in err or "manifest" in err, err
+    assert not (run / output).exists()
