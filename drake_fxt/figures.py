@@ -39,6 +39,7 @@ import numpy as np
 
 from .diagram import controller_label
 from .io import write_bytes
+from .lifeline import exit_with_parent, while_parent_lives
 from .math.envelope import envelope_bounds
 from .run import DENSE_START, RunResult, split_arrays
 
@@ -404,11 +405,18 @@ def render_png(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
-def _write_all(res: RunResult, out_dir: Path, names: Sequence[str]) -> list[str]:
-    """Draw and write the figures ``names`` of ``res`` here; return the names."""
+def _write_all(res: RunResult, out_dir: Path, names: Sequence[str],
+               parent: int | None = None) -> list[str]:
+    """Draw and write the figures ``names`` of ``res`` here; return the names.
+
+    In a helper process, ``parent`` is its parent's pid: each file is written
+    only while the parent lives (:func:`~drake_fxt.lifeline.while_parent_lives`).
+    """
     makers = dict(figure_plan(res))
     for name in names:
-        write_bytes(Path(out_dir) / name, render_png(makers[name](res)))
+        png = render_png(makers[name](res))
+        with while_parent_lives(parent):
+            write_bytes(Path(out_dir) / name, png)
     return list(names)
 
 
@@ -421,25 +429,33 @@ def _warm_up() -> None:
     render_png(fig)
 
 
-def _draw_share(res: RunResult, out_dir: Path, names: Sequence[str]) -> str | None:
-    """Draw ``names``; None, or the traceback of the failure."""
+def _draw_share(res: RunResult, out_dir: Path, names: Sequence[str], parent: int
+                ) -> str | None:
+    """Draw ``names`` in a helper whose parent is ``parent``; None, or the failure's traceback."""
     try:
-        _write_all(res, out_dir, names)
+        _write_all(res, out_dir, names, parent)
     except Exception:
         return traceback.format_exc()
     return None
 
 
-def _serve(conn: Any, config: Config, workers: int) -> None:
+def _serve(conn: Any, parent_conn: Any, parent: int, config: Config, workers: int) -> None:
     """The figure server: warm up, then draw each run sent over ``conn`` with ``workers`` processes.
 
     A job is ``(arrays, meta, out_dir, names)``; the server forks ``workers - 1``
     copies of itself (matplotlib already loaded), each draws its share, and the
-    reply is ``("ok", names)`` or ``("error", traceback)``.  ``None`` ends it.
-    Ctrl-C is left to the parent; SIGTERM ends the server at once.
+    reply is ``("ok", names)`` or ``("error", traceback)``.  ``None``, or the end
+    of the pipe, ends it.  Ctrl-C is left to the parent; SIGTERM ends the server
+    at once.  It and its copies end when their parent does (the parent's pid
+    ``parent``; :mod:`drake_fxt.lifeline`) and write no figure after that;
+    ``parent_conn``, the parent's end of the pipe, is closed here, so the
+    parent's death also ends the pipe.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    parent_conn.close()
+    exit_with_parent(parent)
+    server = os.getpid()
     try:
         _warm_up()
     except Exception:  # noqa: S110 - only a head start: drawing the figures reports any error
@@ -463,14 +479,16 @@ def _serve(conn: Any, config: Config, workers: int) -> None:
             r, w = os.pipe()
             pid = os.fork()
             if pid == 0:  # the copy draws its share and reports a failure through the pipe
+                exit_with_parent(server)
                 os.close(r)
-                err = _draw_share(res, out_dir, share)
+                conn.close()
+                err = _draw_share(res, out_dir, share, server)
                 if err:
                     os.write(w, err.encode())
                 os._exit(1 if err else 0)
             os.close(w)
             children.append((pid, r))
-        errors = [_draw_share(res, out_dir, shares[0])]
+        errors = [_draw_share(res, out_dir, shares[0], parent)]
         for pid, r in children:
             with os.fdopen(r, "rb") as f:
                 text = f.read().decode()
@@ -540,8 +558,9 @@ class FigureWorkers:
         self.workers = workers
         ctx = multiprocessing.get_context("fork")
         self._conn, theirs = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(theirs, config, workers), daemon=True,
-                                 name="drake-fxt-figures")
+        self._proc = ctx.Process(target=_serve, args=(theirs, self._conn, os.getpid(), config,
+                                                      workers),
+                                 daemon=True, name="drake-fxt-figures")
         self._proc.start()
         theirs.close()
 

@@ -81,3 +81,41 @@ def three_link_yaml(t_final: str, controller: str) -> str:
         The text (the tests edit it further with ``str.replace``).
     """
     return THREE_LINK_YAML.replace("T_FINAL", t_final).replace("CONTROLLER", controller)
+
+
+def descendants(pid: int) -> set[int]:
+    """The pids of the live processes below ``pid`` (Linux: ``/proc/<pid>/task/*/children``)."""
+    from pathlib import Path
+
+    out: set[int] = set()
+    todo = [pid]
+    while todo:
+        for f in Path(f"/proc/{todo.pop()}/task").glob("*/children"):
+            try:
+                kids = {int(x) for x in f.read_text().split()}
+            except OSError:  # the task ended meanwhile
+                continue
+            todo += sorted(kids - out)
+            out |= kids
+    return out
+
+
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is no zombie (Linux: ``/proc/<pid>/stat``)."""
+    from pathlib import Path
+
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def wait_until_gone(pids: set[int], seconds: float) -> set[int]:
+    """Wait up to ``seconds`` for every process of ``pids`` to end; those still alive."""
+    import time
+
+    deadline = time.monotonic() + seconds
+    while (left := {p for p in pids if alive(p)}) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return left

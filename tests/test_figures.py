@@ -2,10 +2,13 @@
 
 import csv
 import io
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -347,6 +350,33 @@ def test_a_figure_error_in_the_workers_is_raised(computed_torque, tmp_path, monk
         pending = pool.submit(computed_torque, tmp_path)
         with pytest.raises(RuntimeError, match="no figure today"):
             pending.result()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds processes in /proc")
+def test_sigkill_of_simulate_ends_its_figure_processes_and_their_writes(tmp_path):
+    from _helpers import descendants, wait_until_gone
+
+    cfg, out = tmp_path / "short.yaml", tmp_path / "r"
+    cfg.write_text("scenario:\n  t_final: 0.5\n")
+    p = subprocess.Popen([sys.executable, "-m", "drake_fxt.cli", "simulate", "--config",
+                          str(cfg), "--out", str(out), "--quiet"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    helpers: set[int] = set()
+    deadline = time.monotonic() + 60
+    while not list(out.glob("fig*.png")) and p.poll() is None and time.monotonic() < deadline:
+        helpers |= descendants(p.pid)
+        time.sleep(0.005)
+    helpers |= descendants(p.pid)  # the server and its drawing copies, mid-figures
+    running = p.poll() is None
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    assert running and helpers, "simulate must be killed while its figures are drawn"
+    assert wait_until_gone(helpers, 1.5) == set()
+    files = sorted(f.name for f in out.iterdir())
+    time.sleep(1.0)
+    assert sorted(f.name for f in out.iterdir()) == files  # nothing written after the kill
+    assert len([f for f in files if f.endswith(".png")]) < len(PAPER_FIGURES)
+    assert not [f for f in files if f.startswith(".")]  # no half-written file
 
 
 def test_importing_the_figures_loads_no_matplotlib():

@@ -1,0 +1,83 @@
+"""Helper processes that end with the process that started them.
+
+drake-fxt forks helpers (the figure server and its drawing copies, the
+sweep's case processes).  Each one calls :func:`exit_with_parent` first: on
+Linux the kernel then sends it a signal when its parent dies
+(``prctl(PR_SET_PDEATHSIG)``), and a parent that died before the call is
+noticed at once.  Where there is no ``prctl``, :func:`while_parent_lives`
+is the check: a helper wraps each file it writes in it, so a helper whose
+parent is gone writes nothing more; it also blocks the signal while the
+file is written, so a helper killed that way never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import os
+import signal
+import sys
+from collections.abc import Iterator
+
+#: ``PR_SET_PDEATHSIG`` of ``<linux/prctl.h>``.
+PR_SET_PDEATHSIG = 1
+#: Exit status of a helper that found its parent gone.
+ORPHANED = 70
+
+
+def _prctl_death_signal(sig: int) -> bool:
+    """Ask Linux to send ``sig`` to this process when its parent dies; whether it could."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def exit_with_parent(parent: int, sig: int = signal.SIGTERM) -> bool:
+    """Make this helper end when its parent ``parent`` (a pid) does.
+
+    Call it first thing in a forked helper, with the pid the parent had before
+    it forked (``os.getpid()`` there).  ``sig`` must end the helper (its
+    action the default one).  A parent that already died is found by
+    ``os.getppid()`` and the helper exits at once (status :data:`ORPHANED`).
+
+    Note that Linux sends ``sig`` when the *thread* that forked the helper
+    ends, so fork helpers from a thread that lives as long as they should.
+
+    Returns
+    -------
+    bool
+        Whether the kernel will send the signal (False where there is no
+        ``prctl``; then only :func:`while_parent_lives` guards the writes).
+    """
+    armed = _prctl_death_signal(sig)
+    if os.getppid() != parent:  # died before prctl took effect
+        os._exit(ORPHANED)
+    return armed
+
+
+@contextlib.contextmanager
+def while_parent_lives(parent: int | None, sig: int = signal.SIGTERM) -> Iterator[None]:
+    """Run the body (one file write) only if the parent ``parent`` lives; None: always.
+
+    ``sig`` (the parent-death signal of :func:`exit_with_parent`) is blocked
+    during the body, so the write completes and the helper ends right after
+    it if the parent dies meanwhile; a helper whose parent is already gone
+    exits (status :data:`ORPHANED`) without running the body.
+    """
+    if parent is None:
+        yield
+        return
+    block = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {sig}) if block else None
+    try:
+        if os.getppid() != parent:
+            os._exit(ORPHANED)
+        yield
+    finally:
+        if block:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
