@@ -18,12 +18,15 @@ from drake_fxt.io import FolderError, write_json
 from drake_fxt.sweep import results as rs
 from drake_fxt.sweep.feasibility import gravity_margin
 from drake_fxt.sweep.spec import (
+    MAX_CASES,
+    MAX_LIST,
     MAX_REDRAWS,
     SpecError,
     absolute_model_paths,
     build_cases,
     canonical_json,
     case_id,
+    check_list_lengths,
     draws,
     parse_spec,
 )
@@ -70,6 +73,76 @@ def test_bad_specs_name_the_key(tmp_path, text, message):
     with pytest.raises(SpecError) as e:
         parse_spec(text, tmp_path / "s.yaml")
     assert message in str(e.value)
+
+
+GRID_1E9 = "".join(f"  scenario.k{i}: [{', '.join(map(str, range(10)))}]\n" for i in range(9))
+
+
+@pytest.mark.parametrize("text, sizes", [
+    ("base: paper\nrandom: {count: 1000000000, seed: 1, params: "
+     "{scenario.u_max: {uniform: [40, 50]}}}\n", "(random.count 1000000000)"),
+    ("base: paper\ngrid:\n" + GRID_1E9, "(10 scenario.k0 x 10 scenario.k1 x "),
+    ("base: paper\ngrid: {scenario.u_max: [40, 50]}\nrandom: {count: 50001, seed: 1, params: "
+     "{scenario.q0: {uniform: [[1, 0], [2, 1]]}}}\n",
+     "(2 scenario.u_max x random.count 50001)"),
+], ids=["count", "grid", "both"])
+def test_a_spec_of_too_many_cases_is_refused_before_anything_is_drawn(tmp_path, text, sizes):
+    n = 1000000000 if "1000000000" in text or "k8" in text else 100002
+    with pytest.raises(SpecError) as e:
+        parse_spec(text, tmp_path / "s.yaml")
+    assert str(e.value).startswith(f"the spec has {n} cases {sizes}")
+    assert f"at most {MAX_CASES}" in str(e.value)
+    ok = text.replace("1000000000", "100000").replace("50001", "50000")
+    if "k8" not in text:
+        assert parse_spec(ok, tmp_path / "s.yaml").num_cases <= MAX_CASES  # the limit itself
+
+
+def test_too_many_cases_exit_2_with_one_line_and_no_folder(tmp_path, monkeypatch, capsys):
+    from drake_fxt.cli import main
+    from drake_fxt.sweep import engine
+
+    def never(*args, **kwargs):
+        raise AssertionError("a case was drawn")
+
+    monkeypatch.setattr(engine, "build_cases", never)
+    path = tmp_path / "s.yaml"
+    path.write_text("base: paper\nrandom: {count: 1000000000, seed: 1, params: "
+                    "{scenario.u_max: {uniform: [40, 50]}}}\n")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "1000000000 cases" in err and str(MAX_CASES) in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("section, where", [
+    ("grid: {{scenario.u_max: {values}}}", "grid.scenario.u_max: a list of"),
+    ("random: {{count: 1, seed: 1, params: {{controller.kind: {{choice: {values}}}}}}}",
+     "random.params.controller.kind.choice: a list of"),
+    ("overrides: {{controller.rbf_centers: {values}}}",
+     "overrides.controller.rbf_centers: a list of"),
+    ("grid: {{controller.rbf_centers: [{values}]}}", "grid.controller.rbf_centers[0]: a list of"),
+], ids=["grid", "choice", "override", "grid value"])
+def test_a_list_longer_than_the_cap_is_refused_before_any_case_is_made(tmp_path, section,
+                                                                       where, monkeypatch):
+    import drake_fxt.sweep.spec as sp
+
+    monkeypatch.setattr(sp, "_make_config", lambda *a: pytest.fail("a case was made"))
+    values = "[" + ", ".join(["40"] * (MAX_LIST + 1)) + "]"
+    with pytest.raises(SpecError) as e:
+        parse_spec("base: paper\n" + section.format(values=values) + "\n", tmp_path / "s.yaml")
+    assert str(e.value) == f"{where} {MAX_LIST + 1} entries; a sweep spec's lists hold at " \
+                           f"most {MAX_LIST}"
+
+
+def test_list_caps_walk_each_aliased_list_once(tmp_path):
+    import time
+
+    bomb = "a0: &a0 [" + ", ".join(["1.0"] * 10) + "]\n" + "".join(
+        f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]\n" for i in range(1, 9))
+    text = "base: paper\noverrides: {controller.rbf_centers: *a8}\n"
+    start = time.perf_counter()
+    check_list_lengths(yaml.safe_load(bomb + text))  # 10**9 numbers, 90 distinct lists
+    assert time.perf_counter() - start < 1.0
 
 
 def test_base_is_a_shipped_name_or_a_file_relative_to_the_spec(tmp_path):

@@ -68,6 +68,12 @@ SAVE = ("metrics", "trajectories")
 #: How many times one draw of a ``normal`` parameter is repeated at most when the
 #: drawn value makes the case invalid.
 MAX_REDRAWS = 100
+#: The most cases a spec may have (draws times grid points); checked before anything is
+#: drawn, since every case is validated, and held in memory, before anything runs.
+MAX_CASES = 100_000
+#: The most entries of any list in a spec (a grid list, a ``choice``, a vector of bounds,
+#: a list in an override or a grid value); checked before a case is made.
+MAX_LIST = 10_000
 #: The dotted key of a model file; its value is replaced by the file's content
 #: hash in :func:`canonical_json`, and relative paths are made absolute
 #: (:func:`absolute_model_paths`).
@@ -286,8 +292,7 @@ class SweepSpec:
     @property
     def num_cases(self) -> int:
         """How many cases the spec has: draws times grid points."""
-        return (self.random.count if self.random else 1) * math.prod(
-            len(v) for v in self.grid.values())
+        return case_count(self.grid, self.random)
 
     @property
     def swept_keys(self) -> list[str]:
@@ -316,6 +321,44 @@ class SweepSpec:
         return sha256_hex(canonical_json({"base": self.base_mapping,
                                           "grid": [[k, v] for k, v in self.grid.items()],
                                           "random": rnd}))
+
+
+def case_count(grid: dict[str, list[Any]], random: RandomSpec | None) -> int:
+    """The number of cases of a grid and a random block: draws times grid points."""
+    return (random.count if random else 1) * math.prod(len(v) for v in grid.values())
+
+
+def check_case_count(grid: dict[str, list[Any]], random: RandomSpec | None) -> int:
+    """:func:`case_count`, or a :class:`SpecError` naming it if it exceeds :data:`MAX_CASES`."""
+    n = case_count(grid, random)
+    if n > MAX_CASES:
+        sizes = " x ".join([*(f"{len(v)} {k}" for k, v in grid.items()),
+                            *([f"random.count {random.count}"] if random else [])])
+        raise SpecError(f"the spec has {n} cases ({sizes}); a sweep may have at most "
+                        f"{MAX_CASES}: lower random.count or shorten the grid lists")
+    return n
+
+
+def check_list_lengths(obj: Any, where: str = "") -> None:
+    """Refuse any list in the parsed spec ``obj`` longer than :data:`MAX_LIST`.
+
+    Each distinct list or mapping is visited once (YAML aliases share them),
+    so the walk is as long as the spec's text, whatever the aliases expand to.
+    """
+    seen: set[int] = set()
+    todo = [(obj, where)]
+    while todo:
+        node, path = todo.pop()
+        if not isinstance(node, (list, dict)) or id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, list):
+            if len(node) > MAX_LIST:
+                raise SpecError(f"{path or 'the spec'}: a list of {len(node)} entries; a sweep "
+                                f"spec's lists hold at most {MAX_LIST}")
+            todo += [(v, f"{path}[{i}]") for i, v in enumerate(node)]
+        else:
+            todo += [(v, f"{path}.{k}" if path else str(k)) for k, v in node.items()]
 
 
 def shipped_config_names() -> list[str]:
@@ -457,6 +500,7 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
         raw = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise SpecError(f"sweep spec {str(path)!r} is not valid YAML: {e}") from None
+    check_list_lengths(raw)
     _check_keys(raw, SPEC_KEYS,
                 not_mapping=f"sweep spec {str(path)!r}: expected a mapping with the keys "
                             f"{', '.join(SPEC_KEYS)}; got ",
@@ -486,6 +530,7 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
         random_spec = RandomSpec(count=_integer(rnd["count"], "random.count", 1),
                                  seed=_integer(rnd["seed"], "random.seed", 0),
                                  params={k: _distribution(k, v) for k, v in params.items()})
+    check_case_count(grid, random_spec)
     save = raw.get("save", "metrics")
     if save not in SAVE:
         raise SpecError(f"save: must be one of {', '.join(SAVE)}, got {save!r}")
