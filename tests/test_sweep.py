@@ -605,6 +605,23 @@ def test_without_dask_the_command_exits_2_naming_the_extra(tmp_path, monkeypatch
     assert not (tmp_path / "o").exists()
 
 
+def test_an_unreachable_scheduler_exits_2_before_any_folder_is_made(tmp_path, monkeypatch,
+                                                                     capsys):
+    pytest.importorskip("distributed")
+    from drake_fxt.cli import main
+    from drake_fxt.sweep import engine
+
+    monkeypatch.setattr(engine, "CONNECT_TIMEOUT", 0.3)
+    monkeypatch.chdir(tmp_path)
+    path, _ = spec_of(tmp_path, TINY.format(t_final=0.1, save="metrics"))
+    for out in (["--out", str(tmp_path / "o")], []):  # the default folder: runs/sweep/s
+        rc = main(["sweep", str(path), *out, "--scheduler", "127.0.0.1:1", "--quiet"])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1, err
+        assert err.startswith("drake-fxt: error: --scheduler: cannot connect to 127.0.0.1:1")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]
+
+
 def test_help_imports_no_dask_pydrake_or_matplotlib():
     code = ("import sys; from drake_fxt.cli import _parser; p = _parser(); p.format_help(); "
             "[a.choices['sweep'].format_help() for a in p._subparsers._group_actions]; "

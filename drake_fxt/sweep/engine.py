@@ -34,7 +34,7 @@ from typing import Any
 
 from ..io import FolderError, versions
 from . import results as rs
-from .spec import Case, SpecError, build_cases, load_spec
+from .spec import Case, SpecError, SweepSpec, build_cases, load_spec
 
 #: The install line printed when Dask is missing.
 INSTALL_HINT = 'pip install -e ".[sweep]"'
@@ -198,17 +198,53 @@ class _Table:
         return dict(Counter(r["status"] for r in self._rows))
 
 
-def _connect(dd: Any, workers: int | None, scheduler: str | None) -> tuple[Any, Any, str]:
-    """A client (and the LocalCluster it owns, or None) and a description of the engine."""
-    if scheduler is not None:
-        try:
-            client = dd.Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as e:
-            raise EngineError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
-        return client, None, f"scheduler {scheduler}"
-    n = workers if workers is not None else (os.cpu_count() or 1)
-    cluster = local_cluster(n)
-    return dd.Client(cluster), cluster, f"LocalCluster, {n} single-threaded worker processes"
+class _Engine:
+    """The Dask client of a sweep: the caller's, or one this sweep connects and closes.
+
+    ``client`` (the caller keeps it), else a client of ``scheduler``, else a
+    ``LocalCluster`` of ``workers`` processes (default one per core), connected
+    by the first :meth:`connect`.
+    """
+
+    def __init__(self, dd: Any, client: Any, workers: int | None, scheduler: str | None
+                 ) -> None:
+        self._dd, self._client, self._workers, self._scheduler = dd, client, workers, scheduler
+        self._own = client is None
+        self._cluster: Any = None
+        self.description = ""
+
+    def connect(self) -> Any:
+        """The client; connects it the first time.
+
+        Raises
+        ------
+        EngineError
+            The scheduler does not answer within :data:`CONNECT_TIMEOUT` seconds.
+        """
+        if self._client is not None:
+            if not self.description:
+                self.description = f"client {self._client.scheduler.address}"
+            return self._client
+        if self._scheduler is not None:
+            try:
+                self._client = self._dd.Client(self._scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError) as e:
+                raise EngineError(f"--scheduler: cannot connect to {self._scheduler}: {e}"
+                                  ) from None
+            self.description = f"scheduler {self._scheduler}"
+            return self._client
+        n = self._workers if self._workers is not None else (os.cpu_count() or 1)
+        self._cluster = local_cluster(n)
+        self._client = self._dd.Client(self._cluster)
+        self.description = f"LocalCluster, {n} single-threaded worker processes"
+        return self._client
+
+    def close(self) -> None:
+        """Close the client and the cluster this sweep started (not the caller's)."""
+        if self._own and self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
 
 
 #: Dask settings of the workers a sweep starts.  Dask's statistical profiler
@@ -313,11 +349,11 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     FolderError
         The folder rule refuses the folder.
     EngineError
-        ``scheduler`` does not answer.
+        ``scheduler`` does not answer (it is asked before any folder is made).
     KeyboardInterrupt
         Interrupted: the finished cases are written, the manifest says so.
     """
-    from .plots import check_metrics, write_plots
+    from .plots import check_metrics
 
     if workers is not None and workers < 1:
         raise SpecError(f"--workers: must be at least 1, got {workers}")
@@ -326,6 +362,24 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     say = echo if progress else (lambda _msg: None)
     spec = load_spec(spec_path)
     cases, feasibility = _prepare(spec, progress)
+    eng = _Engine(dd, client, workers, scheduler)
+    if scheduler is not None:
+        eng.connect()  # a scheduler that does not answer: no folder is made
+    try:
+        return _sweep_into_folder(spec, cases, feasibility, eng, out, force=force,
+                                  metrics=metrics, say=say, progress=progress, plots=plots,
+                                  runs_dir=runs_dir)
+    finally:
+        eng.close()
+
+
+def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int, dict[str, Any]],
+                       eng: _Engine, out: Path | None, *, force: bool, metrics: list[str],
+                       say: Callable[[str], None], progress: bool, plots: bool, runs_dir: Path
+                       ) -> SweepSummary:
+    """The part of :func:`run_sweep` from choosing the folder on, with the engine ``eng``."""
+    from .plots import write_plots
+
     identity = spec.identity()
     folder, resumed = rs.sweep_folder(
         out, Path(runs_dir) / "sweep" / spec.name, identity, force=force,
@@ -347,18 +401,13 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     rs.write_sweep_manifest(folder, status="incomplete", reason="started; the sweep has not "
                             "finished", spec_text=spec.text, files=[], extra=extra)
     errors, ran, interrupted, crash = 0, 0, False, None
-    own_client = own_cluster = None
     engine = "none: every case was already done"
     bar = None
     try:
         if todo:
-            if client is None:
-                own_client, own_cluster, engine = _connect(dd, workers, scheduler)
-                client = own_client
-                dd_mod = dd
-            else:
-                import dask.distributed as dd_mod
-                engine = f"client {client.scheduler.address}"
+            client = eng.connect()
+            engine = eng.description
+            import dask.distributed as dd_mod
             say(f"engine: {engine}")
             link = _dashboard(client)
             say(f"Dask dashboard: {link}" if link else
@@ -398,10 +447,6 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     finally:
         if bar is not None:
             bar.close()
-        if own_client is not None:
-            own_client.close()
-        if own_cluster is not None:
-            own_cluster.close()
         counts = table.counts()
         files: list[str] = []
         if plots and not interrupted and crash is None:
