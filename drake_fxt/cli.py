@@ -169,6 +169,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--metrics", metavar="LIST", default=None,
                    help="comma-separated metrics to plot (default: max_abs_z1_window, "
                         "settling_time.0.02, saturated_fraction, status)")
+    w.add_argument("--cases-per-process", metavar="N", type=int, default=None,
+                   help="cases a worker runs in one process before the next case gets a new "
+                        "one, which keeps the worker's memory flat (default: 10)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no messages")
 
     r = sub.add_parser("replay", help="write a run's Meshcat replay as one HTML file",

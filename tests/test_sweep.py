@@ -645,3 +645,163 @@ def test_write_case_replaces_atomically(tmp_path):
     write_json(tmp_path / "cases" / f".{cid}.x.tmp" / "manifest.json", {})
     rs.start_folder(tmp_path, "base: paper\n")  # a killed sweep's temporary folder goes
     assert sorted(p.name for p in (tmp_path / "cases").iterdir()) == [cid, "manifest.json"]
+
+
+# ----------------------------------------------------------------------------
+# Case processes
+
+
+DRAWS = """base: {base}
+overrides: {{scenario.t_final: 0.05}}
+random:
+  count: {count}
+  seed: 5
+  params:
+    scenario.disturbance_amplitude: {{uniform: [0.0, 1.0]}}
+"""
+
+
+def test_case_processes_are_replaced_and_a_case_gives_the_same_results_anywhere(tmp_path):
+    from drake_fxt.sweep.caseproc import CaseServer
+    from drake_fxt.sweep.engine import installed_version, run_case
+
+    _, spec = spec_of(tmp_path, DRAWS.format(base="paper", count=3))
+    a, b, c = (case.config_text for case in build_cases(spec))
+    server = CaseServer(3)
+    try:
+        runs = [server.run(text, True, installed_version()) for text in (a, b, c, b, a)]
+    finally:
+        server.close()
+    pids = [info["pid"] for _, info in runs]
+    assert [info["case"] for _, info in runs] == [1, 2, 3, 1, 2]
+    assert len(set(pids[:3])) == 1 and len(set(pids[3:])) == 1 and pids[0] != pids[3]
+    here = run_case(a, True, installed_version())  # after every test run in this process
+    # a first in a fresh process, a after b in the next one, a here; b the other way round
+    for one, other in ((runs[0][0], runs[4][0]), (runs[0][0], here), (runs[1][0], runs[3][0])):
+        assert one["status"] == other["status"] == "complete"
+        assert strip_timing(one["metrics"]) == strip_timing(other["metrics"])
+        assert sorted(one["arrays"]) == sorted(other["arrays"])
+        for key, arr in one["arrays"].items():
+            np.testing.assert_array_equal(arr, other["arrays"][key], err_msg=key)
+    assert runs[0][0]["metrics"] != runs[1][0]["metrics"]  # the cases do differ
+
+
+def busy_for(pid: int, seconds: float) -> None:
+    """Wait until process ``pid`` has used ``seconds`` more CPU time (Linux ``/proc``)."""
+    def cpu() -> float:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    start, deadline = cpu(), time.monotonic() + 30
+    while cpu() < start + seconds and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert cpu() >= start + seconds, f"process {pid} is not running a case"
+
+
+def _long_case(tmp_path):
+    _, spec = spec_of(tmp_path, "base: paper\noverrides: {scenario.t_final: 1000.0}\n",
+                      "long.yaml")
+    return build_cases(spec)[0].config_text
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds processes in /proc")
+def test_a_case_process_that_dies_fails_its_case_and_the_next_case_gets_a_new_one(tmp_path):
+    import threading
+
+    from _helpers import descendants, wait_until_gone
+
+    from drake_fxt.sweep.caseproc import CaseServer
+    from drake_fxt.sweep.engine import installed_version
+
+    _, spec = spec_of(tmp_path, DRAWS.format(base="paper", count=1))
+    short, long = build_cases(spec)[0].config_text, _long_case(tmp_path)
+    server = CaseServer(5)
+    try:
+        _, first = server.run(short, False, installed_version())
+        got: list = []
+        t = threading.Thread(target=lambda: got.append(
+            pytest.raises(RuntimeError, server.run, long, False, installed_version())))
+        t.start()
+        (pid,) = descendants(server.pid)
+        assert pid == first["pid"]  # the long case runs in the same process
+        busy_for(pid, 0.3)
+        os.kill(pid, signal.SIGKILL)
+        t.join(30)
+        assert f"the case process {pid} killed by signal SIGKILL during the case" in \
+            str(got[0].value)
+        out, info = server.run(short, False, installed_version())
+        assert out["status"] == "complete" and info["case"] == 1 and info["pid"] != pid
+    finally:
+        server.close()
+    assert wait_until_gone({pid, info["pid"], server.pid}, 1.5) == set()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds processes in /proc")
+def test_the_case_server_and_its_case_process_end_with_their_worker(tmp_path):
+    from _helpers import descendants, wait_until_gone
+
+    _, spec = spec_of(tmp_path, DRAWS.format(base="paper", count=1))
+    jobs = tmp_path / "jobs.json"
+    jobs.write_text(json.dumps([build_cases(spec)[0].config_text, _long_case(tmp_path)]))
+    code = ("import json, sys; from drake_fxt.sweep.caseproc import CaseServer; "
+            "from drake_fxt.sweep.engine import installed_version as v; "
+            "short, long = json.load(open(sys.argv[1])); s = CaseServer(5); "
+            "s.run(short, False, v()); print(s.pid, flush=True); s.run(long, False, v())")
+    worker = subprocess.Popen([sys.executable, "-c", code, str(jobs)], stdout=subprocess.PIPE,
+                              text=True)
+    server = int(worker.stdout.readline())
+    deadline = time.monotonic() + 30
+    while not descendants(server) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    helpers = {server, *descendants(server)}
+    assert len(helpers) == 2  # the server and its case process
+    busy_for(max(helpers - {server}), 0.3)  # mid-case
+    worker.kill()
+    worker.wait()
+    worker.stdout.close()
+    assert wait_until_gone(helpers, 1.5) == set()
+
+
+def test_cases_per_process_must_be_positive(tmp_path, capsys):
+    from drake_fxt.cli import _parser, main
+    from drake_fxt.sweep.caseproc import CASES_PER_PROCESS
+
+    path, _ = spec_of(tmp_path, TINY.format(t_final=0.1, save="metrics"))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--cases-per-process",
+                 "0", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.endswith(": --cases-per-process: must be at least 1, "
+                                                 "got 0\n")
+    assert not (tmp_path / "o").exists()
+    sweep_help = _parser()._subparsers._group_actions[0].choices["sweep"].format_help()
+    assert f"(default: {CASES_PER_PROCESS})" in " ".join(sweep_help.split())
+
+
+@pytest.mark.slow
+def test_a_workers_memory_stays_flat_over_50_cases(tmp_path, client):
+    import dask.distributed as dd
+
+    from drake_fxt.sweep.caseproc import rss_mb
+    from drake_fxt.sweep.engine import _run_tasks
+
+    _, warm = spec_of(tmp_path, DRAWS.format(base="three_link", count=4), "warm.yaml")
+    _, spec = spec_of(tmp_path, DRAWS.format(base="three_link", count=50))
+    outcomes: list = []
+
+    def done(case, res, err):
+        assert err is None, err
+        outcomes.append(res)
+
+    _run_tasks(dd, client, build_cases(warm), False, done)  # imports, first cases
+    before = client.run(rss_mb)
+    outcomes.clear()
+    _run_tasks(dd, client, build_cases(spec), False, done)
+    after = client.run(rss_mb)
+    assert len(outcomes) == 50 and all(o["status"] == "complete" for o in outcomes)
+    growth = {w: after[w] - before[w] for w in before}
+    assert max(growth.values()) <= 10.0, growth  # the workers build no Drake system
+    per_process: dict[int, list[float]] = {}
+    for o in outcomes:
+        per_process.setdefault(o["process"]["pid"], []).append(o["process"]["rss_mb"])
+    assert max(len(v) for v in per_process.values()) <= 10  # CASES_PER_PROCESS
+    assert max(v[-1] - v[0] for v in per_process.values()) <= 20.0, per_process

@@ -12,7 +12,10 @@ of the sweep folder, so remote workers need no shared disk.
 
 By default the engine is a ``LocalCluster`` with one single-threaded worker
 process per core (``workers`` sets how many): a run switches ``gc`` off and
-the Python callbacks of the loop hold the interpreter, both per process.
+the Python callbacks of the loop hold the interpreter, both per process.  A
+worker runs each case in a case process that it replaces every
+``cases_per_process`` cases (:mod:`drake_fxt.sweep.caseproc`), so its memory
+stays flat however many cases it runs.
 ``scheduler`` connects to a running cluster instead (its workers should be
 started with ``--nthreads 1``).  Dask is an optional extra, imported only
 when a sweep runs; without it the command exits 2 naming the install line.
@@ -34,6 +37,7 @@ from typing import Any
 
 from ..io import FolderError, versions
 from . import results as rs
+from .caseproc import CASES_PER_PROCESS
 from .spec import Case, SpecError, SweepSpec, build_cases, load_spec
 
 #: The install line printed when Dask is missing.
@@ -85,7 +89,8 @@ def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, An
     -------
     dict
         ``status``, ``reason``, ``metrics`` (None if no sample was logged or the
-        loop could not be built), ``num_samples`` and ``arrays`` (or None).
+        loop could not be built), ``num_samples``, ``arrays`` (or None) and
+        ``build_s``, the seconds ``build_closed_loop`` took.
 
     Raises
     ------
@@ -104,18 +109,20 @@ def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, An
     from ..run import simulate
 
     cfg = config_from_yaml_text(config_text, source="the case's config")
+    start = time.perf_counter()
     try:
         loop = build_closed_loop(cfg)
     except BuildError as e:
         if e.internal:
             raise RuntimeError(str(e)) from None
         return {"status": "failed", "reason": str(e), "metrics": None, "num_samples": 0,
-                "arrays": None}
+                "arrays": None, "build_s": time.perf_counter() - start}
+    build_s = time.perf_counter() - start
     res = simulate(cfg, loop=loop)
     logged = len(res.t) > 0
     return {"status": res.status, "reason": res.reason,
             "metrics": compute_metrics(res) if logged else None, "num_samples": len(res.t),
-            "arrays": res.arrays() if trajectories and logged else None}
+            "arrays": res.arrays() if trajectories and logged else None, "build_s": build_s}
 
 
 @dc.dataclass
@@ -283,11 +290,25 @@ def _dashboard(client: Any) -> str | None:
 
 
 def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
-               done: Callable[[Case, dict[str, Any] | None, BaseException | None], None]) -> None:
-    """Submit every case of ``todo`` and call ``done`` for each as it finishes."""
+               done: Callable[[Case, dict[str, Any] | None, BaseException | None], None],
+               cases_per_process: int = CASES_PER_PROCESS) -> None:
+    """Submit every case of ``todo`` and call ``done`` for each as it finishes.
+
+    Each case runs in a case process of its worker (:mod:`drake_fxt.sweep.caseproc`),
+    which runs at most ``cases_per_process`` cases.
+    """
+    from .caseproc import case_processes, run_case_in_process
+
     version = installed_version()
-    futures = {client.submit(run_case, c.config_text, trajectories, version,
-                             key=f"drake-fxt-case-{c.case_id}", pure=False): c for c in todo}
+    with case_processes(client, cases_per_process) as plugin:
+        _gather(dd, {client.submit(run_case_in_process, plugin, c.config_text, trajectories,
+                                   version, key=f"drake-fxt-case-{c.case_id}", pure=False): c
+                     for c in todo}, done)
+
+
+def _gather(dd: Any, futures: dict[Any, Case],
+            done: Callable[[Case, dict[str, Any] | None, BaseException | None], None]) -> None:
+    """Call ``done`` for each future's case as it finishes; cancel the rest on the way out."""
     try:
         for fut in dd.as_completed(list(futures)):
             case = futures.pop(fut)
@@ -306,8 +327,8 @@ def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
 def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | None = None,
               scheduler: str | None = None, client: Any = None, force: bool = False,
               metrics: list[str] | None = None, progress: bool = True, plots: bool = True,
-              runs_dir: Path = Path("runs"), echo: Callable[[str], None] = print
-              ) -> SweepSummary:
+              runs_dir: Path = Path("runs"), echo: Callable[[str], None] = print,
+              cases_per_process: int = CASES_PER_PROCESS) -> SweepSummary:
     """Run (or resume, or extend) the sweep of a spec file.
 
     Parameters
@@ -335,6 +356,9 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
         Where default folders go.
     echo : callable
         Where messages go.
+    cases_per_process : int
+        Cases a worker's case process runs before the next case gets a new one
+        (:mod:`drake_fxt.sweep.caseproc`).
 
     Returns
     -------
@@ -357,6 +381,8 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
 
     if workers is not None and workers < 1:
         raise SpecError(f"--workers: must be at least 1, got {workers}")
+    if cases_per_process < 1:
+        raise SpecError(f"--cases-per-process: must be at least 1, got {cases_per_process}")
     metrics = check_metrics(metrics)
     dd = import_dask() if client is None else None
     say = echo if progress else (lambda _msg: None)
@@ -368,15 +394,15 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     try:
         return _sweep_into_folder(spec, cases, feasibility, eng, out, force=force,
                                   metrics=metrics, say=say, progress=progress, plots=plots,
-                                  runs_dir=runs_dir)
+                                  runs_dir=runs_dir, cases_per_process=cases_per_process)
     finally:
         eng.close()
 
 
 def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int, dict[str, Any]],
                        eng: _Engine, out: Path | None, *, force: bool, metrics: list[str],
-                       say: Callable[[str], None], progress: bool, plots: bool, runs_dir: Path
-                       ) -> SweepSummary:
+                       say: Callable[[str], None], progress: bool, plots: bool, runs_dir: Path,
+                       cases_per_process: int) -> SweepSummary:
     """The part of :func:`run_sweep` from choosing the folder on, with the engine ``eng``."""
     from .plots import write_plots
 
@@ -437,7 +463,7 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
                     bar.update(1)
                     bar.set_postfix_str(_postfix(table.counts(), errors))
 
-            _run_tasks(dd_mod, client, todo, trajectories, done)
+            _run_tasks(dd_mod, client, todo, trajectories, done, cases_per_process)
     except KeyboardInterrupt:
         interrupted = True
         raise
@@ -500,7 +526,9 @@ def command(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         summary = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                            force=args.force, metrics=names, progress=not args.quiet)
+                            force=args.force, metrics=names, progress=not args.quiet,
+                            cases_per_process=CASES_PER_PROCESS if args.cases_per_process is None
+                            else args.cases_per_process)
     except DaskMissingError as e:
         return error(str(e))
     except SpecError as e:
