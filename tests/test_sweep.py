@@ -18,12 +18,15 @@ from drake_fxt.io import FolderError, write_json
 from drake_fxt.sweep import results as rs
 from drake_fxt.sweep.feasibility import gravity_margin
 from drake_fxt.sweep.spec import (
+    MAX_CASES,
+    MAX_LIST,
     MAX_REDRAWS,
     SpecError,
     absolute_model_paths,
     build_cases,
     canonical_json,
     case_id,
+    check_list_lengths,
     draws,
     parse_spec,
 )
@@ -70,6 +73,76 @@ def test_bad_specs_name_the_key(tmp_path, text, message):
     with pytest.raises(SpecError) as e:
         parse_spec(text, tmp_path / "s.yaml")
     assert message in str(e.value)
+
+
+GRID_1E9 = "".join(f"  scenario.k{i}: [{', '.join(map(str, range(10)))}]\n" for i in range(9))
+
+
+@pytest.mark.parametrize("text, sizes", [
+    ("base: paper\nrandom: {count: 1000000000, seed: 1, params: "
+     "{scenario.u_max: {uniform: [40, 50]}}}\n", "(random.count 1000000000)"),
+    ("base: paper\ngrid:\n" + GRID_1E9, "(10 scenario.k0 x 10 scenario.k1 x "),
+    ("base: paper\ngrid: {scenario.u_max: [40, 50]}\nrandom: {count: 50001, seed: 1, params: "
+     "{scenario.q0: {uniform: [[1, 0], [2, 1]]}}}\n",
+     "(2 scenario.u_max x random.count 50001)"),
+], ids=["count", "grid", "both"])
+def test_a_spec_of_too_many_cases_is_refused_before_anything_is_drawn(tmp_path, text, sizes):
+    n = 1000000000 if "1000000000" in text or "k8" in text else 100002
+    with pytest.raises(SpecError) as e:
+        parse_spec(text, tmp_path / "s.yaml")
+    assert str(e.value).startswith(f"the spec has {n} cases {sizes}")
+    assert f"at most {MAX_CASES}" in str(e.value)
+    ok = text.replace("1000000000", "100000").replace("50001", "50000")
+    if "k8" not in text:
+        assert parse_spec(ok, tmp_path / "s.yaml").num_cases <= MAX_CASES  # the limit itself
+
+
+def test_too_many_cases_exit_2_with_one_line_and_no_folder(tmp_path, monkeypatch, capsys):
+    from drake_fxt.cli import main
+    from drake_fxt.sweep import engine
+
+    def never(*args, **kwargs):
+        raise AssertionError("a case was drawn")
+
+    monkeypatch.setattr(engine, "build_cases", never)
+    path = tmp_path / "s.yaml"
+    path.write_text("base: paper\nrandom: {count: 1000000000, seed: 1, params: "
+                    "{scenario.u_max: {uniform: [40, 50]}}}\n")
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "1000000000 cases" in err and str(MAX_CASES) in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("section, where", [
+    ("grid: {{scenario.u_max: {values}}}", "grid.scenario.u_max: a list of"),
+    ("random: {{count: 1, seed: 1, params: {{controller.kind: {{choice: {values}}}}}}}",
+     "random.params.controller.kind.choice: a list of"),
+    ("overrides: {{controller.rbf_centers: {values}}}",
+     "overrides.controller.rbf_centers: a list of"),
+    ("grid: {{controller.rbf_centers: [{values}]}}", "grid.controller.rbf_centers[0]: a list of"),
+], ids=["grid", "choice", "override", "grid value"])
+def test_a_list_longer_than_the_cap_is_refused_before_any_case_is_made(tmp_path, section,
+                                                                       where, monkeypatch):
+    import drake_fxt.sweep.spec as sp
+
+    monkeypatch.setattr(sp, "_make_config", lambda *a: pytest.fail("a case was made"))
+    values = "[" + ", ".join(["40"] * (MAX_LIST + 1)) + "]"
+    with pytest.raises(SpecError) as e:
+        parse_spec("base: paper\n" + section.format(values=values) + "\n", tmp_path / "s.yaml")
+    assert str(e.value) == f"{where} {MAX_LIST + 1} entries; a sweep spec's lists hold at " \
+                           f"most {MAX_LIST}"
+
+
+def test_list_caps_walk_each_aliased_list_once(tmp_path):
+    import time
+
+    bomb = "a0: &a0 [" + ", ".join(["1.0"] * 10) + "]\n" + "".join(
+        f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]\n" for i in range(1, 9))
+    text = "base: paper\noverrides: {controller.rbf_centers: *a8}\n"
+    start = time.perf_counter()
+    check_list_lengths(yaml.safe_load(bomb + text))  # 10**9 numbers, 90 distinct lists
+    assert time.perf_counter() - start < 1.0
 
 
 def test_base_is_a_shipped_name_or_a_file_relative_to_the_spec(tmp_path):
@@ -543,6 +616,23 @@ def test_without_dask_the_command_exits_2_naming_the_extra(tmp_path, monkeypatch
     assert not (tmp_path / "o").exists()
 
 
+def test_an_unreachable_scheduler_exits_2_before_any_folder_is_made(tmp_path, monkeypatch,
+                                                                     capsys):
+    pytest.importorskip("distributed")
+    from drake_fxt.cli import main
+    from drake_fxt.sweep import engine
+
+    monkeypatch.setattr(engine, "CONNECT_TIMEOUT", 0.3)
+    monkeypatch.chdir(tmp_path)
+    path, _ = spec_of(tmp_path, TINY.format(t_final=0.1, save="metrics"))
+    for out in (["--out", str(tmp_path / "o")], []):  # the default folder: runs/sweep/s
+        rc = main(["sweep", str(path), *out, "--scheduler", "127.0.0.1:1", "--quiet"])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1, err
+        assert err.startswith("drake-fxt: error: --scheduler: cannot connect to 127.0.0.1:1")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml"]
+
+
 def test_help_imports_no_dask_pydrake_or_matplotlib():
     code = ("import sys; from drake_fxt.cli import _parser; p = _parser(); p.format_help(); "
             "[a.choices['sweep'].format_help() for a in p._subparsers._group_actions]; "
@@ -566,3 +656,163 @@ def test_write_case_replaces_atomically(tmp_path):
     write_json(tmp_path / "cases" / f".{cid}.x.tmp" / "manifest.json", {})
     rs.start_folder(tmp_path, "base: paper\n")  # a killed sweep's temporary folder goes
     assert sorted(p.name for p in (tmp_path / "cases").iterdir()) == [cid, "manifest.json"]
+
+
+# ----------------------------------------------------------------------------
+# Case processes
+
+
+DRAWS = """base: {base}
+overrides: {{scenario.t_final: 0.05}}
+random:
+  count: {count}
+  seed: 5
+  params:
+    scenario.disturbance_amplitude: {{uniform: [0.0, 1.0]}}
+"""
+
+
+def test_case_processes_are_replaced_and_a_case_gives_the_same_results_anywhere(tmp_path):
+    from drake_fxt.sweep.caseproc import CaseServer
+    from drake_fxt.sweep.engine import installed_version, run_case
+
+    _, spec = spec_of(tmp_path, DRAWS.format(base="paper", count=3))
+    a, b, c = (case.config_text for case in build_cases(spec))
+    server = CaseServer(3)
+    try:
+        runs = [server.run(text, True, installed_version()) for text in (a, b, c, b, a)]
+    finally:
+        server.close()
+    pids = [info["pid"] for _, info in runs]
+    assert [info["case"] for _, info in runs] == [1, 2, 3, 1, 2]
+    assert len(set(pids[:3])) == 1 and len(set(pids[3:])) == 1 and pids[0] != pids[3]
+    here = run_case(a, True, installed_version())  # after every test run in this process
+    # a first in a fresh process, a after b in the next one, a here; b the other way round
+    for one, other in ((runs[0][0], runs[4][0]), (runs[0][0], here), (runs[1][0], runs[3][0])):
+        assert one["status"] == other["status"] == "complete"
+        assert strip_timing(one["metrics"]) == strip_timing(other["metrics"])
+        assert sorted(one["arrays"]) == sorted(other["arrays"])
+        for key, arr in one["arrays"].items():
+            np.testing.assert_array_equal(arr, other["arrays"][key], err_msg=key)
+    assert runs[0][0]["metrics"] != runs[1][0]["metrics"]  # the cases do differ
+
+
+def busy_for(pid: int, seconds: float) -> None:
+    """Wait until process ``pid`` has used ``seconds`` more CPU time (Linux ``/proc``)."""
+    def cpu() -> float:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    start, deadline = cpu(), time.monotonic() + 30
+    while cpu() < start + seconds and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert cpu() >= start + seconds, f"process {pid} is not running a case"
+
+
+def _long_case(tmp_path):
+    _, spec = spec_of(tmp_path, "base: paper\noverrides: {scenario.t_final: 1000.0}\n",
+                      "long.yaml")
+    return build_cases(spec)[0].config_text
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds processes in /proc")
+def test_a_case_process_that_dies_fails_its_case_and_the_next_case_gets_a_new_one(tmp_path):
+    import threading
+
+    from _helpers import descendants, wait_until_gone
+
+    from drake_fxt.sweep.caseproc import CaseServer
+    from drake_fxt.sweep.engine import installed_version
+
+    _, spec = spec_of(tmp_path, DRAWS.format(base="paper", count=1))
+    short, long = build_cases(spec)[0].config_text, _long_case(tmp_path)
+    server = CaseServer(5)
+    try:
+        _, first = server.run(short, False, installed_version())
+        got: list = []
+        t = threading.Thread(target=lambda: got.append(
+            pytest.raises(RuntimeError, server.run, long, False, installed_version())))
+        t.start()
+        (pid,) = descendants(server.pid)
+        assert pid == first["pid"]  # the long case runs in the same process
+        busy_for(pid, 0.3)
+        os.kill(pid, signal.SIGKILL)
+        t.join(30)
+        assert f"the case process {pid} killed by signal SIGKILL during the case" in \
+            str(got[0].value)
+        out, info = server.run(short, False, installed_version())
+        assert out["status"] == "complete" and info["case"] == 1 and info["pid"] != pid
+    finally:
+        server.close()
+    assert wait_until_gone({pid, info["pid"], server.pid}, 1.5) == set()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds processes in /proc")
+def test_the_case_server_and_its_case_process_end_with_their_worker(tmp_path):
+    from _helpers import descendants, wait_until_gone
+
+    _, spec = spec_of(tmp_path, DRAWS.format(base="paper", count=1))
+    jobs = tmp_path / "jobs.json"
+    jobs.write_text(json.dumps([build_cases(spec)[0].config_text, _long_case(tmp_path)]))
+    code = ("import json, sys; from drake_fxt.sweep.caseproc import CaseServer; "
+            "from drake_fxt.sweep.engine import installed_version as v; "
+            "short, long = json.load(open(sys.argv[1])); s = CaseServer(5); "
+            "s.run(short, False, v()); print(s.pid, flush=True); s.run(long, False, v())")
+    worker = subprocess.Popen([sys.executable, "-c", code, str(jobs)], stdout=subprocess.PIPE,
+                              text=True)
+    server = int(worker.stdout.readline())
+    deadline = time.monotonic() + 30
+    while not descendants(server) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    helpers = {server, *descendants(server)}
+    assert len(helpers) == 2  # the server and its case process
+    busy_for(max(helpers - {server}), 0.3)  # mid-case
+    worker.kill()
+    worker.wait()
+    worker.stdout.close()
+    assert wait_until_gone(helpers, 1.5) == set()
+
+
+def test_cases_per_process_must_be_positive(tmp_path, capsys):
+    from drake_fxt.cli import _parser, main
+    from drake_fxt.sweep.caseproc import CASES_PER_PROCESS
+
+    path, _ = spec_of(tmp_path, TINY.format(t_final=0.1, save="metrics"))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--cases-per-process",
+                 "0", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.endswith(": --cases-per-process: must be at least 1, "
+                                                 "got 0\n")
+    assert not (tmp_path / "o").exists()
+    sweep_help = _parser()._subparsers._group_actions[0].choices["sweep"].format_help()
+    assert f"(default: {CASES_PER_PROCESS})" in " ".join(sweep_help.split())
+
+
+@pytest.mark.slow
+def test_a_workers_memory_stays_flat_over_50_cases(tmp_path, client):
+    import dask.distributed as dd
+
+    from drake_fxt.sweep.caseproc import rss_mb
+    from drake_fxt.sweep.engine import _run_tasks
+
+    _, warm = spec_of(tmp_path, DRAWS.format(base="three_link", count=4), "warm.yaml")
+    _, spec = spec_of(tmp_path, DRAWS.format(base="three_link", count=50))
+    outcomes: list = []
+
+    def done(case, res, err):
+        assert err is None, err
+        outcomes.append(res)
+
+    _run_tasks(dd, client, build_cases(warm), False, done)  # imports, first cases
+    before = client.run(rss_mb)
+    outcomes.clear()
+    _run_tasks(dd, client, build_cases(spec), False, done)
+    after = client.run(rss_mb)
+    assert len(outcomes) == 50 and all(o["status"] == "complete" for o in outcomes)
+    growth = {w: after[w] - before[w] for w in before}
+    assert max(growth.values()) <= 10.0, growth  # the workers build no Drake system
+    per_process: dict[int, list[float]] = {}
+    for o in outcomes:
+        per_process.setdefault(o["process"]["pid"], []).append(o["process"]["rss_mb"])
+    assert max(len(v) for v in per_process.values()) <= 10  # CASES_PER_PROCESS
+    assert max(v[-1] - v[0] for v in per_process.values()) <= 20.0, per_process

@@ -12,7 +12,10 @@ of the sweep folder, so remote workers need no shared disk.
 
 By default the engine is a ``LocalCluster`` with one single-threaded worker
 process per core (``workers`` sets how many): a run switches ``gc`` off and
-the Python callbacks of the loop hold the interpreter, both per process.
+the Python callbacks of the loop hold the interpreter, both per process.  A
+worker runs each case in a case process that it replaces every
+``cases_per_process`` cases (:mod:`drake_fxt.sweep.caseproc`), so its memory
+stays flat however many cases it runs.
 ``scheduler`` connects to a running cluster instead (its workers should be
 started with ``--nthreads 1``).  Dask is an optional extra, imported only
 when a sweep runs; without it the command exits 2 naming the install line.
@@ -34,7 +37,8 @@ from typing import Any
 
 from ..io import FolderError, os_error_text, versions
 from . import results as rs
-from .spec import Case, SpecError, build_cases, load_spec
+from .caseproc import CASES_PER_PROCESS
+from .spec import Case, SpecError, SweepSpec, build_cases, load_spec
 
 #: The install line printed when Dask is missing.
 INSTALL_HINT = 'pip install -e ".[sweep]"'
@@ -85,7 +89,8 @@ def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, An
     -------
     dict
         ``status``, ``reason``, ``metrics`` (None if no sample was logged or the
-        loop could not be built), ``num_samples`` and ``arrays`` (or None).
+        loop could not be built), ``num_samples``, ``arrays`` (or None) and
+        ``build_s``, the seconds ``build_closed_loop`` took.
 
     Raises
     ------
@@ -104,18 +109,20 @@ def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, An
     from ..run import simulate
 
     cfg = config_from_yaml_text(config_text, source="the case's config")
+    start = time.perf_counter()
     try:
         loop = build_closed_loop(cfg)
     except BuildError as e:
         if e.internal:
             raise RuntimeError(str(e)) from None
         return {"status": "failed", "reason": str(e), "metrics": None, "num_samples": 0,
-                "arrays": None}
+                "arrays": None, "build_s": time.perf_counter() - start}
+    build_s = time.perf_counter() - start
     res = simulate(cfg, loop=loop)
     logged = len(res.t) > 0
     return {"status": res.status, "reason": res.reason,
             "metrics": compute_metrics(res) if logged else None, "num_samples": len(res.t),
-            "arrays": res.arrays() if trajectories and logged else None}
+            "arrays": res.arrays() if trajectories and logged else None, "build_s": build_s}
 
 
 @dc.dataclass
@@ -198,17 +205,53 @@ class _Table:
         return dict(Counter(r["status"] for r in self._rows))
 
 
-def _connect(dd: Any, workers: int | None, scheduler: str | None) -> tuple[Any, Any, str]:
-    """A client (and the LocalCluster it owns, or None) and a description of the engine."""
-    if scheduler is not None:
-        try:
-            client = dd.Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as e:
-            raise EngineError(f"--scheduler: cannot connect to {scheduler}: {e}") from None
-        return client, None, f"scheduler {scheduler}"
-    n = workers if workers is not None else (os.cpu_count() or 1)
-    cluster = local_cluster(n)
-    return dd.Client(cluster), cluster, f"LocalCluster, {n} single-threaded worker processes"
+class _Engine:
+    """The Dask client of a sweep: the caller's, or one this sweep connects and closes.
+
+    ``client`` (the caller keeps it), else a client of ``scheduler``, else a
+    ``LocalCluster`` of ``workers`` processes (default one per core), connected
+    by the first :meth:`connect`.
+    """
+
+    def __init__(self, dd: Any, client: Any, workers: int | None, scheduler: str | None
+                 ) -> None:
+        self._dd, self._client, self._workers, self._scheduler = dd, client, workers, scheduler
+        self._own = client is None
+        self._cluster: Any = None
+        self.description = ""
+
+    def connect(self) -> Any:
+        """The client; connects it the first time.
+
+        Raises
+        ------
+        EngineError
+            The scheduler does not answer within :data:`CONNECT_TIMEOUT` seconds.
+        """
+        if self._client is not None:
+            if not self.description:
+                self.description = f"client {self._client.scheduler.address}"
+            return self._client
+        if self._scheduler is not None:
+            try:
+                self._client = self._dd.Client(self._scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError) as e:
+                raise EngineError(f"--scheduler: cannot connect to {self._scheduler}: {e}"
+                                  ) from None
+            self.description = f"scheduler {self._scheduler}"
+            return self._client
+        n = self._workers if self._workers is not None else (os.cpu_count() or 1)
+        self._cluster = local_cluster(n)
+        self._client = self._dd.Client(self._cluster)
+        self.description = f"LocalCluster, {n} single-threaded worker processes"
+        return self._client
+
+    def close(self) -> None:
+        """Close the client and the cluster this sweep started (not the caller's)."""
+        if self._own and self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
 
 
 #: Dask settings of the workers a sweep starts.  Dask's statistical profiler
@@ -247,11 +290,25 @@ def _dashboard(client: Any) -> str | None:
 
 
 def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
-               done: Callable[[Case, dict[str, Any] | None, BaseException | None], None]) -> None:
-    """Submit every case of ``todo`` and call ``done`` for each as it finishes."""
+               done: Callable[[Case, dict[str, Any] | None, BaseException | None], None],
+               cases_per_process: int = CASES_PER_PROCESS) -> None:
+    """Submit every case of ``todo`` and call ``done`` for each as it finishes.
+
+    Each case runs in a case process of its worker (:mod:`drake_fxt.sweep.caseproc`),
+    which runs at most ``cases_per_process`` cases.
+    """
+    from .caseproc import case_processes, run_case_in_process
+
     version = installed_version()
-    futures = {client.submit(run_case, c.config_text, trajectories, version,
-                             key=f"drake-fxt-case-{c.case_id}", pure=False): c for c in todo}
+    with case_processes(client, cases_per_process) as plugin:
+        _gather(dd, {client.submit(run_case_in_process, plugin, c.config_text, trajectories,
+                                   version, key=f"drake-fxt-case-{c.case_id}", pure=False): c
+                     for c in todo}, done)
+
+
+def _gather(dd: Any, futures: dict[Any, Case],
+            done: Callable[[Case, dict[str, Any] | None, BaseException | None], None]) -> None:
+    """Call ``done`` for each future's case as it finishes; cancel the rest on the way out."""
     try:
         for fut in dd.as_completed(list(futures)):
             case = futures.pop(fut)
@@ -270,8 +327,8 @@ def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
 def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | None = None,
               scheduler: str | None = None, client: Any = None, force: bool = False,
               metrics: list[str] | None = None, progress: bool = True, plots: bool = True,
-              runs_dir: Path = Path("runs"), echo: Callable[[str], None] = print
-              ) -> SweepSummary:
+              runs_dir: Path = Path("runs"), echo: Callable[[str], None] = print,
+              cases_per_process: int = CASES_PER_PROCESS) -> SweepSummary:
     """Run (or resume, or extend) the sweep of a spec file.
 
     Parameters
@@ -299,6 +356,9 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
         Where default folders go.
     echo : callable
         Where messages go.
+    cases_per_process : int
+        Cases a worker's case process runs before the next case gets a new one
+        (:mod:`drake_fxt.sweep.caseproc`).
 
     Returns
     -------
@@ -313,19 +373,39 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     FolderError
         The folder rule refuses the folder.
     EngineError
-        ``scheduler`` does not answer.
+        ``scheduler`` does not answer (it is asked before any folder is made).
     KeyboardInterrupt
         Interrupted: the finished cases are written, the manifest says so.
     """
-    from .plots import check_metrics, write_plots
+    from .plots import check_metrics
 
     if workers is not None and workers < 1:
         raise SpecError(f"--workers: must be at least 1, got {workers}")
+    if cases_per_process < 1:
+        raise SpecError(f"--cases-per-process: must be at least 1, got {cases_per_process}")
     metrics = check_metrics(metrics)
     dd = import_dask() if client is None else None
     say = echo if progress else (lambda _msg: None)
     spec = load_spec(spec_path)
     cases, feasibility = _prepare(spec, progress)
+    eng = _Engine(dd, client, workers, scheduler)
+    if scheduler is not None:
+        eng.connect()  # a scheduler that does not answer: no folder is made
+    try:
+        return _sweep_into_folder(spec, cases, feasibility, eng, out, force=force,
+                                  metrics=metrics, say=say, progress=progress, plots=plots,
+                                  runs_dir=runs_dir, cases_per_process=cases_per_process)
+    finally:
+        eng.close()
+
+
+def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int, dict[str, Any]],
+                       eng: _Engine, out: Path | None, *, force: bool, metrics: list[str],
+                       say: Callable[[str], None], progress: bool, plots: bool, runs_dir: Path,
+                       cases_per_process: int) -> SweepSummary:
+    """The part of :func:`run_sweep` from choosing the folder on, with the engine ``eng``."""
+    from .plots import write_plots
+
     identity = spec.identity()
     folder, resumed = rs.sweep_folder(
         out, Path(runs_dir) / "sweep" / spec.name, identity, force=force,
@@ -347,18 +427,13 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     rs.write_sweep_manifest(folder, status="incomplete", reason="started; the sweep has not "
                             "finished", spec_text=spec.text, files=[], extra=extra)
     errors, ran, interrupted, crash = 0, 0, False, None
-    own_client = own_cluster = None
     engine = "none: every case was already done"
     bar = None
     try:
         if todo:
-            if client is None:
-                own_client, own_cluster, engine = _connect(dd, workers, scheduler)
-                client = own_client
-                dd_mod = dd
-            else:
-                import dask.distributed as dd_mod
-                engine = f"client {client.scheduler.address}"
+            client = eng.connect()
+            engine = eng.description
+            import dask.distributed as dd_mod
             say(f"engine: {engine}")
             link = _dashboard(client)
             say(f"Dask dashboard: {link}" if link else
@@ -388,7 +463,7 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
                     bar.update(1)
                     bar.set_postfix_str(_postfix(table.counts(), errors))
 
-            _run_tasks(dd_mod, client, todo, trajectories, done)
+            _run_tasks(dd_mod, client, todo, trajectories, done, cases_per_process)
     except KeyboardInterrupt:
         interrupted = True
         raise
@@ -398,10 +473,6 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     finally:
         if bar is not None:
             bar.close()
-        if own_client is not None:
-            own_client.close()
-        if own_cluster is not None:
-            own_cluster.close()
         counts = table.counts()
         files: list[str] = []
         if plots and not interrupted and crash is None:
@@ -455,7 +526,9 @@ def command(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         summary = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                            force=args.force, metrics=names, progress=not args.quiet)
+                            force=args.force, metrics=names, progress=not args.quiet,
+                            cases_per_process=CASES_PER_PROCESS if args.cases_per_process is None
+                            else args.cases_per_process)
     except DaskMissingError as e:
         return error(str(e))
     except SpecError as e:
