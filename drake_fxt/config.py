@@ -18,7 +18,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from .describe import quote
+from .describe import UnreadableTextError, quote, read_text_file
 from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
 from .math.rbf import rbf_factor_max, rbf_sq_norm, resolve_input_ranges, scaled_input_map
@@ -861,14 +861,9 @@ def load_config(path: str | Path | None = None) -> Config:
         raise ConfigError(str(e)) from None
     source = f"config file {str(p)!r}"
     try:
-        data = p.read_bytes()
-    except OSError as e:
-        raise ConfigError(f"cannot read {source}: {e.strerror}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{source} is not UTF-8 YAML text (byte 0x{data[e.start]:02x} at "
-                          f"offset {e.start} is not UTF-8); give a YAML config file") from None
+        text = read_text_file(p, source)
+    except UnreadableTextError as e:
+        raise ConfigError(str(e)) from None
     return config_from_yaml_text(text, source=source, base_dir=p.resolve().parent)
 
 

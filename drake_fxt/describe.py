@@ -124,3 +124,38 @@ def not_a_file(path: str | Path) -> str | None:
     if stat.S_ISREG(mode):
         return None
     return next((kind for test, kind in _KINDS if test(mode)), "not a regular file")
+
+
+class UnreadableTextError(ValueError):
+    """A file that should hold UTF-8 text cannot be read as such; the message says why."""
+
+
+def read_text_file(path: str | Path, what: str) -> str:
+    """The UTF-8 text of the regular file ``path``, or an :class:`UnreadableTextError`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.  It is looked at with ``os.stat`` before it is opened, so a
+        FIFO or a directory is refused without blocking.
+    what : str
+        How the message names the file, e.g. ``"config file 'x.yaml'"``.
+
+    Raises
+    ------
+    UnreadableTextError
+        If ``path`` is not a regular file, cannot be read, or is not UTF-8; the
+        message starts with ``what``.
+    """
+    kind = not_a_file(path)
+    if kind is not None:
+        raise UnreadableTextError(f"{what} is {kind}, not a text file; give a YAML file")
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise UnreadableTextError(f"cannot read {what}: {e.strerror or e}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise UnreadableTextError(f"{what} is not UTF-8 YAML text (byte 0x{data[e.start]:02x} at "
+                             f"offset {e.start} is not UTF-8); give a YAML file") from None

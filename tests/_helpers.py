@@ -160,3 +160,27 @@ def wait_until_gone(pids: set[int], seconds: float) -> set[int]:
     while (left := {p for p in pids if alive(p)}) and time.monotonic() < deadline:
         time.sleep(0.02)
     return left
+
+
+def error_in_thread(call, error: type[BaseException], timeout: float = 10.0) -> str:
+    """The message of the ``error`` that ``call()`` raises; fails if it blocks or raises none.
+
+    The call runs in a daemon thread, so a call that blocks (opening a FIFO)
+    fails the test instead of hanging it.
+    """
+    import threading
+
+    out: list[str] = []
+
+    def run() -> None:
+        try:
+            call()
+        except error as e:
+            out.append(str(e))
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(timeout)
+    assert not thread.is_alive(), f"{call} blocked"
+    assert out, f"{call} raised no {error.__name__}"
+    return out[0]

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from _helpers import alias_bomb
+from _helpers import alias_bomb, error_in_thread
 
 from drake_fxt.config import Config, ConfigError, config_from_yaml_text, dump_config, load_config
 
@@ -292,21 +292,7 @@ def test_a_binary_config_file_is_one_line_naming_it(tmp_path):
 
 def _load_in_thread(path) -> str:
     """load_config(path)'s ConfigError message; fails if the load blocks (opening a FIFO)."""
-    import threading
-
-    out: list[str] = []
-
-    def load() -> None:
-        try:
-            load_config(path)
-        except ConfigError as e:
-            out.append(str(e))
-
-    thread = threading.Thread(target=load, daemon=True)
-    thread.start()
-    thread.join(10.0)
-    assert not thread.is_alive(), f"load_config({path}) blocked"
-    return out[0]
+    return error_in_thread(lambda: load_config(path), ConfigError)
 
 
 def test_a_config_that_is_a_directory_or_a_fifo_says_what_it_is(tmp_path):

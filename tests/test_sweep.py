@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from _helpers import error_in_thread
 
 from drake_fxt.config import config_from_yaml_text, dump_config, load_config
 from drake_fxt.io import FolderError, write_json
@@ -28,6 +29,7 @@ from drake_fxt.sweep.spec import (
     case_id,
     check_list_lengths,
     draws,
+    load_spec,
     parse_spec,
 )
 
@@ -816,3 +818,31 @@ def test_a_workers_memory_stays_flat_over_50_cases(tmp_path, client):
         per_process.setdefault(o["process"]["pid"], []).append(o["process"]["rss_mb"])
     assert max(len(v) for v in per_process.values()) <= 10  # CASES_PER_PROCESS
     assert max(v[-1] - v[0] for v in per_process.values()) <= 20.0, per_process
+
+
+@pytest.mark.parametrize("what", ["spec", "base"])
+@pytest.mark.parametrize("kind", ["a directory", "a FIFO (named pipe)", "binary"])
+def test_a_spec_or_base_that_is_not_a_text_file_says_what_it_is(tmp_path, what, kind):
+    target = tmp_path / f"{what}.yaml"
+    if kind == "a directory":
+        target.mkdir()
+    elif kind == "binary":
+        target.write_bytes(b"\x89PNG\r\n\x1a\n\x00")
+    else:
+        os.mkfifo(target)
+    spec = target
+    if what == "base":
+        spec = tmp_path / "s.yaml"
+        spec.write_text(f"base: {target}\ngrid:\n  controller.kN: [1.0, 2.0]\n")
+    msg = error_in_thread(lambda: load_spec(spec), SpecError)
+    assert str(target) in msg and "\n" not in msg
+    assert ("is not UTF-8" in msg) if kind == "binary" else (f"is {kind}, not a text file" in msg)
+
+
+def test_a_huge_value_in_a_spec_is_quoted_short(tmp_path):
+    with pytest.raises(SpecError) as e:
+        parse_spec("base: paper\ngrid:\n  controller.kN: [7.0]\nsave: [" + "1, " * 5000 + "1]\n",
+                   tmp_path / "s.yaml")
+    msg = str(e.value)
+    assert msg.startswith("save: must be one of") and len(msg) < 400, len(msg)
+    assert "(a list of 5001 items)" in msg

@@ -52,6 +52,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from ..describe import UnreadableTextError, quote, read_text_file
 from ..names import paper_config_path
 from ..yamlio import load_yaml
 
@@ -105,7 +106,7 @@ def set_dotted(mapping: dict[str, Any], key: str, value: Any, where: str) -> Non
     for i, part in enumerate(parts[:-1]):
         child = node.setdefault(part, {})
         if not isinstance(child, dict):
-            raise SpecError(f"{where}: {'.'.join(parts[:i + 1])} is {child!r}, not a mapping, "
+            raise SpecError(f"{where}: {'.'.join(parts[:i + 1])} is {quote(child)}, not a mapping, "
                             f"so {key} cannot be set")
         node = child
     node[parts[-1]] = copy.deepcopy(value)
@@ -168,7 +169,7 @@ def _model_file_path(model: dict[str, Any]) -> Path:
             folders = []
         if len(folders) == 1:
             return folders[0] / rest
-    raise SpecError(f"{MODEL_FILE_KEY}: cannot find the folder of package {package!r} "
+    raise SpecError(f"{MODEL_FILE_KEY}: cannot find the folder of package {quote(package)} "
                     f"to hash {file}; give the file as a path or map the package to a "
                     f"folder or an installed distribution in {PACKAGE_MAP_KEY}")
 
@@ -379,8 +380,8 @@ def resolve_base(base: str, spec_dir: Path) -> Path:
         if shipped.is_file():
             return shipped
     path = Path(spec_dir) / Path(base).expanduser()
-    if not path.is_file():
-        raise SpecError(f"base: {base!r} is neither a shipped config "
+    if not path.exists():  # a folder or a FIFO is named as such when it is read
+        raise SpecError(f"base: {quote(base)} is neither a shipped config "
                         f"({', '.join(shipped_config_names())}) nor a config file "
                         f"(there is no file {str(path)!r})")
     return path
@@ -390,10 +391,10 @@ def _dotted_keys(obj: Any, where: str) -> dict[str, Any]:
     if obj is None:
         return {}
     if not isinstance(obj, dict):
-        raise SpecError(f"{where}: expected a mapping of dotted config keys, got {obj!r}")
+        raise SpecError(f"{where}: expected a mapping of dotted config keys, got {quote(obj)}")
     for key in obj:
         if not isinstance(key, str) or not _DOTTED.fullmatch(key):
-            raise SpecError(f"{where}: {key!r} is not a dotted config key such as "
+            raise SpecError(f"{where}: {quote(key)} is not a dotted config key such as "
                             f"scenario.u_max (per-joint entries are set as whole lists)")
     return dict(obj)
 
@@ -402,7 +403,7 @@ def _numbers(x: Any, where: str) -> float | list[float]:
     """A finite number or a non-empty list of finite numbers."""
     def num(v: Any, w: str) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise SpecError(f"{w}: expected a finite number, got {v!r}")
+            raise SpecError(f"{w}: expected a finite number, got {quote(v)}")
         return float(v)
     if isinstance(x, list):
         if not x:
@@ -415,32 +416,32 @@ def _distribution(key: str, entry: Any) -> Distribution:
     where = f"random.params.{key}"
     if not isinstance(entry, dict) or len(entry) != 1 or next(iter(entry)) not in DISTRIBUTIONS:
         raise SpecError(f"{where}: expected one of {{uniform: [low, high]}}, "
-                        f"{{normal: [mean, sd]}}, {{choice: [value, ...]}}; got {entry!r}")
+                        f"{{normal: [mean, sd]}}, {{choice: [value, ...]}}; got {quote(entry)}")
     kind, args = next(iter(entry.items()))
     where = f"{where}.{kind}"
     if kind == "choice":
         if not isinstance(args, list) or not args:
-            raise SpecError(f"{where}: expected a non-empty list of values, got {args!r}")
+            raise SpecError(f"{where}: expected a non-empty list of values, got {quote(args)}")
         return Distribution(key, kind, tuple(args))
     names = ("low", "high") if kind == "uniform" else ("mean", "sd")
     if not isinstance(args, list) or len(args) != 2:
-        raise SpecError(f"{where}: expected [{', '.join(names)}], got {args!r}")
+        raise SpecError(f"{where}: expected [{', '.join(names)}], got {quote(args)}")
     a, b = (_numbers(x, f"{where}[{i}]") for i, x in enumerate(args))
     if isinstance(a, list) != isinstance(b, list) or (
             isinstance(a, list) and len(a) != len(b)):
         raise SpecError(f"{where}: {names[0]} and {names[1]} must both be numbers or lists of "
-                        f"the same length (one per joint), got {args!r}")
+                        f"the same length (one per joint), got {quote(args)}")
     lo, hi = np.atleast_1d(a), np.atleast_1d(b)
     if kind == "uniform" and np.any(lo > hi):
-        raise SpecError(f"{where}: low must not exceed high, got {args!r}")
+        raise SpecError(f"{where}: low must not exceed high, got {quote(args)}")
     if kind == "normal" and np.any(hi < 0):
-        raise SpecError(f"{where}: sd must be >= 0, got {args!r}")
+        raise SpecError(f"{where}: sd must be >= 0, got {quote(args)}")
     return Distribution(key, kind, (a, b))
 
 
 def _integer(x: Any, where: str, minimum: int) -> int:
     if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
-        raise SpecError(f"{where}: expected an integer >= {minimum}, got {x!r}")
+        raise SpecError(f"{where}: expected an integer >= {minimum}, got {quote(x)}")
     return x
 
 
@@ -482,7 +483,7 @@ def _check_keys(raw: Any, keys: tuple[str, ...], *, not_mapping: str, where: str
         If ``raw`` is not a mapping, or for its first key not in ``keys``.
     """
     if not isinstance(raw, dict):
-        raise SpecError(f"{not_mapping}{raw!r}")
+        raise SpecError(f"{not_mapping}{quote(raw)}")
     for key in raw:
         if key not in keys:
             raise SpecError(f"{where}{key}: unknown key; {known} {', '.join(keys)}")
@@ -510,12 +511,12 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     if not isinstance(base, str) or not base:
         raise SpecError(f"base: expected a shipped config name "
                         f"({', '.join(shipped_config_names())}) or a config file relative to "
-                        f"the spec, got {base!r}")
+                        f"the spec, got {quote(base)}")
     overrides = _dotted_keys(raw.get("overrides"), "overrides")
     grid = _dotted_keys(raw.get("grid"), "grid")
     for key, vals in grid.items():
         if not isinstance(vals, list) or not vals:
-            raise SpecError(f"grid.{key}: expected a non-empty list of values, got {vals!r}")
+            raise SpecError(f"grid.{key}: expected a non-empty list of values, got {quote(vals)}")
     rnd = raw.get("random")
     random_spec = None
     if rnd is not None:
@@ -534,13 +535,16 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
     check_case_count(grid, random_spec)
     save = raw.get("save", "metrics")
     if save not in SAVE:
-        raise SpecError(f"save: must be one of {', '.join(SAVE)}, got {save!r}")
+        raise SpecError(f"save: must be one of {', '.join(SAVE)}, got {quote(save)}")
     _check_disjoint({"overrides": overrides, "grid": grid,
                      "random.params": random_spec.params if random_spec else {}})
     base_path = resolve_base(base, path.parent)
     try:
-        base_mapping = load_yaml(base_path.read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError) as e:
+        base_mapping = load_yaml(read_text_file(base_path, f"the config {str(base_path)!r}")
+                                 ) or {}
+    except UnreadableTextError as e:
+        raise SpecError(f"base: {e}") from None
+    except yaml.YAMLError as e:
         raise SpecError(f"base: cannot read the config {str(base_path)!r}: {e}") from None
     if not isinstance(base_mapping, dict):
         raise SpecError(f"base: the config {str(base_path)!r} is not a mapping")
@@ -567,9 +571,9 @@ def load_spec(path: str | Path) -> SweepSpec:
     """Read and check a spec file (:func:`parse_spec`)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise SpecError(f"cannot read the sweep spec {str(path)!r}: {e.strerror}") from None
+        text = read_text_file(path, f"the sweep spec {str(path)!r}")
+    except UnreadableTextError as e:
+        raise SpecError(str(e)) from None
     return parse_spec(text, path)
 
 
