@@ -846,3 +846,13 @@ def test_a_huge_value_in_a_spec_is_quoted_short(tmp_path):
     msg = str(e.value)
     assert msg.startswith("save: must be one of") and len(msg) < 400, len(msg)
     assert "(a list of 5001 items)" in msg
+
+
+def test_a_package_uri_that_leads_out_of_its_package_is_not_hashed(tmp_path):
+    outside = tmp_path / "secret.urdf"
+    outside.write_text("<robot name='x'/>")
+    models = REPO / "drake_fxt" / "plant" / "models"
+    up = "/".join([".."] * len(models.resolve().parts))
+    with pytest.raises(SpecError) as e:
+        canonical_json({"scenario": {"model": {"file": f"package://drake_fxt/{up}{outside}"}}})
+    assert "leads out of package 'drake_fxt'" in str(e.value)

@@ -160,15 +160,23 @@ def _model_file_path(model: dict[str, Any]) -> Path:
         return Path(file).expanduser()
     package, _, rest = file[len("package://"):].partition("/")
     value = {PACKAGE: str(MODELS_DIR), **(model.get("package_map") or {})}.get(package)
+    root = None
     if value is not None and Path(value).expanduser().is_dir():
-        return Path(value).expanduser() / rest
-    if value is not None:
+        root = Path(value).expanduser()
+    elif value is not None:
         try:
             folders = _distribution_share(value, package)[0]
         except Exception:  # noqa: BLE001 - not a distribution either: the error below
             folders = []
         if len(folders) == 1:
-            return folders[0] / rest
+            root = folders[0]
+    if root is not None:
+        path = (root / rest).resolve()
+        if not path.is_relative_to(root.resolve()):
+            raise SpecError(f"{MODEL_FILE_KEY}: {quote(file)} leads out of package "
+                            f"'{package}' (its folder {root.resolve()}); a package:// path "
+                            "must stay inside its package")
+        return path
     raise SpecError(f"{MODEL_FILE_KEY}: cannot find the folder of package {quote(package)} "
                     f"to hash {file}; give the file as a path or map the package to a "
                     f"folder or an installed distribution in {PACKAGE_MAP_KEY}")
