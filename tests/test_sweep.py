@@ -856,3 +856,44 @@ def test_a_package_uri_that_leads_out_of_its_package_is_not_hashed(tmp_path):
     with pytest.raises(SpecError) as e:
         canonical_json({"scenario": {"model": {"file": f"package://drake_fxt/{up}{outside}"}}})
     assert "leads out of package 'drake_fxt'" in str(e.value)
+
+
+@pytest.mark.parametrize("where", ["plots", "cases"])
+def test_a_full_disk_during_a_sweep_leaves_a_failed_manifest(tmp_path, monkeypatch, client,
+                                                             where):
+    import errno
+
+    import drake_fxt.sweep.engine as engine
+    import drake_fxt.sweep.plots as plots
+
+    path, _ = spec_of(tmp_path, TINY.format(t_final=0.05, save="metrics"))
+    out = tmp_path / "out"
+
+    def full(*args, **kwargs):
+        (out / ".sweep.csv.abcd1234.tmp").write_bytes(b"half")  # as a killed writer leaves
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(*((plots, "write_plots") if where == "plots" else
+                          (engine.rs, "write_case")), full)
+    with pytest.raises(OSError):
+        engine.run_sweep(path, out, client=client, progress=False)
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "failed" and "the disk is full" in man["reason"], man
+    assert "the finished cases are kept" in man["reason"]
+    assert not list(out.rglob(".*.tmp"))
+
+
+def test_a_full_disk_during_a_sweep_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    import errno
+
+    import drake_fxt.sweep.engine as engine
+    from drake_fxt.cli import EXIT_USAGE, main
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(engine, "run_sweep", full)
+    path, _ = spec_of(tmp_path, TINY.format(t_final=0.05, save="metrics"))
+    assert main(["sweep", str(path), "--quiet"]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "the disk is full" in err, err

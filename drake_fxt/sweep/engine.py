@@ -35,7 +35,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..io import FolderError, os_error_text, versions
+from ..io import FolderError, os_error_text, remove_temp_files, versions
 from . import results as rs
 from .caseproc import CASES_PER_PROCESS
 from .spec import Case, SpecError, SweepSpec, build_cases, load_spec
@@ -427,6 +427,7 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
     rs.write_sweep_manifest(folder, status="incomplete", reason="started; the sweep has not "
                             "finished", spec_text=spec.text, files=[], extra=extra)
     errors, ran, interrupted, crash = 0, 0, False, None
+    write_failed: OSError | None = None
     engine = "none: every case was already done"
     bar = None
     try:
@@ -467,6 +468,9 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
     except KeyboardInterrupt:
         interrupted = True
         raise
+    except OSError as e:  # writing sweep.csv or a case folder failed (a full disk)
+        crash, write_failed = f"writing failed: {os_error_text(e)}", e
+        raise
     except BaseException as e:
         crash = f"{type(e).__name__}: {e}"
         raise
@@ -476,16 +480,29 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
         counts = table.counts()
         files: list[str] = []
         if plots and not interrupted and crash is None:
-            files = write_plots(folder, table.rows(), spec, metrics)
+            try:
+                files = write_plots(folder, table.rows(), spec, metrics)
+            except OSError as e:
+                crash, write_failed = f"writing the plots failed: {os_error_text(e)}", e
         extra.update(counts=counts, ran=ran, reused=reused, task_errors=errors, engine=engine)
         left = counts.get(rs.PENDING, 0) + errors
-        status = "complete" if left == 0 and not interrupted and crash is None else "incomplete"
+        status = ("failed" if write_failed is not None else
+                  "complete" if left == 0 and not interrupted and crash is None else "incomplete")
         reason = ("interrupted by the user" if interrupted else
-                  f"the sweep stopped: {crash}" if crash is not None else
+                  f"the sweep stopped: {crash}; the finished cases are kept"
+                  if crash is not None else
                   None if left == 0 else f"{left} cases have no result yet (task errors); "
                   f"rerun the same command to run them")
-        rs.write_sweep_manifest(folder, status=status, reason=reason, spec_text=spec.text,
-                                files=files, extra=extra)
+        remove_temp_files(folder)
+        remove_temp_files(folder / rs.CASES)
+        try:
+            rs.write_sweep_manifest(folder, status=status, reason=reason, spec_text=spec.text,
+                                    files=files, extra=extra, last_resort=write_failed is not None)
+        except OSError:
+            if write_failed is None:
+                raise
+    if write_failed is not None:
+        raise write_failed
     return SweepSummary(folder=folder, cases=len(cases), ran=ran, reused=reused, counts=counts,
                         errors=errors, plots=files, interrupted=interrupted)
 

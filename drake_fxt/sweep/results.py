@@ -145,11 +145,15 @@ def start_folder(folder: Path, spec_text: str, extra: dict[str, Any] | None = No
 
 
 def write_sweep_manifest(folder: Path, *, status: str, reason: str | None, spec_text: str,
-                         files: list[str], extra: dict[str, Any]) -> None:
-    """The sweep folder's manifest (content ``sweep``), with ``extra`` (identity, counts)."""
+                         files: list[str], extra: dict[str, Any],
+                         last_resort: bool = False) -> None:
+    """The sweep folder's manifest (content ``sweep``), with ``extra`` (identity, counts).
+
+    ``last_resort`` is that of :func:`drake_fxt.io.write_manifest` (after a failed write).
+    """
     write_manifest(folder, status=status, reason=reason, config_text=spec_text,
                    files=[SPEC_COPY, CSV, f"{CASES}/", *files], content=SWEEP_CONTENT,
-                   extra=extra)
+                   extra=extra, last_resort=last_resort)
 
 
 def case_dir(folder: Path, cid: str) -> Path:
