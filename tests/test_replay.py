@@ -498,3 +498,25 @@ def test_paper_run_replay_is_under_10_mb(tmp_path):
     assert size < 10e6, f"{size / 1e6:.2f} MB"
 
 
+
+
+def test_a_full_disk_during_replay_is_one_line_and_leaves_the_folder_as_it_was(
+        stopped_run, tmp_path, monkeypatch, capsys):
+    import errno
+
+    import drake_fxt.io as io_mod
+
+    run = tmp_path / "run"
+    shutil.copytree(stopped_run, run)
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+
+    def full(f):
+        f.write(b"half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    real = io_mod._atomic
+    monkeypatch.setattr(io_mod, "_atomic", lambda path, write: real(path, full))
+    assert main(["replay", str(run)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "the disk is full" in err, err
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before  # no temp file, no entry
