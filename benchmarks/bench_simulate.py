@@ -21,7 +21,7 @@ row also gives its speed-up against SciPy (median / median) and its real-time
 factor (simulated s per wall s).
 
     python benchmarks/bench_simulate.py [--t-final 20] [--repeats 3] [--skip-slow]
-        [--scipy-rtol 1e-4] [--json docs/bench_simulate.json] [--markdown FILE]
+        [--scipy-rtol 1e-4] [--json docs/records/bench_simulate.json] [--markdown FILE]
         [--before DIR] [--only-versions]
 
 ``--before DIR`` adds, in the same invocation, the default paper run of an

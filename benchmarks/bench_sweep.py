@@ -19,7 +19,7 @@ machines are shared.  The overhead per case is (sweep with 1 worker -
 sequential) / N, also as a fraction of the sequential time per case.
 
 Run: ``python benchmarks/bench_sweep.py [--cases 16] [--t-final 20] [--repeats 3]``;
-writes ``docs/bench_sweep.json`` and prints a markdown table.
+writes ``docs/records/bench_sweep.json`` and prints a markdown table.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=16)
     ap.add_argument("--t-final", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out", type=Path, default=Path("docs/bench_sweep.json"))
+    ap.add_argument("--out", type=Path, default=Path("docs/records/bench_sweep.json"))
     args = ap.parse_args()
 
     from drake_fxt.sweep.engine import _prepare

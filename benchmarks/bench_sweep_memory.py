@@ -21,7 +21,7 @@ and their growth per case is reported.  The machine's load average is recorded, 
 these machines are shared.
 
 Run: ``python benchmarks/bench_sweep_memory.py [--cases 500] [--baseline 100]``;
-writes ``docs/sweep_memory.json`` and prints a markdown table.
+writes ``docs/records/sweep_memory.json`` and prints a markdown table.
 """
 
 from __future__ import annotations
@@ -158,7 +158,7 @@ def main() -> None:
     ap.add_argument("--t-final", type=float, default=0.05)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cases-per-process", type=int, default=None)
-    ap.add_argument("--out", default="docs/sweep_memory.json")
+    ap.add_argument("--out", default="docs/records/sweep_memory.json")
     args = ap.parse_args()
 
     from dask.distributed import Client

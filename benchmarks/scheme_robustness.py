@@ -8,7 +8,8 @@ the same variant (fixed-step RK3 at 5e-5 s): the relative change of max|z1|
 over [5, t_final] and the change of the settling times (|z1| < 0.02 and
 0.05 rad), against issue 5's bar of 1 % and 0.01 s.
 
-    python benchmarks/scheme_robustness.py [--t-final 20] [--json docs/scheme_robustness.json]
+    python benchmarks/scheme_robustness.py [--t-final 20] \
+        [--json docs/records/scheme_robustness.json]
 """
 
 from __future__ import annotations

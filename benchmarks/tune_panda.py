@@ -52,8 +52,8 @@ issue's hand-rescaled kN = 7.35e-6 in a fixed wall-time budget, runs with parts 
 the adaptation switched off, and the profile of the integrator's steps against time
 with the two candidate stiff terms along the run (docs/panda.md).
 
-    python benchmarks/tune_panda.py search [--json docs/panda_search.json]
-    python benchmarks/tune_panda.py measure [--json docs/panda_speed.json]
+    python benchmarks/tune_panda.py search [--json docs/records/panda_search.json]
+    python benchmarks/tune_panda.py measure [--json docs/records/panda_speed.json]
     python benchmarks/tune_panda.py profile [--json FILE] [--figure PNG]
     python benchmarks/tune_panda.py schemes [--t-final 2] [--json FILE]
     python benchmarks/tune_panda.py report   # the tables of docs/panda.md from both files
@@ -250,15 +250,39 @@ def better(a: dict, b: dict) -> bool:
     return a["t_end"] > b["t_end"]
 
 
-def _json(x):
-    """``x`` for JSON: an infinite or NaN float (a max |z1| of a run that is out) -> null."""
+def _json(x, digits: int | None = None):
+    """``x`` for JSON: an infinite or NaN float (a max |z1| of a run that is out) -> null.
+
+    With ``digits``, every finite float is rounded to that many significant digits.
+    """
     if isinstance(x, dict):  # keys with a leading _ hold arrays for the figure only
-        return {k: _json(v) for k, v in x.items() if not k.startswith("_")}
+        return {k: _json(v, digits) for k, v in x.items() if not k.startswith("_")}
     if isinstance(x, list | tuple):
-        return [_json(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
+        return [_json(v, digits) for v in x]
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            return None
+        return x if digits is None else float(f"{x:.{digits}g}")
     return x
+
+
+#: The fields of a run that the search record keeps: those the objective (:func:`better`)
+#: and the table (:func:`search_table`, ``report``) read, and the step counts.  The
+#: per-joint diagnostics of :func:`run_row` (settling times, saturated fraction, max |v|,
+#: q and q' ranges) and the rates derived from evaluations and wall time are left out,
+#: so that the record stays under 100 KB (docs/records/README.md).
+SEARCH_RECORD_FIELDS = ("candidate", "status", "reason", "t_end", "t_final", "window",
+                        "envelope_held", "max_abs_z1", "worst_z1", "evals", "steps",
+                        "wall_s", "smallest_step", "theta_hat_final", "tau_hat_final")
+
+#: Significant digits of the floats in the search record.
+SEARCH_RECORD_DIGITS = 6
+
+
+def search_record(record: dict) -> dict:
+    """The search's record as written: each run's ``SEARCH_RECORD_FIELDS``, floats rounded."""
+    runs = [{k: r[k] for k in SEARCH_RECORD_FIELDS} for r in record["runs"]]
+    return _json({**record, "runs": runs}, SEARCH_RECORD_DIGITS)
 
 
 def _fmt(xs, digits: int = 3) -> str:
@@ -371,19 +395,17 @@ def search(args: argparse.Namespace) -> None:
     print(f"\nEvery run ({final_t:g} s, in the order run):\n"
           + search_table(list(rows.values()), chosen))
     if args.json:
+        objective = (f"by class: (0) complete inside (16) with at most {MAX_EVALS} derivative "
+                     f"evaluations: the smaller max_j max|z1_j| on [{WINDOW_START:g}, "
+                     f"{final_t:g}], values within {TIE:.0%} a tie broken by fewer "
+                     "evaluations; (1) complete, more evaluations: fewer evaluations; "
+                     "(2) stopped by the budget, (3) left the envelope: the longer time reached")
+        record = {"objective": objective, "start": start, "grid": grid, "order": ORDER,
+                  "max_passes": MAX_PASSES, "budget_s": BUDGET, "m0_diag": m0_diag.tolist(),
+                  "path": path, "extended": extended, "max_extend": MAX_EXTEND,
+                  "runs": list(rows.values()), "chosen": chosen, "config_matches": same}
         with open(args.json, "w") as f:
-            json.dump({"objective": f"by class: (0) complete inside (16) with at most "
-                                    f"{MAX_EVALS} derivative evaluations: the smaller "
-                                    f"max_j max|z1_j| on [{WINDOW_START:g}, {final_t:g}], "
-                                    f"values within {TIE:.0%} a tie broken by fewer "
-                                    "evaluations; (1) complete, more evaluations: fewer "
-                                    "evaluations; (2) stopped by the budget, (3) left the "
-                                    "envelope: the longer time reached",
-                       "start": start, "grid": grid, "order": ORDER, "max_passes": MAX_PASSES,
-                       "budget_s": BUDGET, "m0_diag": m0_diag.tolist(), "path": path,
-                       "extended": extended, "max_extend": MAX_EXTEND,
-                       "runs": [_json(r) for r in rows.values()], "chosen": chosen,
-                       "config_matches": same}, f, indent=2)
+            json.dump(search_record(record), f, indent=1)
 
 
 def extend_grid(grid: dict, key: str, value, extended: dict) -> bool:
@@ -766,14 +788,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     rp = sub.add_parser("report")
-    rp.add_argument("--search", default="docs/panda_search.json")
-    rp.add_argument("--speed", default="docs/panda_speed.json")
+    rp.add_argument("--search", default="docs/records/panda_search.json")
+    rp.add_argument("--speed", default="docs/records/panda_speed.json")
     rp.set_defaults(func=report)
     for name, func in (("search", search), ("measure", measure), ("profile", profile_command)):
         p = sub.add_parser(name)
-        p.add_argument("--json", default=None, help="write the results here (docs/)")
+        p.add_argument("--json", default=None, help="write the results here (docs/records/)")
         if name != "search":
-            p.add_argument("--figure", default="docs/figures/panda_steps.png",
+            p.add_argument("--figure", default="docs/records/figures/panda_steps.png",
                            help="the step-size figure of the profile")
         p.set_defaults(func=func)
     sp = sub.add_parser("schemes")

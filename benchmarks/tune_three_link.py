@@ -39,7 +39,7 @@ Before the search the script checks the trajectory: q_d within the joints'
 position limits and the torques gravity and inverse dynamics need along it
 against the effort limits.
 
-    python benchmarks/tune_three_link.py [--json docs/three_link.json] [--resume]
+    python benchmarks/tune_three_link.py [--json docs/records/three_link.json] [--resume]
                                          [--no-paper-final]
 """
 
@@ -250,7 +250,8 @@ def final_markdown(rows: list[dict], chosen: dict) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--json", default=None, help="write every row here (docs/three_link.json)")
+    ap.add_argument("--json", default=None,
+                    help="write every row here (docs/records/three_link.json)")
     ap.add_argument("--resume", action="store_true",
                     help="reuse the screening rows already in --json (written after each run; "
                          "valid only while the scenario of three_link.yaml is unchanged)")

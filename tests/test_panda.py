@@ -77,13 +77,13 @@ def test_panda_has_seven_joints_and_the_urdf_effort_limits(cfg, limits):
 
 @needs_models
 def test_panda_gains_are_the_choice_of_the_search_record(cfg):
-    """panda.yaml's searched gains are those docs/panda_search.json chose (docs/panda.md).
+    """panda.yaml's searched gains are those docs/records/panda_search.json chose (docs/panda.md).
 
     The record names each gain as the search script varies it: one Lambda for
     Lambda1 = Lambda2; K with its form (``inertia``: joint i gets K m_i / max_j m_j to
     3 digits, m = diag M(q0)); M0 as a scale of diag M(q0) (2 digits, ``m0_diag``).
     """
-    record = json.loads((REPO / "docs" / "panda_search.json").read_text())
+    record = json.loads((REPO / "docs" / "records" / "panda_search.json").read_text())
     chosen, m0 = record["chosen"], np.asarray(record["m0_diag"])
     c = cfg.controller
     assert (c.kN, c.kd) == (chosen["kN"], chosen["kd"])
