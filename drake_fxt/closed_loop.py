@@ -64,7 +64,7 @@ from .math import disturbance as disturbance_rule
 from .math.control import ControlParams
 from .plant.arm import apply_mismatch, lumped_parameters, simulated_arm
 from .plant.dynamics import model_plant
-from .plant.model import load_model
+from .plant.model import PYTHON_SCHEME, load_model
 from .systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
 from .systems.compiled import CompiledClosedLoop, CompiledFixedTimeController
 from .systems.paper_systems import (
@@ -173,7 +173,7 @@ class _Block:
 
 def _model_plant(config: Config, mass_scale: float) -> tuple[MultibodyPlant, Context]:
     """A baseline's internal model: ``scenario.model`` with its masses scaled, no mismatch."""
-    if config.scenario.model.file.startswith("python://"):
+    if config.scenario.model.file.startswith(PYTHON_SCHEME):
         raise ConfigError(f"controller.kind: {config.controller.kind} needs a model of the arm "
                           f"built from scenario.model; a plant built in Python has none")
     return model_plant(config, mass_scale)
@@ -507,7 +507,7 @@ def make_closed_loop(config: Config, *, log: bool = True) -> ClosedLoop:
     impl, reason = _implementation(config)
     if impl == "fused":
         return _make_fused(config, reason, log)
-    if config.scenario.model.file.startswith("python://"):
+    if config.scenario.model.file.startswith(PYTHON_SCHEME):
         raise ConfigError("scenario.model.file: this config describes a plant built in Python; "
                           "build its loop with drake_fxt.closed_loop.add_closed_loop(builder, "
                           "plant, config)")
@@ -562,7 +562,7 @@ def add_closed_loop(builder: DiagramBuilder, plant: MultibodyPlant, config: Conf
     -------
     ClosedLoop
     """
-    if not config.scenario.model.file.startswith("python://"):
+    if not config.scenario.model.file.startswith(PYTHON_SCHEME):
         raise ConfigError("scenario.model.file: add_closed_loop needs the config of a plant "
                           "built in Python; make it with drake_fxt.config.config_for_plant")
     validate(config)

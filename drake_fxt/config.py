@@ -7,6 +7,7 @@ would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
 """
 
 import dataclasses as dc
+import functools
 import logging
 import math
 import re
@@ -19,6 +20,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from .describe import UnreadableTextError, quote, read_text_file
+from .log_once import ONCE, once_filter
 from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
 from .math.rbf import rbf_factor_max, rbf_sq_norm, resolve_input_ranges, scaled_input_map
@@ -32,8 +34,8 @@ from .names import (  # noqa: F401  (re-exported)
     find_config,
     paper_config_path,
 )
-from .plant.arm import ArmInfo, arm_info
-from .plant.model import PAPER_MODEL_FILE, ModelConfig, ModelError, paper_model
+from .plant.arm import ArmInfo, arm_info, register_python_arm
+from .plant.model import PAPER_MODEL_FILE, PYTHON_SCHEME, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
 from .yamlio import load_yaml
 
@@ -741,18 +743,16 @@ def _resolve_rbf(cfg: "Config") -> None:
                   f"give them a range")
 
 
-#: Messages logged once per process (:func:`_log_once`).
-_LOGGED: set[str] = set()
 _LOG = logging.getLogger(__name__)
-#: The paper's start: kN phi^T phi at Z = [q0; qdot0] of the Section 4 defaults, both joints.
-_PAPER_START: dict[str, float] = {}
+once_filter(_LOG)
 
 
 def _log_once(msg: str) -> None:
-    """``logging`` warning on ``drake_fxt.config`` (stderr by default), once per process."""
-    if msg not in _LOGGED:
-        _LOGGED.add(msg)
-        _LOG.warning(msg)
+    """``logging`` warning on ``drake_fxt.config`` (stderr by default), once per process.
+
+    The logger's :class:`~drake_fxt.log_once.OncePerKey` filter drops repeats.
+    """
+    _LOG.warning(msg, extra={ONCE: msg})
 
 
 def rbf_start_gain(cfg: "Config") -> float:
@@ -765,6 +765,12 @@ def rbf_start_gain(cfg: "Config") -> float:
     z0 = np.concatenate([np.asarray(cfg.scenario.q0, float), np.asarray(cfg.scenario.qdot0, float)])
     sq = rbf_sq_norm(z0, P.rbf_centers, P.eta, P.rbf_offset, P.rbf_half_range, P.rbf_factor_max)
     return float(P.kN * np.max(sq))
+
+
+@functools.cache
+def _paper_start_gain() -> float:
+    """:func:`rbf_start_gain` of the Section 4 defaults (a constant, computed once)."""
+    return rbf_start_gain(Config())
 
 
 def warn_rbf_start(cfg: "Config") -> float | None:
@@ -780,9 +786,7 @@ def warn_rbf_start(cfg: "Config") -> float | None:
     c = cfg.controller
     if c.kind != "paper" or not c.ablation.adaptation or c.rbf.form != "paper":
         return None
-    if not _PAPER_START:
-        _PAPER_START["value"] = rbf_start_gain(Config())
-    paper, here = _PAPER_START["value"], rbf_start_gain(cfg)
+    paper, here = _paper_start_gain(), rbf_start_gain(cfg)
     ratio = here / paper
     if not ratio > 10.0:
         return None
@@ -831,8 +835,6 @@ def config_for_plant(plant: typing.Any, text: str = "", *, name: str = "my_arm")
     Lambda1, Lambda2, k1, k2, eta, ...) must be given.  A ``scenario.model``
     block in ``text`` is an error (the plant is the model).
     """
-    from .plant.arm import PYTHON_SCHEME, register_python_arm
-
     try:
         register_python_arm(name, plant)
     except ValueError as e:

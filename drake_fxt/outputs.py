@@ -29,6 +29,7 @@ from .io import (
     write_text,
 )
 from .metrics import compute_metrics
+from .plant.model import PYTHON_SCHEME
 from .run import RunResult, simulate, split_arrays
 
 
@@ -146,7 +147,7 @@ def model_entry(config: Config) -> dict[str, Any]:
     return {"file": config.scenario.model.file, "resolved_file": info.file,
             "sha256": info.sha256, "n": info.n, "joint_names": list(info.joint_names),
             "effort_limits": list(info.effort_limits), "tip_frame": info.tip_frame,
-            "rebuildable": not config.scenario.model.file.startswith("python://")}
+            "rebuildable": not config.scenario.model.file.startswith(PYTHON_SCHEME)}
 
 
 def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool = False,

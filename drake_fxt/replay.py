@@ -702,10 +702,10 @@ def _display_scene(config: Config, run_dir: Path):
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    from .plant.model import ModelError, load_model
+    from .plant.model import PYTHON_SCHEME, ModelError, load_model
 
     model = _model_of(config)
-    if model.file.startswith("python://"):
+    if model.file.startswith(PYTHON_SCHEME):
         raise ReplayError(
             f"{run_dir}: the run's plant was built in Python ({model.file}); the command line "
             f"cannot rebuild it: call drake_fxt.replay.write_replay(run_dir, diagram=..., "

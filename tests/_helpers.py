@@ -184,3 +184,12 @@ def error_in_thread(call, error: type[BaseException], timeout: float = 10.0) -> 
     assert not thread.is_alive(), f"{call} blocked"
     assert out, f"{call} raised no {error.__name__}"
     return out[0]
+
+
+def fresh_log_once(monkeypatch, logger: str) -> None:
+    """Let ``logger``'s once-per-process warnings be logged again (for this test only)."""
+    import logging
+
+    from drake_fxt.log_once import once_filter
+
+    monkeypatch.setattr(once_filter(logging.getLogger(logger)), "seen", set())

@@ -351,7 +351,7 @@ def test_collision_false_keeps_relative_visual_meshes(models):
 
 
 def test_known_parser_warnings_are_summarised_once(models, monkeypatch, caplog):
-    monkeypatch.setattr(model_module, "_SUMMARISED", set())
+    fresh_log_once(monkeypatch, "drake_fxt.plant.model")
     caplog.set_level(logging.DEBUG, logger="drake_fxt.plant.model")
     with caplog.at_level(logging.WARNING):
         load_model(ModelConfig(**FLOATING_OK), models)
@@ -448,7 +448,7 @@ def test_a_missing_distribution_names_its_install_command(monkeypatch):
 
 # --- the Panda of example-robot-data --------------------------------------------------
 
-from _helpers import needs_models, panda_model  # noqa: E402
+from _helpers import fresh_log_once, needs_models, panda_model  # noqa: E402
 
 PANDA = panda_model()
 
@@ -490,7 +490,7 @@ def test_panda_collision_meshes_need_collision_false():
 
 @needs_models
 def test_panda_parser_warnings_are_summarised_once(monkeypatch, caplog):
-    monkeypatch.setattr(model_module, "_SUMMARISED", set())
+    fresh_log_once(monkeypatch, "drake_fxt.plant.model")
     with caplog.at_level(logging.WARNING):
         panda_in_builder()
         panda_in_builder()

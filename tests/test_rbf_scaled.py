@@ -11,9 +11,8 @@ import logging
 
 import numpy as np
 import pytest
-from _helpers import three_link_yaml
+from _helpers import fresh_log_once, three_link_yaml
 
-import drake_fxt.config as config_module
 from drake_fxt.config import ConfigError, config_from_yaml_text, dump_config, rbf_start_gain
 from drake_fxt.math.control import controller_signals
 from drake_fxt.math.rbf import (
@@ -38,7 +37,7 @@ def _three(kn: float = 0.2, rbf: str = "{}"):
 @pytest.fixture(autouse=True)
 def _fresh_log(monkeypatch):
     """Each test sees the once-per-process messages afresh."""
-    monkeypatch.setattr(config_module, "_LOGGED", set())
+    fresh_log_once(monkeypatch, "drake_fxt.config")
 
 
 # ---------------------------------------------------------------------------

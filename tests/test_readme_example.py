@@ -29,6 +29,6 @@ def test_readme_example_runs_and_writes_a_run_folder(tmp_path, monkeypatch, caps
     from drake_fxt.outputs import read_run
     from drake_fxt.plant import arm
 
-    arm._PYTHON_ARMS.pop("my_three_link")  # as in a new process
+    arm.PYTHON_ARMS.forget("my_three_link")  # as in a new process
     res = read_run(run)
     assert res.config.n == 3 and res.signals["q"].shape[1] == 3

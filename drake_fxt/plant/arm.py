@@ -13,6 +13,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from ..math.plant_model import PAPER_G
+from .model import PYTHON_SCHEME, ModelError
 
 ARM_MODEL = Path(str(resources.files("drake_fxt.plant") / "models" / "two_link_arm.sdf"))
 
@@ -241,14 +242,7 @@ def arm_info(model, base_dir: Path | None = None) -> ArmInfo:
     Raises :class:`~drake_fxt.plant.model.ModelError` for a model that does not load.
     """
     if model.file.startswith(PYTHON_SCHEME):
-        name = model.file[len(PYTHON_SCHEME):]
-        if name not in _PYTHON_ARMS:
-            from .model import ModelError
-
-            raise ModelError("scenario.model.file", f"{model.file} names a plant built in "
-                             f"Python in another process; it cannot be rebuilt from a file "
-                             f"(build the loop again with add_closed_loop)")
-        return _PYTHON_ARMS[name]
+        return PYTHON_ARMS.get(model.file)
     base = Path.cwd() if base_dir is None else Path(base_dir)
     relative = not (model.file.startswith("package://") or Path(model.file).is_absolute()) or any(
         not Path(v).is_absolute() and (base / v).is_dir() for v in model.package_map.values())
@@ -257,10 +251,40 @@ def arm_info(model, base_dir: Path | None = None) -> ArmInfo:
     return _arm_info(_model_key(model), str(base) if relative else "")
 
 
-#: Arms built in Python, by name: ``scenario.model.file: python://<name>``.
-_PYTHON_ARMS: dict[str, ArmInfo] = {}
-#: The scheme of a model "file" that names a plant built in Python.
-PYTHON_SCHEME = "python://"
+class PythonArms:
+    """The arms built in Python in this process, by name: ``scenario.model.file: python://<name>``.
+
+    A config names such a plant by name only, so the name must lead back to its
+    :class:`ArmInfo` wherever the config is read in the process
+    (:data:`PYTHON_ARMS`).
+    """
+
+    def __init__(self) -> None:
+        self._arms: dict[str, ArmInfo] = {}
+
+    def add(self, info: ArmInfo) -> None:
+        """Make ``info`` known by its ``file`` (``python://<name>``), replacing any earlier."""
+        self._arms[info.file[len(PYTHON_SCHEME):]] = info
+
+    def get(self, file: str) -> ArmInfo:
+        """The :class:`ArmInfo` of ``file`` (``python://<name>``).
+
+        Raises :class:`~drake_fxt.plant.model.ModelError` for a name not known here.
+        """
+        info = self._arms.get(file[len(PYTHON_SCHEME):])
+        if info is None:
+            raise ModelError("scenario.model.file", f"{file} names a plant built in "
+                             f"Python in another process; it cannot be rebuilt from a file "
+                             f"(build the loop again with add_closed_loop)")
+        return info
+
+    def forget(self, name: str) -> None:
+        """Forget the arm ``python://<name>`` (as a new process would not know it)."""
+        self._arms.pop(name, None)
+
+
+#: This process's :class:`PythonArms`.
+PYTHON_ARMS = PythonArms()
 
 
 def register_python_arm(name: str, plant: MultibodyPlant) -> ArmInfo:
@@ -303,10 +327,10 @@ def register_python_arm(name: str, plant: MultibodyPlant) -> ArmInfo:
                    file=f"{PYTHON_SCHEME}{name}", sha256="", tip_frame="",
                    closed_form=closed, closed_form_reason=why, paper_arm=False,
                    resolved=ModelConfig(file=f"{PYTHON_SCHEME}{name}", gravity=[]))
-    _PYTHON_ARMS[name] = info
+    PYTHON_ARMS.add(info)
     return info
 
 
 def register_arm_info(info: ArmInfo) -> None:
     """Register an :class:`ArmInfo` read back from a run folder (a plant built in Python)."""
-    _PYTHON_ARMS[info.file[len(PYTHON_SCHEME):]] = info
+    PYTHON_ARMS.add(info)

@@ -39,6 +39,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
 
 from ..describe import QUOTE_LIMIT, not_a_file, quote
+from ..log_once import ONCE, once_filter
 
 #: The package name of the shipped models: ``package://drake_fxt/<file>``.
 PACKAGE = "drake_fxt"
@@ -48,6 +49,8 @@ MODELS_DIR = Path(str(resources.files("drake_fxt.plant") / "models"))
 PAPER_MODEL_FILE = f"package://{PACKAGE}/two_link_arm.sdf"
 #: The paper's gravity, 9.8 m/s^2 along -z (Drake's default is 9.81).
 PAPER_GRAVITY = (0.0, 0.0, -9.8)
+#: The scheme of a model "file" that names a plant built in Python (``python://<name>``).
+PYTHON_SCHEME = "python://"
 #: The config path of the block, used in error messages.
 FIELD = "scenario.model"
 #: Install commands for the Python distributions that ship models, by name.
@@ -55,6 +58,7 @@ INSTALL_HINTS = {"example-robot-data": "pip install -e '.[models]'"}
 
 _KINDS = {".urdf": "urdf", ".sdf": "sdf", ".xml": "xml"}
 _LOG = logging.getLogger(__name__)
+once_filter(_LOG)
 
 
 @dc.dataclass
@@ -242,7 +246,6 @@ KNOWN_PARSER_WARNINGS = (
     (re.compile(r"The attribute '([^']+)' found in a '([^']+)' tag is currently unsupported"),
      "{0}= on <{1}>"),
 )
-_SUMMARISED: set[str] = set()
 
 
 class _ParserWarnings(logging.Filter):
@@ -282,11 +285,11 @@ def _summarised_warnings(path: Path) -> Iterator[None]:
         yield
     finally:
         drake_logger.removeFilter(held)
-        if held.counts and str(path) not in _SUMMARISED:
-            _SUMMARISED.add(str(path))
+        if held.counts:  # the logger's OncePerKey filter passes the first per path
             parts = ", ".join(f"{label} x{n}" for label, n in sorted(held.counts.items()))
             _LOG.warning("%s: Drake's parser ignored %d unsupported element(s): %s (summarised "
-                         "once per process)", path.name, sum(held.counts.values()), parts)
+                         "once per process)", path.name, sum(held.counts.values()), parts,
+                         extra={ONCE: f"parser warnings of {path}"})
 
 
 # --- the loader ----------------------------------------------------------------------

@@ -35,9 +35,8 @@ from pydrake.multibody.tree import ForceElementIndex
 
 from ..config import Config
 from ..plant.dynamics import ModelDynamics
+from ..plant.model import PYTHON_SCHEME
 
-#: The ``scenario.model.file`` prefix of a run whose plant was built in Python.
-PYTHON_SCHEME = "python://"
 #: Why a check that needs the model does not apply to such a run.
 PYTHON_PLANT = "the plant was built in Python; pass plant= to verify()"
 
