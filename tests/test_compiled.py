@@ -435,6 +435,66 @@ def test_non_finite_desired_state_is_an_error_naming_the_input(paper_config, rng
         sys.EvalTimeDerivatives(ctx)
 
 
+def _contexts_and_outputs(P, rng, count):
+    """A controller, ``count`` contexts of it at random inputs, and each one's outputs alone."""
+    from drake_fxt.systems.compiled import CompiledFixedTimeController
+
+    sys = CompiledFixedTimeController(P)
+    contexts = []
+    for _ in range(count):
+        ctx = sys.CreateDefaultContext()
+        t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
+        _fix(sys, ctx, t, np.r_[hbar, theta, tau], plant_state=np.r_[q, qdot],
+             desired_state=d, applied_torque=rng.uniform(-50, 50, P.n))
+        ctx.DisableCaching()
+        contexts.append(ctx)
+    return sys, contexts, [_uncached_outputs(sys, ctx) for ctx in contexts]
+
+
+def _uncached_outputs(sys, ctx):
+    """v, s and the derivatives at ``ctx`` (caching off: each is a compiled call)."""
+    return [sys.GetOutputPort("commanded_torque").Eval(ctx),
+            sys.GetOutputPort("sliding_surface").Eval(ctx),
+            sys.EvalTimeDerivatives(ctx).CopyToVector()]
+
+
+def test_contexts_of_one_controller_evaluated_interleaved_keep_their_own_outputs(P, rng):
+    """Each compiled call is read before the next, so contexts may share a thread's buffer."""
+    sys, contexts, alone = _contexts_and_outputs(P, rng, 3)
+    for k in range(30):
+        i = (5 * k) % 3
+        for got, want in zip(_uncached_outputs(sys, contexts[i]), alone[i], strict=True):
+            np.testing.assert_array_equal(got, want)
+
+
+def test_threads_evaluating_their_own_contexts_do_not_share_scratch(P, rng):
+    """Two threads, one context each, switching as often as Python allows: each its outputs."""
+    import sys as python
+    import threading
+
+    ctrl, contexts, alone = _contexts_and_outputs(P, rng, 2)
+    wrong = []
+
+    def work(i):
+        for _ in range(1500):
+            got = _uncached_outputs(ctrl, contexts[i])
+            if not all(np.array_equal(g, w) for g, w in zip(got, alone[i], strict=True)):
+                wrong.append(i)
+                return
+
+    interval = python.getswitchinterval()
+    python.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        python.setswitchinterval(interval)
+    assert wrong == []
+
+
 def test_deprecated_trajectory_argument(paper_config, rng):
     """CompiledFixedTimeController(P, trajectory): the built-in sinusoid while unconnected."""
     from drake_fxt.systems.compiled import CompiledFixedTimeController

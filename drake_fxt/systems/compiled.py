@@ -18,6 +18,8 @@ the params vector carries the form's input map and divisors.
 from __future__ import annotations
 
 import functools
+import threading
+import typing
 
 import numpy as np
 from pydrake.systems.framework import (
@@ -80,6 +82,23 @@ def _raise_for(code: int, t: float, buf: np.ndarray, P: ControlParams, *,
     raise EnvelopeViolationError(t, code, float(z1), -P.k1[code] * sigma, P.k2[code] * sigma)
 
 
+class _Scratch(threading.local):
+    """A compiled kernel bound to its own output buffer, one per thread.
+
+    Each call into the kernel writes the buffer and the caller reads it right
+    after, in the same thread, before anything else is evaluated, so the
+    buffer carries nothing from one call to the next: the contexts of one
+    system may share it, but two threads may not, since another thread may run
+    between a call and its read.  ``threading.local`` makes one per thread on
+    its first use there.
+    """
+
+    def __init__(self, ext: typing.Any, params: np.ndarray, n: int) -> None:
+        super().__init__()
+        self.buf = np.zeros(out_size(n))
+        self.kernel = ext.Kernel(params, None, self.buf, None)
+
+
 class CompiledFixedTimeController(LeafSystem):
     """Controller, auxiliary system and adaptive laws of the paper, fused and compiled.
 
@@ -115,9 +134,11 @@ class CompiledFixedTimeController(LeafSystem):
     -----
     Evaluating at a state outside the envelope (16) raises
     :class:`EnvelopeViolationError`, as :class:`FixedTimeController` does, and a
-    non-finite ``desired_state`` raises :class:`DesiredStateError`.  One buffer is
-    shared by all contexts: safe as long as a system is not simulated from two
-    threads at once.
+    non-finite ``desired_state`` raises :class:`DesiredStateError`.  The compiled
+    kernel's output buffer is scratch memory, one per thread (:class:`_Scratch`):
+    it holds nothing between calls, so any number of contexts may share it, and
+    contexts of one system may be simulated from different threads.  (A
+    per-context cache entry would cost about 1.5 us more per call.)
     """
 
     def __init__(self, P: ControlParams, trajectory: Trajectory | None = None, *,
@@ -128,8 +149,7 @@ class CompiledFixedTimeController(LeafSystem):
         self.P = P
         self.n = n = P.n
         self.params = pack_params(P, trajectory, auxiliary=auxiliary, adaptation=adaptation)
-        self._buf = np.zeros(out_size(n))
-        self._kernel = self._ext.Kernel(self.params, None, self._buf, None)
+        self._scratch = _Scratch(self._ext, self.params, n)
         self._v = slice(0, n)
         self._s = slice(OUTPUTS.index("s") * n, (OUTPUTS.index("s") + 1) * n)
         self._xdot = slice(OUTPUTS.index("hbar_dot") * n, out_size(n))
@@ -158,12 +178,13 @@ class CompiledFixedTimeController(LeafSystem):
         return None
 
     def _evaluate(self, context: Context, u: np.ndarray | None) -> np.ndarray:
-        """One compiled call into the shared buffer; raises on a bad state (_raise_for)."""
+        """One compiled call into the context's buffer; raises on a bad state (_raise_for)."""
         t = context.get_time()
-        buf = self._buf
-        code = self._kernel.evaluate(t, self.state_port.Eval(context),
-                                     context.get_continuous_state_vector().CopyToVector(), u,
-                                     None, self._desired(context))
+        scratch = self._scratch
+        buf = scratch.buf
+        code = scratch.kernel.evaluate(t, self.state_port.Eval(context),
+                                       context.get_continuous_state_vector().CopyToVector(), u,
+                                       None, self._desired(context))
         if code != OK:
             _raise_for(code, t, buf, self.P, accepted=False)
         return buf
@@ -187,10 +208,11 @@ class CompiledFixedTimeController(LeafSystem):
         or a Simulator monitor given this system's context): a trial stage of
         an error-controlled step may be bad and is then rejected.
         """
-        code = self._kernel.check(self.state_port.Eval(context),
-                                  context.get_continuous_state_vector().CopyToVector())
+        scratch = self._scratch
+        code = scratch.kernel.check(self.state_port.Eval(context),
+                                    context.get_continuous_state_vector().CopyToVector())
         if code != OK:
-            _raise_for(code, context.get_time(), self._buf, self.P, accepted=True)
+            _raise_for(code, context.get_time(), scratch.buf, self.P, accepted=True)
 
     def _check_step(self, context: Context) -> None:
         self.check_state(context)
@@ -239,7 +261,9 @@ class CompiledClosedLoop(LeafSystem):
 
     Errors as :class:`CompiledFixedTimeController`, except that the check of an
     accepted state is in ``signals``: it runs only where that port is
-    evaluated, e.g. logged.  The same note on threads applies.
+    evaluated, e.g. logged.  Its buffers are shared by all its contexts: as
+    each call is read before the next, that is safe in one thread, but not
+    from two threads at once.
     """
 
     def __init__(self, P: ControlParams, trajectory: Trajectory, plant: np.ndarray, *,
