@@ -287,7 +287,7 @@ def test_a_binary_config_file_is_one_line_naming_it(tmp_path):
     with pytest.raises(ConfigError) as e:
         load_config(path)
     assert str(e.value) == (f"config file {str(path)!r} is not UTF-8 YAML text (byte 0x89 at "
-                            f"offset 0 is not UTF-8); give a YAML config file")
+                            f"offset 0 is not UTF-8); give a YAML file")
 
 
 def _load_in_thread(path) -> str:
