@@ -282,3 +282,21 @@ def test_compare_exit_code_when_a_controller_raises(tmp_path, monkeypatch):
     rc = main(["compare", "--controllers", "pd_gravity", "--out", str(tmp_path), "--quiet"])
     assert rc == 4
     assert "synthetic" in (tmp_path / "comparison.md").read_text()
+
+
+def test_the_force_rule_reads_the_same_in_the_readme_and_every_help(capsys):
+    import re
+    from pathlib import Path
+
+    from drake_fxt.cli import FORCE_RULE
+
+    def norm(text):
+        return re.sub(r"\s+", " ", text.replace("`", "")).strip()
+
+    rule = norm(FORCE_RULE)
+    readme = norm((Path(__file__).resolve().parents[1] / "README.md").read_text())
+    assert rule.split(" ", 1)[1] in readme  # README: "For a folder R: `--force` deletes ..."
+    for sub in ("simulate", "verify", "compare", "sweep"):
+        with pytest.raises(SystemExit):
+            main([sub, "--help"])
+        assert rule in norm(capsys.readouterr().out), sub
