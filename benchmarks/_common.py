@@ -13,7 +13,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from drake_fxt.config import Config, load_config
 from drake_fxt.math.trajectory import sinusoidal_reference
 from drake_fxt.metrics import compute_metrics
-from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.plant.dynamics import ArmDynamics, model_plant
 from drake_fxt.run import simulate
 from drake_fxt.trajectories import desired_state_at, waypoint_trajectory
 
@@ -113,7 +113,7 @@ def desired_path(cfg: Config, t_end: float, dt: float = 1e-3) -> dict[str, np.nd
     Rows per sample: ``q`` (q_d), ``abs_qdot`` |q_d'|, ``abs_gravity`` |G(q_d)| and
     ``abs_torque`` |M q_d'' + C q_d' + G|, for the sinusoid or the waypoints.
     """
-    dyn = model_dynamics(*model_plant(cfg))
+    dyn = ArmDynamics(*model_plant(cfg))
     qd = cfg.scenario.q_desired
     wp = qd.waypoints
     traj = waypoint_trajectory(wp.times, wp.positions, cfg.n) if qd.uses_waypoints else None

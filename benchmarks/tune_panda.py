@@ -82,7 +82,7 @@ from drake_fxt.closed_loop import make_closed_loop
 from drake_fxt.config import Config, config_from_yaml_text, rbf_start_gain
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
-from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.plant.dynamics import ArmDynamics, model_plant
 from drake_fxt.run import simulate
 
 CONFIG = configs_dir() / "panda.yaml"
@@ -137,7 +137,7 @@ def load(raw: dict, source: str = "panda.yaml variant") -> Config:
 def home_inertia_diagonal(raw: dict) -> np.ndarray:
     """diag M(q0) at the home pose, to 2 significant digits (the M0 of scale 1)."""
     cfg = load(raw)
-    d = np.diag(model_dynamics(*model_plant(cfg)).mass_matrix(cfg.scenario.q0))
+    d = np.diag(ArmDynamics(*model_plant(cfg)).mass_matrix(cfg.scenario.q0))
     return np.array([float(f"{x:.2g}") for x in d])
 
 
@@ -534,7 +534,7 @@ def profile(cfg: Config, bins: int = 20, every: int = 50) -> dict:
     loop.set_initial_conditions(ctx)
     integ = sim.get_integrator()
     P = loop.params
-    dyn = model_dynamics(*model_plant(cfg))
+    dyn = ArmDynamics(*model_plant(cfg))
     u_max = cfg.u_max()
     times, evals, signs, samples = [], [], [], []
 

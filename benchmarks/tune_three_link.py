@@ -58,7 +58,7 @@ from _common import desired_path
 from drake_fxt.config import Config, config_from_yaml_text
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
-from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.plant.dynamics import ArmDynamics, model_plant
 from drake_fxt.run import simulate
 
 CONFIG = configs_dir() / "three_link.yaml"
@@ -92,7 +92,7 @@ def base_raw() -> dict:
 def model_inertia_diagonal(raw: dict) -> np.ndarray:
     """diag M(q) at the trajectory's offset, to 2 significant digits (the M0 of scale 1)."""
     cfg = config_from_yaml_text(yaml.safe_dump(raw), base_dir=CONFIG.parent)
-    dyn = model_dynamics(*model_plant(cfg))
+    dyn = ArmDynamics(*model_plant(cfg))
     d = np.diag(dyn.mass_matrix(cfg.scenario.q_desired.offset))
     return np.array([float(f"{x:.2g}") for x in d])
 

@@ -29,7 +29,7 @@ from drake_fxt.math.plant_model import (
 )
 from drake_fxt.math.trajectory import sinusoidal_reference
 from drake_fxt.plant.arm import make_arm_plant, set_arm_parameters, simulated_arm
-from drake_fxt.plant.dynamics import ModelDynamics, model_dynamics, model_plant
+from drake_fxt.plant.dynamics import ArmDynamics, model_plant
 from drake_fxt.plant.model import MODELS_DIR
 from drake_fxt.run import simulate
 from drake_fxt.systems.baselines import GravityCompensation, RbfSmcController, SlidingModeController
@@ -162,8 +162,8 @@ def _rel_err(a, b):
 
 
 @pytest.mark.parametrize("scale", [1.0, 0.8])
-def test_model_dynamics_is_the_closed_form_on_the_paper_arm(paper_config, scale, rng):
-    dyn = model_dynamics(*model_plant(paper_config, scale))
+def test_arm_dynamics_is_the_closed_form_on_the_paper_arm(paper_config, scale, rng):
+    dyn = ArmDynamics(*model_plant(paper_config, scale))
     p = scaled_parameters(scale)
     assert dyn.n == 2
     for _ in range(20):
@@ -186,7 +186,7 @@ def test_coriolis_of_the_three_link_arm_is_christoffel(three_link_cfg, rng):
     Christoffel C plus any skew matrix; the Christoffel symbols from finite
     differences of M pin C(q, v) w down for w != v.
     """
-    dyn = model_dynamics(*model_plant(three_link_cfg, 1.0))
+    dyn = ArmDynamics(*model_plant(three_link_cfg, 1.0))
     assert dyn.n == 3
     h = 1e-6
     for _ in range(10):
@@ -209,10 +209,10 @@ def test_coriolis_of_the_three_link_arm_is_christoffel(three_link_cfg, rng):
                                    atol=1e-7 * scale * np.max(np.abs(w)))
 
 
-def test_model_dynamics_leaves_the_context_and_refuses_floating_bases(three_link_cfg):
+def test_arm_dynamics_leaves_the_context_and_refuses_floating_bases(three_link_cfg):
     plant, ctx = model_plant(three_link_cfg, 1.0)
     q_before = plant.GetPositions(ctx).copy()
-    ModelDynamics(plant, ctx).mass_matrix([0.3, 0.2, 0.1])
+    ArmDynamics(plant, ctx).mass_matrix([0.3, 0.2, 0.1])
     np.testing.assert_array_equal(plant.GetPositions(ctx), q_before)
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import SpatialInertia
@@ -221,7 +221,7 @@ def test_model_dynamics_leaves_the_context_and_refuses_floating_bases(three_link
     free.AddRigidBody("box", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
     free.Finalize()
     with pytest.raises(ValueError, match="7 positions but 6 velocities"):
-        ModelDynamics(free)
+        ArmDynamics(free)
 
 
 def test_joint_damping_is_not_in_the_bias_term(rng):
@@ -238,7 +238,7 @@ def test_joint_damping_is_not_in_the_bias_term(rng):
         plant.Finalize()
         plants.append(plant)
     q, v, w = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
-    plain, damped = (model_dynamics(p) for p in plants)
+    plain, damped = (ArmDynamics(p) for p in plants)
     for a, b in zip(plain(q, v, w), damped(q, v, w), strict=True):
         np.testing.assert_array_equal(a, b)
     # the damping is there: the damped plant's acceleration differs by M^-1 (-0.7 v)
@@ -258,15 +258,15 @@ def test_model_plant_is_the_config_model_without_the_plant_mismatch(three_link_c
     assert plant.num_positions() == 3 and three_link_cfg.n == 3
     assert [plant.get_joint(j).name() for j in plant.GetJointIndices()
             if plant.get_joint(j).num_velocities()] == ["joint1", "joint2", "joint3"]
-    nominal = model_dynamics(plant, ctx)
-    scaled = model_dynamics(*model_plant(three_link_cfg, 0.8))
+    nominal = ArmDynamics(plant, ctx)
+    scaled = ArmDynamics(*model_plant(three_link_cfg, 0.8))
     cfg = config_from_yaml_text(THREE_LINK_YAML.replace(
         "  t_final: 0.3\n",
         "  t_final: 0.3\n  plant_mismatch: {link_mass_scale: [1.5, 1, 1.2], payload_mass: 2}\n"))
-    of_mismatched_cfg = model_dynamics(*model_plant(cfg, 1.0))
+    of_mismatched_cfg = ArmDynamics(*model_plant(cfg, 1.0))
     arm, arm_ctx = simulated_arm(cfg.scenario.model, cfg.scenario.plant_mismatch.link_mass_scale,
                                  cfg.scenario.plant_mismatch.payload_mass)
-    true_arm = model_dynamics(arm.plant, arm_ctx)
+    true_arm = ArmDynamics(arm.plant, arm_ctx)
     for _ in range(5):
         q, v, w = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-3, 3, 3), rng.uniform(-3, 3, 3)
         for a, b, c in zip(nominal(q, v, w), scaled(q, v, w), of_mismatched_cfg(q, v, w),
@@ -296,7 +296,7 @@ def test_sliding_mode_controller_on_three_links(three_link_cfg, rng):
         _fix(sys, ctx, q, qdot, qd, qd_dot, qd_ddot)
         np.testing.assert_allclose(sys.GetOutputPort("commanded_torque").Eval(ctx),
                                    sliding_mode_boundary_layer(q, qdot, qd, qd_dot, qd_ddot,
-                                                               *args, ModelDynamics(model, mctx)),
+                                                               *args, ArmDynamics(model, mctx)),
                                    rtol=1e-14)
         np.testing.assert_allclose(sys.GetOutputPort("sliding_surface").Eval(ctx),
                                    error_surface(q, qdot, qd, qd_dot, b.Lambda))
@@ -319,9 +319,9 @@ def test_sliding_mode_controller_on_three_links(three_link_cfg, rng):
 
 
 def test_computed_torque_and_pd_gravity_on_three_links(three_link_cfg, rng):
-    """Drake's blocks on the model of model_plant against the laws with its ModelDynamics."""
+    """Drake's blocks on the model of model_plant against the laws with its ArmDynamics."""
     model, mctx = model_plant(three_link_cfg, 0.8)
-    dyn = ModelDynamics(model, mctx)
+    dyn = ArmDynamics(model, mctx)
     kp, kd = np.array([400.0, 300.0, 200.0]), np.array([40.0, 30.0, 20.0])
     idc = InverseDynamicsController(model, kp, np.zeros(3), kd, True, mctx)
     grav = GravityCompensation(model, mctx)
@@ -337,7 +337,7 @@ def test_computed_torque_and_pd_gravity_on_three_links(three_link_cfg, rng):
     g = grav.GetOutputPort("gravity_torque").Eval(gctx)
     np.testing.assert_allclose(-kp * (q - qd) - kd * (qdot - qd_dot) + g,
                                pd_gravity(q, qdot, qd, qd_dot, kp, kd, dyn), rtol=1e-14)
-    nominal = ModelDynamics(*model_plant(three_link_cfg, 1.0))
+    nominal = ArmDynamics(*model_plant(three_link_cfg, 1.0))
     np.testing.assert_allclose(g, 0.8 * nominal.gravity(q), rtol=1e-12)
 
 

@@ -291,6 +291,34 @@ def test_arm_agrees_with_the_closed_form_and_the_multibody_plant(rng):
                                    atol=1e-10)
 
 
+@pytest.mark.parametrize("mismatch", [((1.0, 1.0), 0.0), ((1.1, 0.9), 0.25)])
+def test_arm_dynamics_is_the_closed_form_and_the_fused_fast_path(rng, mismatch):
+    """The one dynamics object on the paper's arm equals both closed forms to 1e-12.
+
+    ArmDynamics of the shipped model (as the baselines, ``verify`` and the feasibility
+    column build it) against Section 4 in NumPy and the C closed form of the fused loop.
+    """
+    from drake_fxt.math.plant_model import coriolis_matrix, gravity_vector, mass_matrix
+    from drake_fxt.plant.arm import simulated_arm
+    from drake_fxt.plant.dynamics import ArmDynamics
+    from drake_fxt.plant.model import paper_model
+
+    arm, ctx = simulated_arm(paper_model(), *mismatch)
+    p, g = lumped_parameters(arm.plant, ctx)
+    vec = pack_plant(p, g, 0.0, [50.0])
+    for dyn in (ArmDynamics.of_arm(arm, ctx), ArmDynamics(arm.plant, ctx)):
+        np.testing.assert_array_equal(dyn.damping, [0.0, 0.0])
+        for _ in range(50):
+            q, v, tau = rng.uniform(-3, 3, 2), rng.normal(0, 3, 2), rng.normal(0, 50, 2)
+            M, Cv, G = dyn.terms(q, v)
+            _close(M, mass_matrix(q, p), scale=1.0)
+            _close(Cv, coriolis_matrix(q, v, p) @ v, scale=1.0)
+            _close(G, gravity_vector(q, p, g), scale=1.0)
+            want = np_forward_dynamics(q, v, tau, p, g)
+            _close(dyn.forward_dynamics(q, v, tau), want, scale=1.0)
+            _close(forward_dynamics(vec, q, v, tau), want, scale=1.0)
+
+
 def test_lumped_parameters_reject_another_arm():
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import MultibodyPlant

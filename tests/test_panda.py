@@ -24,7 +24,7 @@ from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
 from drake_fxt.plant import arm as arm_module
 from drake_fxt.plant import model as model_module
-from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.plant.dynamics import ArmDynamics, model_plant
 from drake_fxt.run import simulate
 from drake_fxt.trajectories import waypoint_trajectory
 
@@ -95,7 +95,7 @@ def test_panda_gains_are_the_choice_of_the_search_record(cfg):
     np.testing.assert_array_equal(c.K2, k)
     np.testing.assert_allclose(c.M0, chosen["M0_scale"] * m0, rtol=1e-12)
     # the record's m0_diag is diag M at the config's q0, to 2 digits
-    dyn = model_dynamics(*model_plant(cfg))
+    dyn = ArmDynamics(*model_plant(cfg))
     np.testing.assert_allclose(m0, np.diag(dyn.mass_matrix(np.asarray(cfg.scenario.q0))),
                                rtol=0.05)
 
@@ -109,7 +109,7 @@ def test_panda_path_stays_inside_the_joint_limits_and_the_effort_limits(cfg, lim
     assert lo[3] == pytest.approx(-3.0718) and hi[3] == pytest.approx(-0.0698)
     wp = cfg.scenario.q_desired.waypoints
     traj = waypoint_trajectory(wp.times, wp.positions, 7)
-    dyn = model_dynamics(*model_plant(cfg))
+    dyn = ArmDynamics(*model_plant(cfg))
     need = np.zeros(7)
     for t in np.arange(0.0, cfg.scenario.t_final + 1e-9, 0.01):
         q = traj.value(t).ravel()

@@ -17,7 +17,7 @@ from drake_fxt.config import load_config
 from drake_fxt.math.trajectory import sinusoidal_reference
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
-from drake_fxt.plant.dynamics import model_dynamics, model_plant
+from drake_fxt.plant.dynamics import ArmDynamics, model_plant
 from drake_fxt.plant.model import MODELS_DIR
 from drake_fxt.run import simulate
 
@@ -61,7 +61,7 @@ def test_three_link_path_fits_the_arm(cfg):
     limits = urdf_limits()
     lo = np.array([limits[j]["lower"] for j in JOINTS])
     hi = np.array([limits[j]["upper"] for j in JOINTS])
-    dyn = model_dynamics(*model_plant(cfg))
+    dyn = ArmDynamics(*model_plant(cfg))
     qd = cfg.scenario.q_desired
     need = np.zeros(3)
     for t in np.arange(0.0, cfg.scenario.t_final + 1e-9, 0.01):

@@ -8,7 +8,7 @@ laws are used by the LeafSystems directly.  Sign convention: ``e = q - q_d``,
 
 The model-based laws take the arm's model as a :data:`Dynamics` callable
 ``(q, qdot, w) -> (M(q), C(q, qdot) w, G(q))`` of eq. (1), for any number of
-joints n: :class:`drake_fxt.plant.dynamics.ModelDynamics` of a MultibodyPlant,
+joints n: :class:`drake_fxt.plant.dynamics.ArmDynamics` of a MultibodyPlant,
 or :func:`closed_form_dynamics` of the paper's 2-link arm (Section 4).
 """
 

@@ -1,23 +1,29 @@
-"""M(q), C(q, q') w and G(q) of eq. (1) for any arm in a MultibodyPlant.
+"""M(q), C(q, q') w, G(q) and the joint damping of eq. (1) for any arm in a MultibodyPlant.
 
-The model-based baselines (:mod:`drake_fxt.systems.baselines`) need the terms of
-eq. (1), ``M(q) q'' + C(q, q') q' + G(q) = tau``, of whatever arm the config's
-``scenario.model`` names, not only the closed form of the paper's 2-link arm
-(:mod:`drake_fxt.math.plant_model`).  :class:`ModelDynamics` reads them off a
-finalized MultibodyPlant, NumPy in and NumPy out, and :func:`model_plant` builds
-the nominal model every baseline uses from the config's model file.
+One object, :class:`ArmDynamics`, gives the terms of
+
+    M(q) q'' + C(q, q') q' + G(q) + D q' = B tau
+
+for whatever arm the config's ``scenario.model`` names: the model-based
+baselines (:mod:`drake_fxt.systems.baselines`) read M, C w and G off it, the
+checks of :mod:`drake_fxt.verification` its forward dynamics, and the sweep's
+feasibility column its G.  :func:`model_plant` builds the nominal model every
+baseline uses from the config's model file.
 
 Mass matrix and gravity come from Drake directly (``CalcMassMatrix``;
 ``CalcGravityGeneralizedForces`` returns the generalized force of gravity, which
 is ``-G(q)`` in the sign convention of eq. (1)).  The product C(q, v) w with a
 vector w other than v has no Drake call; it follows from Drake's bias term
 ``b(q, v) = C(q, v) v`` by the polarization identity derived in
-:meth:`ModelDynamics.coriolis_times`.
+:meth:`ArmDynamics.coriolis_times`.  The viscous joint damping D is not part of
+C (Drake's ``CalcBiasTerm`` leaves it out and applies ``-D q'`` among the
+plant's forces); it is :attr:`ArmDynamics.damping`, and only
+:meth:`ArmDynamics.forward_dynamics` applies it.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,16 +36,18 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 
 
-class ModelDynamics:
-    """The terms M(q), C(q, q') w and G(q) of eq. (1) of a MultibodyPlant arm.
+class ArmDynamics:
+    """The terms M(q), C(q, q') w, G(q) and D of eq. (1) of a MultibodyPlant arm.
 
-    Every generalized position of ``plant`` is a controlled joint angle with
-    q' = v (revolute or prismatic joints only: ``num_positions() ==
-    num_velocities()``), in the plant's own order (the order of its ``state``
-    output port).  The inertial parameters are those of ``context`` (e.g. a
-    model mass scale written by :func:`drake_fxt.plant.arm.apply_mismatch`).
-    The methods work on a private clone of ``context``: they leave the caller's
-    context unchanged and depend on their arguments only.
+    Every generalized position of ``plant`` is a joint angle with q' = v
+    (revolute or prismatic joints only: ``num_positions() ==
+    num_velocities()``).  The methods take and return joint-order vectors:
+    joint i's angle is ``q[position_indices[i]]`` of the plant and its rate
+    ``v[velocity_indices[i]]`` (default: the plant's own order).  The inertial
+    parameters and the damping are those of ``context`` (e.g. a mass scale
+    written by :func:`drake_fxt.plant.arm.apply_mismatch`).  The methods work on
+    a private clone of ``context``: they leave the caller's context unchanged
+    and depend on their arguments only.
 
     Calling the object, ``dynamics(q, qdot, w)``, returns ``(M(q), C(q, qdot) w,
     G(q))``: the form :func:`drake_fxt.math.baselines.sliding_mode_boundary_layer`
@@ -52,57 +60,126 @@ class ModelDynamics:
     context : Context, optional
         A context of ``plant`` with the model's parameters.  Default: the
         plant's default context (the model file's parameters).
+    position_indices, velocity_indices : array_like of int, optional
+        Where joint i's angle is in the plant's q and its rate in the plant's v;
+        together they must cover the plant's q and v.  Default: the plant's order.
+    B : array_like, optional
+        Shape (n, n): the generalized forces on the n joints per unit joint
+        torque.  Default: the plant's actuation matrix in joint order.
+    effort_limits : array_like, optional
+        The actuators' effort limits in joint order (N m; ``inf`` where none).
+        Default: the plant's actuators' limits, in actuator order.
+    source : str
+        What the plant is, for reports.
+
+    Attributes
+    ----------
+    plant, n, position_indices, velocity_indices, B, effort_limits, source
+        As given.
+    context : Context
+        A clone of ``context``: the plant's parameters (the methods do not change it).
+    damping : numpy.ndarray
+        The joints' viscous damping D (N m s/rad), from ``context``, joint order.
 
     Raises
     ------
     ValueError
         ``plant`` is not finalized, or its positions are not its velocities
         (a quaternion floating base, or a ball joint).
-
-    Notes
-    -----
-    Joint damping is not part of C: Drake's ``CalcBiasTerm`` leaves it out, and
-    applies ``-damping q'`` among the plant's forces instead (checked in
-    ``tests/test_baselines.py``).  A model with damping therefore has dynamics
-    ``M q'' + C q' + G + D q' = tau`` of which this class gives M, C and G only.
     """
 
-    def __init__(self, plant: MultibodyPlant, context: Context | None = None) -> None:
+    def __init__(self, plant: MultibodyPlant, context: Context | None = None, *,
+                 position_indices: ArrayLike | None = None,
+                 velocity_indices: ArrayLike | None = None, B: ArrayLike | None = None,
+                 effort_limits: ArrayLike | None = None, source: str = "the plant") -> None:
         if not plant.is_finalized():
-            raise ValueError("ModelDynamics needs a finalized MultibodyPlant")
+            raise ValueError("ArmDynamics needs a finalized MultibodyPlant")
         if plant.num_positions() != plant.num_velocities():
             raise ValueError(
-                f"ModelDynamics needs q' = v (revolute or prismatic joints only); the plant "
+                f"ArmDynamics needs q' = v (revolute or prismatic joints only); the plant "
                 f"has {plant.num_positions()} positions but {plant.num_velocities()} "
                 f"velocities (a floating base or a ball joint)")
+        whole = np.arange(plant.num_positions())
         self.plant = plant
-        self.n = plant.num_positions()
-        self._ctx = (plant.CreateDefaultContext() if context is None else context).Clone()
+        self.context = (plant.CreateDefaultContext() if context is None else context).Clone()
+        self._ctx = self.context.Clone()  # the methods' scratch q and v
+        self.position_indices = (whole if position_indices is None
+                                 else np.asarray(position_indices, int))
+        self.velocity_indices = vi = (whole if velocity_indices is None
+                                      else np.asarray(velocity_indices, int))
+        self.n = len(vi)
+        #: whether joint order is the plant's own order (no reordering needed)
+        self._plant_order = (np.array_equal(self.position_indices, whole)
+                             and np.array_equal(vi, whole))
+        self.B = np.asarray(plant.MakeActuationMatrix()[vi] if B is None else B, float)
+        self.damping = _damping(plant, self.context)[vi]
+        self.effort_limits = np.asarray(_effort_limits(plant) if effort_limits is None
+                                        else effort_limits, float)
+        self.source = source
 
-    def _q(self, q: ArrayLike) -> None:
-        self.plant.SetPositions(self._ctx, np.asarray(q, float))
+    @classmethod
+    def of_arm(cls, arm: Any, context: Context | None = None, source: str = "") -> ArmDynamics:
+        """The dynamics of an :class:`~drake_fxt.plant.model.Arm`, in its joint order.
+
+        ``context`` (default: a new one) holds the plant's parameters; it is cloned.
+        """
+        vi = np.asarray(arm.velocity_indices, int)
+        return cls(arm.plant, context, position_indices=arm.position_indices,
+                   velocity_indices=vi, B=(arm.plant.MakeActuationMatrix()
+                                           @ arm.actuation_matrix)[vi],
+                   effort_limits=arm.effort_limits, source=source or f"model {arm.file.name}")
+
+    def _set_q(self, q: ArrayLike) -> None:
+        q = np.asarray(q, float)
+        if not self._plant_order:
+            x = np.empty(self.plant.num_positions())
+            x[self.position_indices] = q
+            q = x
+        self.plant.SetPositions(self._ctx, q)
+
+    def _plant_v(self, v: ArrayLike) -> Array:
+        v = np.asarray(v, float)
+        if self._plant_order:
+            return v
+        out = np.empty(self.plant.num_velocities())
+        out[self.velocity_indices] = v
+        return out
+
+    def _joints(self, f: Array) -> Array:
+        return f if self._plant_order else f[self.velocity_indices]
+
+    def _mass_at_set_q(self) -> Array:
+        M = self.plant.CalcMassMatrix(self._ctx)
+        if self._plant_order:
+            return M
+        return M[np.ix_(self.velocity_indices, self.velocity_indices)]
+
+    def _gravity_at_set_q(self) -> Array:
+        return self._joints(-self.plant.CalcGravityGeneralizedForces(self._ctx))
 
     def _bias_at_set_q(self, v: Array) -> Array:
+        """b(q, v) in the plant's order, for v in the plant's order."""
         self.plant.SetVelocities(self._ctx, v)
         return self.plant.CalcBiasTerm(self._ctx)
 
-    def _coriolis_at_set_q(self, v: Array, w: Array) -> Array:
-        return 0.25 * (self._bias_at_set_q(v + w) - self._bias_at_set_q(v - w))
+    def _coriolis_at_set_q(self, v: ArrayLike, w: ArrayLike) -> Array:
+        v, w = self._plant_v(v), self._plant_v(w)
+        return self._joints(0.25 * (self._bias_at_set_q(v + w) - self._bias_at_set_q(v - w)))
 
     def mass_matrix(self, q: ArrayLike) -> Array:
         """M(q) of eq. (1), shape (n, n)."""
-        self._q(q)
-        return self.plant.CalcMassMatrix(self._ctx)
+        self._set_q(q)
+        return self._mass_at_set_q()
 
     def gravity(self, q: ArrayLike) -> Array:
         """G(q) of eq. (1): minus Drake's generalized force of gravity."""
-        self._q(q)
-        return -self.plant.CalcGravityGeneralizedForces(self._ctx)
+        self._set_q(q)
+        return self._gravity_at_set_q()
 
     def bias(self, q: ArrayLike, v: ArrayLike) -> Array:
         """Drake's bias term ``b(q, v) = C(q, v) v`` (Coriolis, centrifugal, gyroscopic)."""
-        self._q(q)
-        return self._bias_at_set_q(np.asarray(v, float))
+        self._set_q(q)
+        return self._joints(self._bias_at_set_q(self._plant_v(v)))
 
     def coriolis_times(self, q: ArrayLike, v: ArrayLike, w: ArrayLike) -> Array:
         r"""``C(q, v) w`` with the Christoffel-form C of eq. (1), for any vector w.
@@ -127,7 +204,7 @@ class ModelDynamics:
 
         The Christoffel form is the factorization of ``b`` for which
         ``M' - 2C`` is skew-symmetric, the one the paper's closed form of
-        Section 4 is (``tests/test_baselines.py`` checks both).
+        Section 4 is.
 
         Assumes that ``b`` is quadratic in v, i.e. Drake's bias term holds only
         Coriolis, centrifugal and gyroscopic terms.  It does for a
@@ -135,21 +212,44 @@ class ModelDynamics:
         acceleration with no applied force, so gravity, joint damping and other
         force elements are not in it.
         """
-        self._q(q)
-        return self._coriolis_at_set_q(np.asarray(v, float), np.asarray(w, float))
+        self._set_q(q)
+        return self._coriolis_at_set_q(v, w)
 
     def __call__(self, q: ArrayLike, qdot: ArrayLike,
                  w: ArrayLike) -> tuple[Array, Array, Array]:
         """``(M(q), C(q, qdot) w, G(q))``, setting q once."""
-        self._q(q)
-        M = self.plant.CalcMassMatrix(self._ctx)
-        G = -self.plant.CalcGravityGeneralizedForces(self._ctx)
-        return M, self._coriolis_at_set_q(np.asarray(qdot, float), np.asarray(w, float)), G
+        self._set_q(q)
+        M, G = self._mass_at_set_q(), self._gravity_at_set_q()
+        return M, self._coriolis_at_set_q(qdot, w), G
+
+    def terms(self, q: ArrayLike, qdot: ArrayLike) -> tuple[Array, Array, Array]:
+        """``(M(q), C(q, qdot) qdot, G(q))`` of (1), setting q once."""
+        self._set_q(q)
+        return (self._mass_at_set_q(), self._joints(self._bias_at_set_q(self._plant_v(qdot))),
+                self._gravity_at_set_q())
+
+    def forward_dynamics(self, q: ArrayLike, qdot: ArrayLike, tau: ArrayLike) -> Array:
+        """The accelerations solving ``M qddot + C qdot + G + D qdot = B tau`` (1)."""
+        M, Cv, G = self.terms(q, qdot)
+        return np.linalg.solve(M, self.B @ np.asarray(tau, float) - Cv - G
+                               - self.damping * np.asarray(qdot, float))
 
 
-def model_dynamics(plant: MultibodyPlant, context: Context | None = None) -> ModelDynamics:
-    """:class:`ModelDynamics` of ``plant`` with the parameters of ``context``."""
-    return ModelDynamics(plant, context)
+def _damping(plant: MultibodyPlant, context: Context) -> Array:
+    """Every velocity's viscous damping coefficient, from ``context`` (plant order)."""
+    d = np.zeros(plant.num_velocities())
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.num_velocities():
+            k = joint.velocity_start()
+            d[k:k + joint.num_velocities()] = joint.GetDampingVector(context)
+    return d
+
+
+def _effort_limits(plant: MultibodyPlant) -> Array:
+    """The actuators' effort limits in actuator order (``inf`` where none)."""
+    return np.array([plant.get_joint_actuator(a).effort_limit()
+                     for a in plant.GetJointActuatorIndices()], float)
 
 
 def model_plant(config: Config, mass_scale: float = 1.0) -> tuple[MultibodyPlant, Context]:

@@ -59,7 +59,7 @@ def gravity_margin(config: Config) -> GravityMargin:
     link mass scales and the tip payload), not the model a controller
     assumes.  q_d(t) is sampled every ``output.log_period`` over
     ``[0, scenario.t_final]``; at each sample the gravity term G(q) of eq. (1)
-    is Drake's ``CalcGravityGeneralizedForces`` (with its sign changed: the
+    is that of the arm's :class:`~drake_fxt.plant.dynamics.ArmDynamics` (the
     torque that holds the arm).  The largest torques of a plant and a path
     are computed once per process (:func:`_gravity_key`), so cases that differ
     only in u_max, q0, the disturbance or the controller share them.
@@ -114,6 +114,7 @@ def _peak_gravity(key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``(max_t |G_i(q_d(t))|, a time of it)`` per joint for a :func:`_gravity_key`."""
     from ..config import DesiredTrajectoryConfig
     from ..plant.arm import simulated_arm
+    from ..plant.dynamics import ArmDynamics
     from ..plant.model import ModelConfig
     from ..trajectories import WaypointsConfig
 
@@ -122,16 +123,10 @@ def _peak_gravity(key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     qd_raw["waypoints"] = WaypointsConfig(**qd_raw["waypoints"])
     arm, ctx = simulated_arm(ModelConfig(**k["model"]), pm["link_mass_scale"],
                              pm["payload_mass"])
-    plant = arm.plant
     t = sample_times(k["t_final"], k["log_period"])
     qd = desired_positions(DesiredTrajectoryConfig(**qd_raw), t, arm.n)
-    gravity = np.empty_like(qd)
-    q = plant.GetPositions(ctx)
-    pos, vel = list(arm.position_indices), list(arm.velocity_indices)
-    for i, qi in enumerate(qd):
-        q[pos] = qi
-        plant.SetPositions(ctx, q)
-        gravity[i] = -plant.CalcGravityGeneralizedForces(ctx)[vel]
+    dynamics = ArmDynamics.of_arm(arm, ctx)
+    gravity = np.array([dynamics.gravity(qi) for qi in qd]).reshape(qd.shape)
     peak_index = np.argmax(np.abs(gravity), axis=0)
     peak = np.abs(gravity[peak_index, np.arange(gravity.shape[1])])
     return tuple(peak.tolist()), tuple(t[peak_index].tolist())

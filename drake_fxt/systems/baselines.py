@@ -21,7 +21,7 @@ from ..math.baselines import (
     sliding_mode_boundary_layer,
 )
 from ..math.rbf import rbf_basis, rbf_grid
-from ..plant.dynamics import ModelDynamics
+from ..plant.dynamics import ArmDynamics
 
 
 class GravityCompensation(LeafSystem):
@@ -33,7 +33,7 @@ class GravityCompensation(LeafSystem):
 
     def __init__(self, model: MultibodyPlant, model_context: Context | None = None) -> None:
         super().__init__()
-        self._dynamics = ModelDynamics(model, model_context)
+        self._dynamics = ArmDynamics(model, model_context)
         n = self._dynamics.n
         self.n = n
         self.x_port = self.DeclareVectorInputPort("plant_state", 2 * n)
@@ -98,7 +98,7 @@ class SlidingModeController(_ErrorFeedback):
 
     def __init__(self, Lambda, K, KD, boundary_layer: float, model: MultibodyPlant,
                  model_context: Context | None = None) -> None:
-        dynamics = ModelDynamics(model, model_context)
+        dynamics = ArmDynamics(model, model_context)
         n = dynamics.n
         super().__init__(n)
         if not (np.isfinite(boundary_layer) and boundary_layer > 0):

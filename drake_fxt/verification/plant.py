@@ -1,32 +1,28 @@
-"""The arm's dynamics (1) read off a MultibodyPlant, for the checks that rebuild the loop.
+"""The run's arm dynamics (1), for the checks that rebuild the loop.
 
 The closed-loop derivatives along a run (:func:`~.trajectory.derivatives`) and,
 through them, the lumped uncertainty f(Z) of the RBF fit (15) need the plant's
-``M(q)``, ``C(q, qdot) qdot`` and ``G(q)`` of eq. (1).  They come from the
-MultibodyPlant of the run's model (``scenario.model``), built once per
-:func:`~.report.verify` call with the run's ``scenario.plant_mismatch`` written
-into its context (:func:`drake_fxt.plant.arm.simulated_arm`), so a mismatched
-run is checked against the arm that was simulated.  The plant applies the
-model's viscous joint damping (the Panda's URDF gives 0.003 N m s/rad), which
-is not part of (1); it is added here as ``D qdot``, as in the simulated plant:
+forward dynamics
 
     M(q) qddot + C(q, qdot) qdot + G(q) + D qdot = B tau,
 
-with ``B`` the map from the n joint torques to the plant's generalized forces
-(the identity for the shipped arms).  On the paper's arm this equals the closed
-form of :mod:`drake_fxt.math.plant_model` to rounding (tests/test_verification.py).
+with the model's viscous joint damping D (the Panda's URDF gives 0.003
+N m s/rad) applied as the simulated plant applies it, and ``B`` the map from
+the n joint torques to the plant's generalized forces (the identity for the
+shipped arms).  They are :class:`drake_fxt.plant.dynamics.ArmDynamics` of the
+MultibodyPlant of the run's model (``scenario.model``), built once per
+:func:`~.report.verify` call with the run's ``scenario.plant_mismatch`` written
+into its context (:func:`drake_fxt.plant.arm.simulated_arm`), so a mismatched
+run is checked against the arm that was simulated.  Plants with force elements
+other than gravity, which (1) does not have, are refused.
 
 A run folder whose plant was built in Python (its ``scenario.model.file`` starts
 with :data:`PYTHON_SCHEME`) cannot be rebuilt; :func:`model_dynamics` then says
 so, and the user can pass the plant to :func:`~.report.verify`.
-
-M, C qdot and G are :class:`drake_fxt.plant.dynamics.ModelDynamics` (the terms the
-model-based baselines use), read in the order of the controlled joints.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -34,91 +30,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ForceElementIndex
 
 from ..config import Config
-from ..plant.dynamics import ModelDynamics
+from ..plant.dynamics import ArmDynamics
 from ..plant.model import PYTHON_SCHEME
 
 #: Why a check that needs the model does not apply to such a run.
 PYTHON_PLANT = "the plant was built in Python; pass plant= to verify()"
-
-
-@dataclass(eq=False)
-class PlantDynamics:
-    """``M(q)``, ``C(q, qdot) qdot``, ``G(q)`` and ``D qdot`` of a plant, in joint order.
-
-    Attributes
-    ----------
-    plant : MultibodyPlant
-        The finalized continuous plant.
-    context : Context
-        A clone of the context it was given: the plant's parameters (the
-        simulated arm's masses and payload, the damping).
-    model : ModelDynamics
-        Its M, C qdot and G in the plant's order, with those parameters.
-    position_indices, velocity_indices : numpy.ndarray
-        Where joint i's angle is in the plant's q and its rate in the plant's v.
-    B : numpy.ndarray
-        Shape (n, n): the generalized forces on the n joints per unit joint torque.
-    damping : numpy.ndarray
-        The joints' viscous damping (N m s/rad), from the context.
-    effort_limits : numpy.ndarray
-        The actuators' effort limits in joint order (N m; ``inf`` where none is known).
-    source : str
-        What the plant is, for the report.
-    """
-
-    plant: MultibodyPlant
-    context: Any
-    model: ModelDynamics
-    position_indices: np.ndarray
-    velocity_indices: np.ndarray
-    B: np.ndarray
-    damping: np.ndarray
-    effort_limits: np.ndarray
-    source: str
-
-    @property
-    def n(self) -> int:
-        """The number of controlled joints."""
-        return len(self.velocity_indices)
-
-    def terms(self, q: np.ndarray, qdot: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(M(q), C(q, qdot) qdot, G(q))`` of (1) in joint order.
-
-        :class:`~drake_fxt.plant.dynamics.ModelDynamics`: Drake's
-        ``CalcMassMatrix``, bias term and minus ``CalcGravityGeneralizedForces``.
-        """
-        x = np.empty(self.plant.num_positions())
-        x[self.position_indices] = q
-        v = np.empty(self.plant.num_velocities())
-        v[self.velocity_indices] = qdot
-        vi = self.velocity_indices
-        return (self.model.mass_matrix(x)[np.ix_(vi, vi)], self.model.bias(x, v)[vi],
-                self.model.gravity(x)[vi])
-
-    def forward_dynamics(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray
-                         ) -> np.ndarray:
-        """The accelerations solving ``M qddot + C qdot + G + D qdot = B tau`` (1)."""
-        M, Cv, G = self.terms(q, qdot)
-        return np.linalg.solve(M, self.B @ np.asarray(tau, float) - Cv - G
-                               - self.damping * np.asarray(qdot, float))
-
-
-def _damping(plant: MultibodyPlant, context: Any) -> np.ndarray:
-    """Every velocity's viscous damping coefficient, from ``context`` (plant order)."""
-    d = np.zeros(plant.num_velocities())
-    for j in plant.GetJointIndices():
-        joint = plant.get_joint(j)
-        if joint.num_velocities():
-            k = joint.velocity_start()
-            d[k:k + joint.num_velocities()] = joint.GetDampingVector(context)
-    return d
-
-
-def _effort_limits(plant: MultibodyPlant) -> np.ndarray:
-    """The actuators' effort limits in actuator order (``inf`` where none)."""
-    return np.array([plant.get_joint_actuator(a).effort_limit()
-                     for a in plant.GetJointActuatorIndices()], float)
 
 
 class UnsupportedPlantError(ValueError):
@@ -136,25 +52,22 @@ def _check_forces(plant: MultibodyPlant, what: str) -> None:
             "rebuild eq. (1) from M, C, G and the joint damping only")
 
 
-def from_arm(arm: Any, context: Any | None = None, source: str = "") -> PlantDynamics:
-    """:class:`PlantDynamics` of an :class:`~drake_fxt.plant.model.Arm`.
+def from_arm(arm: Any, context: Any | None = None, source: str = "") -> ArmDynamics:
+    """:meth:`ArmDynamics.of_arm` of an :class:`~drake_fxt.plant.model.Arm` the checks accept.
 
     ``context`` (default: a new one) holds the plant's parameters; it is cloned.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        The plant has force elements besides gravity.
     """
-    plant = arm.plant
-    _check_forces(plant, f"model {arm.file}")
-    ctx = (plant.CreateDefaultContext() if context is None else context).Clone()
-    vi = np.asarray(arm.velocity_indices, int)
-    B = (plant.MakeActuationMatrix() @ arm.actuation_matrix)[vi]
-    return PlantDynamics(plant=plant, context=ctx, model=ModelDynamics(plant, ctx),
-                         position_indices=np.asarray(arm.position_indices, int),
-                         velocity_indices=vi, B=B, damping=_damping(plant, ctx)[vi],
-                         effort_limits=np.asarray(arm.effort_limits, float),
-                         source=source or f"model {arm.file.name}")
+    _check_forces(arm.plant, f"model {arm.file}")
+    return ArmDynamics.of_arm(arm, context, source)
 
 
-def from_plant(plant: MultibodyPlant, n: int, context: Any | None = None) -> PlantDynamics:
-    """:class:`PlantDynamics` of a plant whose q, v and actuation are the n joints, in order.
+def from_plant(plant: MultibodyPlant, n: int, context: Any | None = None) -> ArmDynamics:
+    """:class:`ArmDynamics` of a plant whose q, v and actuation are the n joints, in order.
 
     This is the plant a user wires in Python: its state is ``[q; qdot]`` of the
     n controlled joints and its actuation input takes their n torques.
@@ -180,16 +93,11 @@ def from_plant(plant: MultibodyPlant, n: int, context: Any | None = None) -> Pla
                          f"{sizes[2]} actuated dofs, but the run has {n} joints; pass a plant "
                          "whose q, v and actuation are the run's joints")
     _check_forces(plant, "plant")
-    ctx = (plant.CreateDefaultContext() if context is None else context).Clone()
-    return PlantDynamics(plant=plant, context=ctx, model=ModelDynamics(plant, ctx),
-                         position_indices=np.arange(n),
-                         velocity_indices=np.arange(n), B=plant.MakeActuationMatrix(),
-                         damping=_damping(plant, ctx), effort_limits=_effort_limits(plant),
-                         source="the plant passed to verify()")
+    return ArmDynamics(plant, context, source="the plant passed to verify()")
 
 
 def model_dynamics(cfg: Config, n: int, plant: Any = None, plant_context: Any = None
-                   ) -> tuple[PlantDynamics | None, str | None]:
+                   ) -> tuple[ArmDynamics | None, str | None]:
     """The simulated arm's dynamics for a run of ``cfg``, or the reason there are none.
 
     Parameters
@@ -207,7 +115,7 @@ def model_dynamics(cfg: Config, n: int, plant: Any = None, plant_context: Any = 
 
     Returns
     -------
-    (PlantDynamics or None, str or None)
+    (ArmDynamics or None, str or None)
         The dynamics, or None and the reason, as the report prints it after
         "not applicable: ": :data:`PYTHON_PLANT`, the model's load error, or
         :class:`UnsupportedPlantError`'s message.
@@ -243,7 +151,7 @@ def model_dynamics(cfg: Config, n: int, plant: Any = None, plant_context: Any = 
         return None, str(e)
 
 
-def saturation_bound(cfg: Config, dynamics: PlantDynamics) -> np.ndarray:
+def saturation_bound(cfg: Config, dynamics: ArmDynamics) -> np.ndarray:
     """The bound of (2) per joint: ``scenario.u_max``, or (``model``) the plant's effort limits.
 
     Raises

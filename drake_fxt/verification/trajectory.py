@@ -20,10 +20,11 @@ from ..math.auxiliary import hbar_dot
 from ..math.control import controller_signals
 from ..math.envelope import performance_function, psi_terms, s2_error, transform_gain
 from ..math.lyapunov import v1_decrease, v2_decrease, v3_decrease
+from ..plant.dynamics import ArmDynamics
 from ..reference import closed_loop_xdot
 from ..run import RunResult
 from .bounds import Rates, aux_rates, theorem3_constants, violates
-from .plant import PlantDynamics, model_dynamics, saturation_bound
+from .plant import model_dynamics, saturation_bound
 
 #: The signals each check along the run reads; :func:`derivatives` needs the
 #: closed-loop state.
@@ -128,7 +129,7 @@ class Derivatives:
     s_dot: np.ndarray
 
 
-def derivatives(res: RunResult, dynamics: PlantDynamics | None = None, eps: float = 1e-7
+def derivatives(res: RunResult, dynamics: ArmDynamics | None = None, eps: float = 1e-7
                 ) -> Derivatives:
     """``x_dot`` from the closed loop with the plant's dynamics; ``s_dot`` along it.
 
@@ -136,7 +137,7 @@ def derivatives(res: RunResult, dynamics: PlantDynamics | None = None, eps: floa
     ----------
     res : RunResult
         The run; it needs :data:`LOOP_SIGNALS`.
-    dynamics : PlantDynamics, optional
+    dynamics : ArmDynamics, optional
         The simulated arm's M, C, G and damping (:mod:`.plant`); default: the
         MultibodyPlant of the run's ``scenario.model`` with its
         ``scenario.plant_mismatch`` (:func:`~.plant.model_dynamics`).
