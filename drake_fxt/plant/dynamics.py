@@ -47,7 +47,8 @@ class ArmDynamics:
     parameters and the damping are those of ``context`` (e.g. a mass scale
     written by :func:`drake_fxt.plant.arm.apply_mismatch`).  The methods work on
     a private clone of ``context``: they leave the caller's context unchanged
-    and depend on their arguments only.
+    and depend on their arguments only.  That clone is one per object, so one
+    object is not for use from two threads at once (give each thread its own).
 
     Calling the object, ``dynamics(q, qdot, w)``, returns ``(M(q), C(q, qdot) w,
     G(q))``: the form :func:`drake_fxt.math.baselines.sliding_mode_boundary_layer`
