@@ -1,24 +1,15 @@
 """The ``drake-fxt`` command line: argument parsing only; each subcommand calls one function.
 
 Exit codes: 0 success; 2 bad usage, bad config or a refused folder; 3 run
-stopped early (``incomplete``: left the envelope, non-finite state,
-interrupted); 4 run ``failed`` (integrator error, or the installation is
-broken, e.g. the C extension).
-
-Building the parser and ``drake-fxt config`` import only the standard library
-and :mod:`drake_fxt.names`; every command imports what it needs when it runs.
-
-Folders (:mod:`drake_fxt.io`): without ``--out``, ``simulate`` and ``compare``
-write to a new folder (``runs/<config name>``, ``runs/compare-<config
-name>[-mismatch]``, then ``-2``, ``-3`` ...); an explicit ``--out`` that holds
-results is refused unless ``--force``.  ``diagram`` is exempt: it writes only
-the files it names (``<name>.dot``, ``<name>.svg``), replacing those, and
-deletes nothing.
+stopped early (``incomplete``); 4 run ``failed`` (integrator error or a broken
+installation).  Building the parser imports only the standard library and
+:mod:`drake_fxt.names`.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import signal
@@ -27,7 +18,14 @@ import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .names import CONTROLLER_NAMES, IMPLEMENTATIONS, config_name, paper_config_path
+from .names import (
+    CONTROLLER_NAMES,
+    IMPLEMENTATIONS,
+    config_name,
+    configs_dir,
+    paper_config_path,
+    shipped_configs,
+)
 
 if TYPE_CHECKING:
     from .config import Config
@@ -239,6 +237,7 @@ def _build_error(e: Exception, folder: Path | None = None) -> int:
 
 def _target(out: Path | None, default: Path) -> Path:
     """The explicit ``--out``, or a new folder ``default[-k]`` (created now)."""
+    # lazy: keeps --help fast
     from .io import new_folder
 
     return out if out is not None else new_folder(default)
@@ -270,6 +269,7 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
         The run's ``(result, metrics)``; or, if the run could not be written,
         the exit code, with the message printed.
     """
+    # lazy: keeps --help fast
     from .io import FolderError, WriteError
     from .outputs import BuildError, run_and_write
 
@@ -293,6 +293,7 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``drake-fxt simulate``."""
+    # lazy: keeps --help fast
     from .config import ConfigError, load_config
     from .io import read_manifest
     from .metrics import summary_lines
@@ -326,6 +327,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def _write_replay(run_dir: Path, out: Path | None, fps: float | None) -> int:
     """Write a replay (:func:`drake_fxt.replay.write_replay`); 0, or 2 with the message."""
+    # lazy: keeps --help fast
     from .replay import DEFAULT_FPS, ReplayError, write_replay
 
     try:
@@ -333,6 +335,7 @@ def _write_replay(run_dir: Path, out: Path | None, fps: float | None) -> int:
     except ReplayError as e:
         return _error(f"replay: {e}")
     except OSError as e:  # the file is written atomically: no part of it is left
+        # lazy: keeps --help fast
         from .io import os_error_text
 
         return _error(f"replay: cannot write {out or run_dir}: {os_error_text(e)}")
@@ -342,6 +345,7 @@ def _write_replay(run_dir: Path, out: Path | None, fps: float | None) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """``drake-fxt replay``."""
+    # lazy: keeps --help fast
     from .replay import MAX_FPS
 
     if args.fps is not None and not 0 < args.fps <= MAX_FPS:
@@ -356,6 +360,7 @@ def _inside(a: Path, b: Path) -> bool:
 
 def cmd_verify(args: argparse.Namespace) -> int:
     """``drake-fxt verify``."""
+    # lazy: keeps --help fast
     from .config import ConfigError, load_config
     from .io import FolderError, WriteError, check_folder, new_folder
     from .outputs import read_run
@@ -414,6 +419,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     except OSError as e:
         return _error(f"{opt}: cannot write {out}: {e}")
     if not args.quiet:
+        # lazy: keeps --help fast
         from .verification.report import summary_lines
 
         print("\n".join(summary_lines(report)))
@@ -430,6 +436,7 @@ def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namesp
     before it is created.  The default ``out`` (``<run>/verification``) may not
     be a symbolic link.
     """
+    # lazy: keeps --help fast
     from .config import dump_config
     from .io import FolderWriter, check_folder, holds_results, prepare_folder, register_files
     from .verification.report import verify
@@ -466,6 +473,7 @@ def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namesp
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``drake-fxt compare``."""
+    # lazy: keeps --help fast
     from .compare import compare, variant, with_mismatch
     from .config import ConfigError, load_config
     from .io import FolderError, WriteError
@@ -491,6 +499,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                       + ("-mismatch" if args.mismatch else ""))
     title = f"Comparison: {tag} ({'mismatched' if args.mismatch else 'nominal'} plant)"
     if args.mismatch:
+        # lazy: keeps --help fast
         from .compare import mismatch_text
 
         title += f"; mismatch: {mismatch_text(cfg)}"
@@ -521,6 +530,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``drake-fxt sweep`` (:func:`drake_fxt.sweep.engine.command`)."""
+    # lazy: keeps --help fast
     from .sweep.engine import command
 
     return command(args)
@@ -528,8 +538,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_config(args: argparse.Namespace) -> int:
     """``drake-fxt config``: a shipped YAML file as it is (no config module, no pydrake)."""
-    from .names import configs_dir, shipped_configs
-
     if args.list:
         for name in shipped_configs():
             first = (configs_dir() / f"{name}.yaml").read_text(encoding="utf-8").splitlines()
@@ -548,8 +556,7 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 def cmd_diagram(args: argparse.Namespace) -> int:
     """``drake-fxt diagram``."""
-    import dataclasses
-
+    # lazy: keeps --help fast
     from .config import ConfigError, load_config
     from .diagram import GraphvizMissingError, write_diagram
     from .outputs import BuildError, build_closed_loop
