@@ -35,6 +35,7 @@ from .io import (
     write_bytes,
     write_text,
 )
+from .math.baselines import RBF_SMC_MAX_FEATURES
 from .math.envelope import envelope_bounds
 from .metrics import T_STEADY
 from .names import ABLATIONS, CONTROLLER_NAMES
@@ -65,8 +66,6 @@ def left_out(config: Config) -> str | None:
     :data:`~drake_fxt.math.baselines.RBF_SMC_MAX_FEATURES` per joint (n >= 4 with
     the paper's 5 centres) it is left out.  Every other controller runs at any n.
     """
-    from .math.baselines import RBF_SMC_MAX_FEATURES
-
     if config.controller.kind != "rbf_smc":
         return None
     nodes = len(config.controller.rbf_centers) ** (2 * config.n)

@@ -10,6 +10,7 @@ import dataclasses as dc
 import functools
 import logging
 import math
+import os
 import re
 import typing
 from pathlib import Path
@@ -697,8 +698,6 @@ def _resolve_model(cfg: "Config", base_dir: Path) -> None:
     except ModelError as e:
         raise ConfigError(str(e)) from None
     except RuntimeError as e:  # Drake refused the environment (e.g. DRAKE_ALLOW_NETWORK)
-        import os
-
         hint = ""
         if os.environ.get("DRAKE_ALLOW_NETWORK") is not None:
             hint = (f" (DRAKE_ALLOW_NETWORK={os.environ['DRAKE_ALLOW_NETWORK']!r} stops "

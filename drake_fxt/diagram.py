@@ -17,7 +17,7 @@ from pathlib import Path
 
 from pydrake.systems.framework import Diagram
 
-from .config import Config
+from .config import Config, choose_implementation
 from .io import write_bytes, write_text
 
 
@@ -162,8 +162,6 @@ def block_diagram_dot(config: Config) -> str:
     ``controller.ablation`` switches off, or the baseline's own blocks.  The
     node names are stable (``auxiliary``, ``adaptive``, ``surface``, ...).
     """
-    from .config import choose_implementation
-
     c = config.controller
     label = controller_label(config) or "paper"
     chosen = choose_implementation(config)[0] if c.kind == "paper" else None
