@@ -1,32 +1,14 @@
 """The paper's figures (Figs. 1-12) of a run, each only for a controller that has its signal.
 
-:func:`figure_plan` decides which figures a run gets and
-:func:`write_figures` writes them.  A figure whose signal the controller
-does not have (``hbar`` without the auxiliary system, ``theta_hat`` without
-adaptation, ``s`` for a controller without a surface; see
-:data:`drake_fxt.run.OPTIONAL`) is left out, and the others keep the paper's
-numbers, so ``fig09_u1.png`` is always u1.  The paper's equation numbers
-appear only on the paper controller's figures; a baseline's or an
-ablation's title says which controller it is.
-
-Every line is decimated with :func:`minmax_decimate` (the first, last,
-smallest and largest sample of each of ``DECIMATE_BUCKETS`` runs of samples,
-more buckets than the axes have pixel columns), so chattering and every
-extreme stay visible.  The fast start of s, hbar and theta_hat is drawn in
-a zoom from the densely sampled start of the run (``RunResult.t_start``).
-Legends sit outside the axes, and a zoom is an inset where it covers no
-data, else a panel beside the axes, so neither hides a curve.
-
-Only :class:`matplotlib.figure.Figure` is used, never ``pyplot``: importing
-or calling this module does not choose or change a backend, and importing it
-does not import matplotlib at all.  :class:`FigureWorkers` are forked before a
-run starts, import matplotlib while it runs, and draw its figures in parallel
-once it has ended.
+:func:`figure_plan` decides which figures a run gets and :func:`write_figures`
+writes them; :class:`FigureWorkers` draw them in forked processes.  Importing
+this module imports no matplotlib, and it never uses ``pyplot``.
 """
 
 from __future__ import annotations
 
 import io
+import multiprocessing
 import os
 import signal
 import threading
@@ -144,7 +126,7 @@ def _figure(res: RunResult, title: str, ylabels: Sequence[str], legend: bool = T
     top = TOP + (0.2 if controller_label(res.config) else 0.0)
     right = RIGHT_LEGEND if legend else RIGHT_PLAIN
     height = top + BOTTOM + ROW * rows
-    from matplotlib.figure import Figure  # here: importing this module loads no matplotlib
+    from matplotlib.figure import Figure  # lazy: matplotlib only when drawing
 
     fig = Figure(figsize=(WIDTH, height))
     fig.subplots_adjust(left=LEFT / WIDTH, right=1 - right / WIDTH, bottom=BOTTOM / height,
@@ -422,7 +404,7 @@ def _write_all(res: RunResult, out_dir: Path, names: Sequence[str],
 
 def _warm_up() -> None:
     """Import matplotlib and draw once: loads the fonts, the mathtext parser and Agg."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # lazy: matplotlib only when drawing
 
     fig = Figure(figsize=(1, 1))
     fig.subplots().set_title("$\\hat\\theta_{1}$")
@@ -501,8 +483,6 @@ def _serve(conn: Any, parent_conn: Any, parent: int, config: Config, workers: in
 
 def _fork_is_safe() -> bool:
     """Fork only where it exists and no other thread runs (a forked thread could deadlock)."""
-    import multiprocessing
-
     return ("fork" in multiprocessing.get_all_start_methods()
             and threading.active_count() == 1)
 
@@ -550,8 +530,6 @@ class FigureWorkers:
     """
 
     def __init__(self, config: Config, workers: int = 2) -> None:
-        import multiprocessing
-
         if workers < 2:
             raise ValueError(f"workers must be >= 2 for worker processes, got {workers}")
         self.config = config
