@@ -8,6 +8,7 @@ it was and that it did not finish.
 
 from __future__ import annotations
 
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import Any
 
 from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import REBUILD_HINT, ExtensionError
-from .config import Config, ConfigError, dump_config
+from .config import Config, ConfigError, dump_config, load_config
 from .diagram import GraphvizMissingError, write_block_diagram, write_diagram
 from .figures import FigureWorkers, PendingFigures, write_figures
 from .io import (
@@ -29,8 +30,10 @@ from .io import (
     write_text,
 )
 from .metrics import compute_metrics
-from .plant.model import PYTHON_SCHEME
+from .plant.arm import ArmInfo, register_arm_info
+from .plant.model import PYTHON_SCHEME, ModelConfig
 from .run import RunResult, simulate, split_arrays
+from .trajectory_file import read_trajectory
 
 
 class BuildError(Exception):
@@ -254,9 +257,6 @@ def _register_python_model(manifest: dict[str, Any]) -> None:
     m = manifest.get("model")
     if not m or m.get("rebuildable", True):
         return
-    from .plant.arm import ArmInfo, register_arm_info
-    from .plant.model import ModelConfig
-
     n = int(m["n"])
     inf = (float("inf"),) * n
     register_arm_info(ArmInfo(
@@ -279,11 +279,6 @@ def read_run(run_dir: Path, needs: Sequence[str] = (), command: str = "this comm
     :class:`~drake_fxt.trajectory_file.TrajectoryFileError` (a ``ValueError``)
     for a file that is damaged, unreadable, or lacks or misshapes one.
     """
-    import json
-
-    from .config import load_config
-    from .trajectory_file import read_trajectory
-
     run_dir = Path(run_dir)
     for f in ("trajectory.npz", "config.yaml", "manifest.json"):
         if not (run_dir / f).exists():
