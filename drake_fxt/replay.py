@@ -1,43 +1,9 @@
 """A Meshcat replay of a run as one self-contained HTML file: ``replay.html``.
 
-The fused loop has no MultibodyPlant in it, so the replay is built from the
-logged joint angles q(t): a plant and a SceneGraph made only for display are
-posed sample by sample, and Drake's ``MeshcatVisualizer`` records the poses
-into a Meshcat animation (``Meshcat.StartRecording``), which
-``Meshcat.StaticHtml()`` writes as one HTML file that embeds three.js, the
-geometry and the animation.  It opens from disk with no server and no network.
-
-What the file shows
--------------------
-- the arm at q(t) (the model's own colours; :data:`ARM_COLOR` where the model
-  gives none);
-- the desired motion q_d(t): for a model of simple geometry (boxes, cylinders,
-  spheres, ...) a translucent ghost of the arm (:data:`GHOST_COLOR`); for a
-  model with mesh visuals, whose meshes would be embedded a second time, the
-  path of the tip frame at q_d(t) as a line, with a sphere on it at q_d(t)
-  (:func:`desired_style`);
-- when the run stopped early (its status is not ``complete``), from that
-  moment on the arm turns red (:data:`STOP_COLOR`) and a banner gives the
-  time and the reason; the last pose is held for :data:`HOLD_AFTER_STOP`
-  seconds so that the cue stays on screen;
-- the time and a legend in the top-left corner.
-
-A small inline script (:data:`_SCRIPT`) does the last two and reads a seek
-fragment: ``replay.html#t=2.5`` opens paused at t = 2.5 s (Meshcat's own
-animation player, ``viewer.animator``, has ``pause`` and ``seek``); changing
-the fragment seeks again.  Without it the animation plays once from t = 0 in
-real time; Meshcat's "Open Controls" panel has play, pause, reset and a time
-slider.
-
-Writing the file needs Meshcat's server for a moment (it listens on
-localhost while the scene is built): with no free port, or with Meshcat
-disabled by ``DRAKE_ALLOW_NETWORK``, :class:`ReplayError` says so.
-
-Entry points: :func:`write_replay` for a run folder (the command ``drake-fxt
-replay`` and ``drake-fxt simulate --html``), which rebuilds the model from the
-run's ``config.yaml``, or takes your own diagram and plant for a run whose
-plant was built in Python; :func:`replay_html` for arrays and a diagram of
-your own.
+A plant and SceneGraph made only for display are posed at the logged q(t) and
+recorded by Drake's ``MeshcatVisualizer``; ``Meshcat.StaticHtml()`` writes the
+file, which opens from disk with no server.  :func:`write_replay` replays a run
+folder, :func:`replay_html` arrays and a diagram of your own.
 """
 
 from __future__ import annotations
@@ -52,9 +18,32 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from pydrake.geometry import (
+    Convex,
+    IllustrationProperties,
+    Mesh,
+    Meshcat,
+    MeshcatParams,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    Rgba,
+    Role,
+    RoleAssign,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import BodyIndex, FrameIndex
+from pydrake.systems.framework import DiagramBuilder
+
+from .config import ConfigError
+from .io import FolderError, read_manifest, register_files, write_text
+from .outputs import read_run
+from .plant.model import PYTHON_SCHEME, ModelError, load_model
+from .trajectory_file import TrajectoryFileError
 
 if TYPE_CHECKING:
-    from pydrake.geometry import Meshcat, SceneGraph
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import Frame
     from pydrake.systems.framework import Context, Diagram
@@ -186,8 +175,6 @@ def open_meshcat(port: int | None = None) -> Meshcat:
     ReplayError
         Meshcat is disabled by ``DRAKE_ALLOW_NETWORK``, or no port could be opened.
     """
-    from pydrake.geometry import Meshcat, MeshcatParams
-
     params = MeshcatParams()
     params.host = "localhost"
     port = PORT if port is None else port
@@ -235,8 +222,6 @@ class _Scene:
 
     def context(self, color: tuple[float, ...] | None = None) -> Context:
         """A new diagram context; ``color``: every visual of the plant drawn in that RGBA."""
-        from pydrake.geometry import IllustrationProperties, Rgba, Role, RoleAssign
-
         context = self.diagram.CreateDefaultContext()
         if color is None:
             return context
@@ -264,8 +249,6 @@ class _Scene:
 
     def has_meshes(self) -> bool:
         """Whether any visual of the plant is a mesh (a file embedded in the replay)."""
-        from pydrake.geometry import Convex, Mesh
-
         inspector = self.scene_graph.model_inspector()
         return any(isinstance(inspector.GetShape(g), (Mesh, Convex))
                    for g in self.visual_geometries())
@@ -279,16 +262,12 @@ class _Scene:
 
 
 def _body_index(i: int):
-    from pydrake.multibody.tree import BodyIndex
-
     return BodyIndex(i)
 
 
 def _scene(diagram: Diagram, plant: MultibodyPlant, joints: list[str] | None,
            tip_frame: str | None, n: int) -> _Scene:
     """Check a user's diagram and plant and find the SceneGraph, the joints and the tip."""
-    from pydrake.geometry import SceneGraph
-
     if not plant.is_finalized():
         raise ValueError("plant: finalize it (and build the diagram) before the replay")
     if not plant.geometry_source_is_registered():
@@ -334,8 +313,6 @@ def _joint_index(plant: MultibodyPlant, name: str):
 
 
 def _frame_indices(plant: MultibodyPlant) -> list:
-    from pydrake.multibody.tree import FrameIndex
-
     return [FrameIndex(i) for i in range(plant.num_frames())]
 
 
@@ -417,15 +394,6 @@ def _record(meshcat: Meshcat, scene: _Scene, motion: Motion, fps: float, style: 
     over every frame (3, m): the origins of the visual geometries and the tip
     frame, and the desired tip path, for the camera.
     """
-    from pydrake.geometry import (
-        MeshcatVisualizer,
-        MeshcatVisualizerParams,
-        Rgba,
-        Role,
-        Sphere,
-    )
-    from pydrake.math import RigidTransform
-
     k, q, q_des = _frames(motion, fps)
     layers = [("arm", scene.context(), q)]
     if style == "ghost" and q_des is not None:
@@ -673,11 +641,6 @@ def replay_html(diagram: Diagram, plant: MultibodyPlant, motion: Motion, *,
 
 def _read_run(run_dir: Path) -> RunResult:
     """The run of ``run_dir``, or a :class:`ReplayError` that says what is missing."""
-    from .config import ConfigError
-    from .io import read_manifest
-    from .outputs import read_run
-    from .trajectory_file import TrajectoryFileError
-
     if not run_dir.is_dir():
         raise ReplayError(f"{run_dir}: no such run folder")
     man = read_manifest(run_dir)
@@ -699,11 +662,6 @@ def _read_run(run_dir: Path) -> RunResult:
 
 def _display_scene(config: Config, run_dir: Path):
     """A diagram with a plant and SceneGraph made from the run's model, only for display."""
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-    from pydrake.systems.framework import DiagramBuilder
-
-    from .plant.model import PYTHON_SCHEME, ModelError, load_model
-
     model = _model_of(config)
     if model.file.startswith(PYTHON_SCHEME):
         raise ReplayError(
@@ -761,8 +719,6 @@ def write_replay(run_dir: str | Path, out: str | Path | None = None, *,
         is not an earlier replay, or Meshcat cannot be started (exit code 2 in the
         command line).
     """
-    from .io import FolderError, register_files, write_text
-
     run_dir = Path(run_dir)
     out = run_dir / REPLAY_FILE if out is None else Path(out)
     if (diagram is None) != (plant is None):
