@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, EventStatus
+from tqdm import tqdm
 
 from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import DIVERGED
@@ -398,7 +399,6 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
     t_final = float(config.scenario.t_final)
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=t_final, unit="sim-s", bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f}"
                    " sim-s [{elapsed}<{remaining}]")
     if wall_budget is not None:  # installed last, so the budget counts from here
