@@ -39,11 +39,13 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import resource
 import select
 import signal
 import subprocess
 import sys
 import threading
+import time
 import uuid
 from collections.abc import Iterator
 from typing import Any
@@ -68,8 +70,6 @@ def rss_mb() -> float:
         with open("/proc/self/statm", encoding="ascii") as f:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
     except OSError:
-        import resource
-
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
 
@@ -125,9 +125,8 @@ def _picklable(e: BaseException) -> BaseException:
 def _case_process(server: int, jobs: int, replies: int, cases: int) -> None:
     """A case process: run up to ``cases`` jobs read from ``jobs``, reply on ``replies``, exit."""
     exit_with_parent(server, signal.SIGKILL)
-    import time
 
-    from .engine import run_case
+    from .engine import run_case  # lazy: import cycle with sweep.engine
 
     start, private = rss_mb(), private_mb()
     for k in range(1, cases + 1):
@@ -232,12 +231,7 @@ def main(argv: list[str] | None = None) -> None:
     os.dup2(devnull, 0)
     os.close(devnull)
     os.dup2(2, 1)
-    # what a case needs, imported once here and inherited by every case process
-    import drake_fxt.config  # noqa: F401
-    import drake_fxt.metrics  # noqa: F401
-    import drake_fxt.outputs  # noqa: F401
-    import drake_fxt.run  # noqa: F401
-
+    # lazy: import cycle with sweep.engine (it loads what every case process inherits)
     from .engine import installed_version
 
     installed_version()
@@ -396,6 +390,7 @@ def worker_plugin(cases_per_process: int = CASES_PER_PROCESS) -> CaseProcesses:
     The class is made here, since Dask is an optional extra, imported only when
     a sweep runs.
     """
+    # lazy: optional extra [sweep] (distributed)
     from distributed import WorkerPlugin
 
     class CaseProcessesPlugin(CaseProcesses, WorkerPlugin):
@@ -412,6 +407,7 @@ def run_case_in_process(plugin: str, config_text: str, trajectories: bool, versi
     ``plugin`` is the name :func:`case_processes` registered the worker's
     :func:`worker_plugin` under.
     """
+    # lazy: optional extra [sweep] (distributed)
     from distributed import get_worker
 
     procs = get_worker().plugins.get(plugin)

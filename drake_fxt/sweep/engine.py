@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses as dc
 import functools
+import importlib.util
 import logging
 import os
 import sys
@@ -35,9 +36,17 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..io import FolderError, os_error_text, remove_temp_files, versions
+from tqdm import tqdm
+
+from ..config import config_from_yaml_text
+from ..io import FolderError, os_error_text, remove_temp_files, versions, write_text
+from ..metrics import compute_metrics
+from ..outputs import BuildError, build_closed_loop
+from ..run import simulate
 from . import results as rs
-from .caseproc import CASES_PER_PROCESS
+from .caseproc import CASES_PER_PROCESS, case_processes, run_case_in_process
+from .feasibility import gravity_margin
+from .plots import check_metrics, write_plots
 from .spec import Case, SpecError, SweepSpec, build_cases, load_spec
 
 #: The install line printed when Dask is missing.
@@ -59,6 +68,7 @@ class EngineError(RuntimeError):
 def import_dask() -> Any:
     """``dask.distributed``, or :class:`DaskMissingError` naming :data:`INSTALL_HINT`."""
     try:
+        # lazy: optional extra [sweep] (dask)
         import distributed  # noqa: F401  (dask.distributed needs it)
         from dask import distributed as dd
     except ImportError as e:
@@ -103,10 +113,6 @@ def run_case(config_text: str, trajectories: bool, version: str) -> dict[str, An
     if mine != version:
         raise RuntimeError(f"this worker has drake-fxt {mine}, the client {version}; install "
                            f"the same version (with its C extension) on every worker")
-    from ..config import config_from_yaml_text
-    from ..metrics import compute_metrics
-    from ..outputs import BuildError, build_closed_loop
-    from ..run import simulate
 
     cfg = config_from_yaml_text(config_text, source="the case's config")
     start = time.perf_counter()
@@ -153,8 +159,6 @@ def feasibility_rows(cases: list[Case], on_case: Callable[[Case], None] | None =
     computes the gravity along a path once per distinct plant and path).
     ``on_case`` is called after each case.
     """
-    from .feasibility import gravity_margin
-
     out = {}
     for case in cases:
         g = gravity_margin(case.config)
@@ -197,8 +201,6 @@ class _Table:
         return list(self._rows)
 
     def write(self) -> None:
-        from ..io import write_text
-
         write_text(self.path, rs.csv_table(self._rows, self.leading))
 
     def counts(self) -> dict[str, int]:
@@ -266,6 +268,7 @@ def local_cluster(workers: int) -> Any:
     Its dashboard, if bokeh is installed, listens on a free port.  Dask's own log
     lines are silenced: a task's error goes into ``sweep.csv`` as the case's reason.
     """
+    # lazy: optional extra [sweep] (dask)
     import dask
 
     dd = import_dask()
@@ -276,8 +279,6 @@ def local_cluster(workers: int) -> Any:
 
 def has_bokeh() -> bool:
     """Whether bokeh, which the Dask dashboard needs, is importable here (run on the scheduler)."""
-    import importlib.util
-
     return importlib.util.find_spec("bokeh") is not None
 
 
@@ -297,8 +298,6 @@ def _run_tasks(dd: Any, client: Any, todo: list[Case], trajectories: bool,
     Each case runs in a case process of its worker (:mod:`drake_fxt.sweep.caseproc`),
     which runs at most ``cases_per_process`` cases.
     """
-    from .caseproc import case_processes, run_case_in_process
-
     version = installed_version()
     with case_processes(client, cases_per_process) as plugin:
         _gather(dd, {client.submit(run_case_in_process, plugin, c.config_text, trajectories,
@@ -377,8 +376,6 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
     KeyboardInterrupt
         Interrupted: the finished cases are written, the manifest says so.
     """
-    from .plots import check_metrics
-
     if workers is not None and workers < 1:
         raise SpecError(f"--workers: must be at least 1, got {workers}")
     if cases_per_process < 1:
@@ -404,8 +401,6 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
                        say: Callable[[str], None], progress: bool, plots: bool, runs_dir: Path,
                        cases_per_process: int) -> SweepSummary:
     """The part of :func:`run_sweep` from choosing the folder on, with the engine ``eng``."""
-    from .plots import write_plots
-
     identity = spec.identity()
     folder, resumed = rs.sweep_folder(
         out, Path(runs_dir) / "sweep" / spec.name, identity, force=force,
@@ -434,13 +429,13 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
         if todo:
             client = eng.connect()
             engine = eng.description
+            # lazy: optional extra [sweep] (dask)
             import dask.distributed as dd_mod
             say(f"engine: {engine}")
             link = _dashboard(client)
             say(f"Dask dashboard: {link}" if link else
                 "no Dask dashboard (the scheduler needs bokeh: pip install bokeh)")
             if progress:
-                from tqdm import tqdm
                 bar = tqdm(total=len(cases), initial=reused, unit="case", desc="cases",
                            dynamic_ncols=True)
                 bar.set_postfix_str(_postfix(table.counts(), errors))
@@ -512,7 +507,6 @@ def _prepare(spec: Any, progress: bool) -> tuple[list[Case], dict[int, dict[str,
     if not progress:
         cases = build_cases(spec)
         return cases, feasibility_rows(cases)
-    from tqdm import tqdm
 
     with tqdm(total=spec.num_cases, unit="case", desc="validating", leave=False) as bar:
         cases = build_cases(spec, on_case=lambda _c: bar.update(1))

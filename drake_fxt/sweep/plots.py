@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..io import write_figure
+from .spec import SpecError
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -72,7 +73,6 @@ def check_metrics(names: Sequence[str] | None) -> list[str]:
     """The metrics to plot: ``names`` checked against :data:`PLOTTABLE`, or the defaults."""
     if names is None:
         return list(DEFAULT_METRICS)
-    from .spec import SpecError
 
     if not names:
         raise SpecError("--metrics: the list is empty; give names such as "
@@ -175,6 +175,7 @@ def _points(ax: Axes, d: _Data, x: np.ndarray, y: np.ndarray) -> None:
 
 def _legend(fig: Any, d: _Data, note: str = "", markers: bool = True) -> None:
     """One legend for the figure: the categories' colours and (if ``markers``) the statuses'."""
+    # lazy: matplotlib only when drawing
     from matplotlib.lines import Line2D
 
     handles = []
@@ -195,6 +196,7 @@ def _legend(fig: Any, d: _Data, note: str = "", markers: bool = True) -> None:
 
 
 def _figure(rows: int, cols: int, title: str) -> tuple[Any, np.ndarray]:
+    # lazy: matplotlib only when drawing
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(PANEL_W * cols + 0.6, PANEL_H * rows + 0.7))
@@ -338,6 +340,7 @@ def heatmap_figure(d: _Data, metric: str, xname: str, yname: str) -> Any:
     A cell whose case did not complete carries its status marker; a cell without
     a value is grey.
     """
+    # lazy: matplotlib only when drawing
     import matplotlib
     from matplotlib.colors import ListedColormap, LogNorm
 

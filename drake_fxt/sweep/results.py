@@ -42,6 +42,7 @@ from ..io import (
     write_npz,
     write_text,
 )
+from ..outputs import kept_files_warning
 
 #: The manifest's ``content`` of a sweep folder.
 SWEEP_CONTENT = "sweep"
@@ -105,8 +106,6 @@ def sweep_folder(out: Path | None, default: Path, identity: str, *, force: bool 
     rule = {"force": force, "content": SWEEP_CONTENT, "writes": (CASES,)}
     check_folder(out, **rule)  # before the warning of what --force keeps
     if force and warn is not None:
-        from ..outputs import kept_files_warning
-
         for text in kept_files_warning(out):
             warn(text)
     return prepare_folder(out, **rule), False

@@ -52,8 +52,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from ..config import ConfigError, config_from_yaml_text, dump_config
 from ..describe import UnreadableTextError, quote, read_text_file
 from ..names import paper_config_path
+from ..plant.model import MODELS_DIR, PACKAGE, _distribution_share
 from ..yamlio import load_yaml
 
 if TYPE_CHECKING:
@@ -153,8 +155,6 @@ def _model_file_path(model: dict[str, Any]) -> Path:
     ``package_map`` entry, which is a folder or the name of an installed Python
     distribution (its ``share/<package>`` folder, as the loader's rule says).
     """
-    from ..plant.model import MODELS_DIR, PACKAGE, _distribution_share
-
     file = model["file"]
     if not file.startswith("package://"):
         return Path(file).expanduser()
@@ -626,8 +626,6 @@ def _grid_points(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
 
 def _make_config(spec: SweepSpec, values: dict[str, Any]) -> tuple[Config, str]:
     """The validated config of a case (raises ConfigError naming the field) and its YAML text."""
-    from ..config import config_from_yaml_text, dump_config
-
     mapping = copy.deepcopy(spec.base_mapping)
     for key, val in values.items():
         set_dotted(mapping, key, val, key)
@@ -651,8 +649,6 @@ def _draw_cases(spec: SweepSpec) -> Iterable[tuple[dict[str, Any], list[tuple[Co
     own field is drawn again (consuming the generator, so the sequence is
     still a function of the seed alone); any other invalid case raises.
     """
-    from ..config import ConfigError
-
     points = _grid_points(spec.grid)
     if spec.random is None:
         yield {}, [_checked(spec, i, p) for i, p in enumerate(points)]
@@ -689,8 +685,6 @@ def _draw_cases(spec: SweepSpec) -> Iterable[tuple[dict[str, Any], list[tuple[Co
 
 
 def _checked(spec: SweepSpec, index: int, values: dict[str, Any]) -> tuple[Config, str]:
-    from ..config import ConfigError
-
     try:
         return _make_config(spec, values)
     except ConfigError as e:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..figures import minmax_decimate
 from ..io import write_figure, write_json, write_text
 from ..metrics import settling_time
 from ..run import RunResult
@@ -197,9 +198,8 @@ def decrease_figure(check: DecreaseCheck) -> Any:
     only lines that have data.  Lines are thinned by
     :func:`drake_fxt.figures.minmax_decimate`, which keeps every extreme.
     """
+    # lazy: matplotlib only when drawing
     from matplotlib.figure import Figure
-
-    from ..figures import minmax_decimate
 
     fig = Figure(figsize=(7, 6))
     a0, a1 = fig.subplots(2, 1, sharex=True)
@@ -240,6 +240,7 @@ def _plain_ticks(ax: Any) -> None:
     Many decades give many labels, and mathtext parses each one at every draw;
     at most about 9 decades are labelled.
     """
+    # lazy: matplotlib only when drawing
     from matplotlib.ticker import FuncFormatter, LogLocator, SymmetricalLogLocator
 
     loc = ax.yaxis.get_major_locator()
@@ -287,6 +288,7 @@ def _sweep_panel(ax: Any, sweep: dict[str, Any], curves: tuple[tuple[str, str, s
 
 def sweep_figure(sw: dict[str, Any]) -> Any:
     """Settling time against the initial condition, with the bounds drawn in; a Figure."""
+    # lazy: matplotlib only when drawing
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(11, 4), layout="constrained")
@@ -306,6 +308,7 @@ def sweep_figure(sw: dict[str, Any]) -> Any:
 
 def t3_figure(deltas: np.ndarray, T3: np.ndarray, infimum: float, horizon: float) -> Any:
     """T3 (55) against delta, with its infimum (delta -> 1) and the run's horizon; a Figure."""
+    # lazy: matplotlib only when drawing
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6, 3.5), layout="constrained")
