@@ -1,32 +1,10 @@
 """The closed-loop diagram factory: ``make_closed_loop(config) -> ClosedLoop``.
 
-Every diagram it builds, whatever the controller and its implementation, has
-the same interface (issue 10): the named output ports of :data:`SIGNAL_PORTS`
-that the controller has (``plant_state`` [q; qdot], ``desired_state``
-[q_d; q_d_dot; q_d_ddot], ``commanded_torque`` v, ``applied_torque``
-u = sat(v), and where they exist ``sliding_surface`` s, ``hbar``,
-``theta_hat``, ``tau_hat``), one logger of all of them with a name -> columns
-layout, and a :class:`ClosedLoop` that sets the initial conditions and says
-whether the run needs a Simulator monitor.  Nothing downstream asks which
-implementation ran.
-
-Data flow of the paper controller with the MultibodyPlant (``reference``; the
-``compiled`` implementation fuses controller, auxiliary system and adaptive
-laws into one system with the same ports)::
-
-    desired_trajectory --desired_state--> controller
-    plant --state--> controller
-    controller --commanded_torque (v)--> saturation --applied_torque (u)--> torque_adder
-    disturbance (tau_d = a sin t) --> torque_adder --> plant actuation
-    v, u --> auxiliary_system --hbar--> controller
-    controller --sliding_surface, regressor_sq_norm--> adaptive_laws --theta_hat, tau_hat-->
-
-``fused`` builds the whole loop, the paper's 2-link arm in closed form
-included, as one ``CompiledClosedLoop`` (chosen by
-:func:`drake_fxt.config.choose_implementation`); its named ports are
-components of its two outputs.  ``controller.kind`` swaps the part between the
-desired trajectory and the saturation for a baseline (:data:`CONTROLLERS`).
-A user's own MultibodyPlant gets the same loop from :func:`add_closed_loop`.
+The arm (1), the controller, the saturation (2), the disturbance and the
+desired trajectory in one diagram, whatever the controller and its
+implementation, with the named output ports of :data:`SIGNAL_PORTS` that the
+controller has and one logger of them.  :func:`add_closed_loop` builds the
+same loop around a user's own MultibodyPlant.
 """
 
 from __future__ import annotations

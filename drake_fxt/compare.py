@@ -1,15 +1,8 @@
 """Every controller on equal terms: ``compare(config, names, out_dir)``.
 
 Each controller runs on the same arm, saturation, disturbance and desired
-trajectory and is judged by the same metrics.  The baselines share one diagram
-with the MultibodyPlant and the ``Saturation`` block; the paper's controller and
-its ablations run as the config's ``controller.implementation`` (by default the
-fused loop, whose arm is the closed form read off that MultibodyPlant and whose
-saturation is the same law; ``compiled`` or ``reference`` put them in the shared
-diagram).  A
-controller that fails (leaves its envelope, diverges, raises) is recorded as
-such and the others still run.  Each gets a run folder in the layout of
-``drake-fxt simulate``.
+trajectory, is judged by the same metrics and gets a run folder in the layout
+of ``drake-fxt simulate``; one that fails is recorded and the others still run.
 """
 
 from __future__ import annotations

@@ -1,13 +1,8 @@
 """What a user gave, described for an error message: a value quoted short, a path's kind.
 
-An error message quotes the value it refuses; :func:`quote` writes it like
-``repr`` but stops after :data:`QUOTE_LIMIT` characters and then says how big
-the value is (``[1.0, 1.0, ... (a list of 2000000 items)``).  It reads only
-as much of the value as it writes, so a list that YAML aliases expand to
-billions of entries, sharing their objects, is quoted as fast as a short one.
-:func:`not_a_file` says what a path that should be a file is instead (a
-directory, a FIFO, ...), from ``os.stat`` alone, so a FIFO is never opened.
-Standard library only: the command line and the model loader use it too.
+:func:`quote` writes a value like ``repr`` but stops after :data:`QUOTE_LIMIT`
+characters, reading only what it writes; :func:`not_a_file` says what a path
+is instead of a file, from ``os.stat`` alone.  Standard library only.
 """
 
 from __future__ import annotations

@@ -1,24 +1,10 @@
 """Atomic file writers, the manifest and the folder rule of every command.
 
-Every file is written to a temporary file in the same folder and then renamed
-over the target, so a reader never sees half a file; a failed write removes
-its temporary file, and :func:`remove_temp_files` those a killed process left.
-
-The folder rule (``simulate``, ``verify``, ``compare``, ``sweep``): a folder
-*holds results* when it has a ``manifest.json`` written by drake-fxt
-(:func:`read_manifest`).  Without ``--out`` a command writes to a new folder
-(:func:`new_folder`: ``runs/paper``, ``runs/paper-2``, ...).  An explicit
-folder that holds results of the command's kind (the manifest's ``content``)
-is refused unless ``force`` is given, one of another kind even with it; then
-:func:`clear_results` deletes only the files its manifest lists and the
-subfolders it registered (each cleared by its own manifest), never anything
-else.  A non-empty folder without a manifest of ours is refused even with
-``force`` (:func:`prepare_folder`).  No command writes or deletes through a
-symbolic link inside the folder it was given (:func:`refuse_symlink`).  Every
-subfolder a command creates is registered in the parent's manifest before it
-is created, and whatever a command later adds is added too
-(:func:`register_files`).  A write that fails leaves a ``failed`` manifest
-saying what was written (:class:`FolderWriter`).
+Every file is written to a temporary file in the same folder and renamed over
+the target, so a reader never sees half a file.  A folder *holds results* when
+it has a ``manifest.json`` written by drake-fxt; :func:`prepare_folder` applies
+the rule (README, "Run folders") and :func:`clear_results` clears only what a
+manifest lists.
 """
 
 from __future__ import annotations

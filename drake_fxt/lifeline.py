@@ -1,13 +1,8 @@
 """Helper processes that end with the process that started them.
 
-drake-fxt forks helpers (the figure server and its drawing copies, the
-sweep's case processes).  Each one calls :func:`exit_with_parent` first: on
-Linux the kernel then sends it a signal when its parent dies
-(``prctl(PR_SET_PDEATHSIG)``), and a parent that died before the call is
-noticed at once.  Where there is no ``prctl``, :func:`while_parent_lives`
-is the check: a helper wraps each file it writes in it, so a helper whose
-parent is gone writes nothing more; it also blocks the signal while the
-file is written, so a helper killed that way never leaves half a file.
+:func:`exit_with_parent` asks the kernel (``prctl(PR_SET_PDEATHSIG)``) to
+signal a helper when its parent dies; where there is no ``prctl``,
+:func:`while_parent_lives` guards each file a helper writes.
 """
 
 from __future__ import annotations

@@ -1,13 +1,8 @@
 """Run the closed loop with Drake's Simulator: ``simulate(config) -> RunResult``.
 
-A run ends with status ``incomplete`` as soon as the tracking error leaves the
-prescribed envelope (16) or the state stops being finite or diverges, whatever
-is logged: where the loop says it needs one (``ClosedLoop.needs_monitor``: the
-NumPy systems and the baselines) a per-step monitor stops it cleanly; the
-compiled systems raise from inside (the envelope at any evaluation, a bad state
-at every accepted step or logged sample) and :func:`simulate` catches it.
-Another exception from the integrator ends it as ``failed``.  Either way the
-samples logged so far are kept.
+A run ends ``incomplete`` as soon as the tracking error leaves the prescribed
+envelope (16) or the state stops being finite, and ``failed`` on another
+integrator error; either way the samples logged so far are kept.
 """
 
 from __future__ import annotations

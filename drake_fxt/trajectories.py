@@ -1,71 +1,9 @@
 """Waypoint desired trajectories: ``scenario.q_desired.waypoints``.
 
-The paper's Section 4 reference is the sinusoid of
-:func:`drake_fxt.math.trajectory.sinusoidal_reference`.  This module adds the
-other family a user can configure: rest-to-rest motion through joint-space
-waypoints, as a Drake ``PiecewisePolynomial`` whose value and first two
-derivatives feed the controller's ``q_d, q_d_dot, q_d_ddot`` (the desired
-state the tracking error ``z1 = q - q_d`` of (16) is measured from) through
-a ``TrajectorySource``.
-
-The curve
----------
-Given times ``0 = t_0 < t_1 < ... < t_{K-1} = T`` and positions
-``p_0, ..., p_{K-1}`` (one row of n joint positions each, rad), the
-trajectory ``q_d(t)``
-
-- passes through every waypoint, ``q_d(t_k) = p_k``;
-- has continuous first and second derivatives for every ``t >= 0``,
-  the last waypoint included;
-- starts and ends at rest: ``q_d_dot = q_d_ddot = 0`` at ``t = 0`` and at
-  ``t = T``;
-- holds ``p_{K-1}`` for every ``t >= T`` (value constant, derivatives zero).
-
-Construction and its justification
-----------------------------------
-Drake's ``PiecewisePolynomial.CubicWithContinuousSecondDerivatives`` with
-zero end velocities (the clamped cubic spline) gives the first three
-properties except ``q_d_ddot = 0`` at the ends: a clamped spline has
-nonzero end accelerations in general, so holding the last position would put
-a jump in ``q_d_ddot`` (a step of the controller's feed-forward torque) at
-``T``, and a start from rest would see one at ``t = 0``.  Two free knots
-remove both: one extra break inside the first interval and one inside the
-last (their midpoints; the thirds of the interval when K = 2, where both
-fall in the same interval).  The spline's samples enter its coefficients
-linearly, so the end accelerations are affine in the two free knot values,
-with a 2 x 2 matrix that is the same for every joint.  That matrix and the
-offset are read off Drake's own spline (one spline of the waypoints with the
-free knots at zero, and one unit spline per free knot), and a 2 x 2 solve per
-joint sets both end accelerations to zero.  Every equation of the curve is
-therefore Drake's; this module adds only the two end conditions.
-
-The alternative, a quintic Hermite spline, needs velocities and accelerations
-at every interior waypoint that some other rule would have to choose; the
-clamped cubic spline chooses them by C2 continuity, and the two free knots
-are the standard way of adding two end conditions to it (two conditions, two
-unknowns).
-
-Zero acceleration at ``t = 0`` as well as at ``T`` is a choice: the arm
-normally starts at rest at ``p_0``, and with ``q_d_ddot(0) = 0`` the
-desired state is C2 across ``t = 0`` as if it had been held there before.
-
-**The path does change.**  The free knots are new breaks inside the first
-and last intervals, and a cubic spline couples all its segments, so the
-curve differs from Drake's plain clamped spline through the same waypoints
-on every interval: most in ``[t_0, t_1]`` and ``[t_{K-2}, t_{K-1}]``, less
-further in.  The waypoints themselves are met exactly.
-
-Evaluation outside ``[0, T]``
------------------------------
-After the spline comes one constant segment ``[T, T + HOLD_SEGMENT]``
-(a first-order hold between two equal samples, so its slope is exactly 0).
-``PiecewisePolynomial`` evaluates its last segment's polynomial beyond
-``end_time()``, and that polynomial is the constant ``p_{K-1}``, so the
-value is ``p_{K-1}`` and every derivative is 0 for *any* ``t >= T``, however
-large; no ``hold_until`` is needed.  ``end_time()`` is therefore
-``T + HOLD_SEGMENT``, not ``T``.  Before ``t = 0`` the first cubic segment is
-extrapolated (a ``TrajectorySource`` then reports zero derivatives); a
-simulation starts at 0 and never asks.
+Rest-to-rest motion through joint-space waypoints: Drake's clamped cubic
+spline with two free knots that make q_d_ddot zero at both ends, then held
+at the last waypoint.  Its value and first two derivatives are the desired
+state ``q_d, q_d_dot, q_d_ddot`` the tracking error z1 of (16) is measured from.
 """
 
 import dataclasses as dc

@@ -1,17 +1,8 @@
 """Read a run folder's ``trajectory.npz`` whole, and check the arrays a command needs.
 
-:func:`read_trajectory` is the one reader of the file (``verify --run``,
-``replay`` and :func:`drake_fxt.outputs.read_run` go through it).  Every array
-is decompressed inside it, so a damaged member (its CRC is checked as it is
-read) is found here and not later at first use; a file that cannot be read, is
-damaged, holds pickled objects, or lacks or misshapes an array raises
-:class:`TrajectoryFileError` with one line that names the file and the arrays.
-
-The shapes are those :class:`drake_fxt.run.RunResult` writes: ``t`` (N,) with
-N >= 1; each signal of :data:`~drake_fxt.run.PER_JOINT` (N, n), n the joints
-of the run's model; each of :data:`~drake_fxt.run.SCALAR` (N,); the densely
-sampled start ``t_start`` (M,) and ``<signal>_start`` likewise with M rows.
-Arrays of other names are returned unchecked.
+:func:`read_trajectory` decompresses every array, so a damaged member is found
+at once, and checks the shapes a run writes; any problem is one
+:class:`TrajectoryFileError` line naming the file and the arrays.
 """
 
 from __future__ import annotations

@@ -1,20 +1,9 @@
 """The compiled hot path: the paper controller's chain (17)-(43) fused in C.
 
-``_fxt.c`` is a second form of the equations of :mod:`drake_fxt.math`,
-written for speed: one pass, shared subexpressions computed once, no
-allocation.  ``tests/test_compiled.py`` checks that it agrees with the NumPy
-reference to 1e-12 on random inputs, function by function and for the whole
-chain.  The Drake systems built on it are
-:class:`drake_fxt.systems.compiled.CompiledClosedLoop` (the default ``fused``
-implementation) and :class:`drake_fxt.systems.compiled.CompiledFixedTimeController`.
-
-Signals of one evaluation (:func:`evaluate`, ``out`` of :func:`out_size`):
-``v, s, z1, S1, sigma, rbf_sq, q_d, q_d_dot, q_d_ddot, u, hbar_dot`` (n each),
-then ``theta_hat_dot, tau_hat_dot``.  The desired state comes from the
-caller (``desired = [q_d; q_d_dot; q_d_ddot]``, any trajectory) or, when the
-parameters were packed with one, from the built-in sinusoid of Section 4.
-:func:`closed_loop` adds the paper's 2-link arm in closed form (1) and
-evaluates the whole loop in one call, always with the built-in sinusoid.
+:func:`evaluate` computes one evaluation of the controller (29)-(41), the
+auxiliary system (24) and the adaptive laws (42)-(43); :func:`closed_loop`
+adds the paper's 2-link arm in closed form (1) and the sinusoid of Section 4.
+It is a second form of the equations of :mod:`drake_fxt.math`, written for speed.
 """
 
 from __future__ import annotations

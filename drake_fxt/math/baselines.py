@@ -1,15 +1,9 @@
 """Control laws of the baseline controllers, as plain NumPy functions.
 
-Computed torque and PD plus gravity run as Drake's own InverseDynamicsController
-and PidController; :func:`computed_torque` and :func:`pd_gravity` are their laws
-written out, the references their systems are tested against.  The sliding mode
-laws are used by the LeafSystems directly.  Sign convention: ``e = q - q_d``,
-``s = e_dot + Lambda e``.
-
-The model-based laws take the arm's model as a :data:`Dynamics` callable
-``(q, qdot, w) -> (M(q), C(q, qdot) w, G(q))`` of eq. (1), for any number of
-joints n: :class:`drake_fxt.plant.dynamics.ModelDynamics` of a MultibodyPlant,
-or :func:`closed_form_dynamics` of the paper's 2-link arm (Section 4).
+Computed torque, PD plus gravity and the sliding mode laws, for any number of
+joints n.  The model-based laws take the arm's model as a :data:`Dynamics`
+callable ``(q, qdot, w) -> (M(q), C(q, qdot) w, G(q))`` of eq. (1).  Sign
+convention: ``e = q - q_d``, ``s = e_dot + Lambda e``.
 """
 
 from __future__ import annotations

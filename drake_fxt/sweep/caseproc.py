@@ -1,37 +1,9 @@
 """Case processes: a sweep's cases run in processes that are replaced every few cases.
 
-Drake never frees a ``LeafSystem`` implemented in Python, so a process that
-builds one closed loop after another grows with every case (about 0.4 MB per
-case of the paper's fused loop, 1 MB per ``three_link`` case).  So a Dask
-worker runs no case itself.  It starts a *case server* (:class:`CaseServer`,
-``python -m drake_fxt.sweep.caseproc N``), which imports what a case needs,
-builds nothing, and forks a *case process* for the cases: each case process
-runs at most ``N`` cases (:data:`CASES_PER_PROCESS` by default), one at a
-time, and exits; the next case gets a new one.  Every case process starts
-from the same clean copy of the server, so a case's results do not depend on
-the cases run before it, and a restart costs a fork, not a new interpreter.
-
-Messages are pickles, each preceded by its length (8 bytes, big-endian): the
-worker writes a job ``(config_text, trajectories, version)`` to the server's
-stdin and reads the reply from its stdout (the server moves its own stdout to
-stderr, so a stray print cannot break a message).  The server passes each
-job to its case process and the reply back, and watches the worker's pipe
-meanwhile: if the worker dies, the server kills the case process and exits
-at once.  A case process ends with the server (:mod:`drake_fxt.lifeline`).
-A reply is ``("ok", outcome, info)``, ``("raise", exception, info)`` (the
-case raised), or ``("crash", message, info)`` (the case process died);
-``info`` is the case process's ``pid``, the number ``case`` of this case in
-it (from 1), its resident memory ``rss_mb`` after the case and
-``rss_start_mb`` before its first case, the same of its private memory
-(:func:`private_mb`: ``private_mb``, ``private_start_mb``), and the case's wall
-time ``seconds``.  Unix only
+A *case server* (:class:`CaseServer`, ``python -m drake_fxt.sweep.caseproc N``)
+forks a *case process* that runs at most N cases and exits, so a worker's
+memory stays flat.  Messages are length-prefixed pickles; Unix only
 (``os.fork``), as Drake is.
-
-On the Dask side, :func:`case_processes` registers a worker plugin
-(:func:`worker_plugin`, a :class:`CaseProcesses`: the worker's case servers, one
-per thread that runs cases) on every worker of a client for the time of a sweep
-(workers that join later get it too), and the task :func:`run_case_in_process`
-runs its case through it.  This module imports Dask only inside those functions.
 """
 
 from __future__ import annotations

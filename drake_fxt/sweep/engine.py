@@ -1,24 +1,8 @@
 """The Dask engine of ``drake-fxt sweep``: :func:`run_sweep` and the command's :func:`command`.
 
-Drake's diagrams, plants and contexts do not pickle, nor does
-``SimulatorConfig``, so a task carries a case's complete config as YAML text
-and the worker builds its own closed loop (:func:`run_case`), exactly as
-``drake-fxt simulate`` does: the same :func:`~drake_fxt.outputs.build_closed_loop`,
-:func:`~drake_fxt.run.simulate` and :func:`~drake_fxt.metrics.compute_metrics`,
-so a case's ``metrics.json`` equals simulate's except the wall time and the
-real-time ratio, whatever the number of workers.  Workers return the metrics
-(and the arrays when ``save: trajectories``); the client is the only writer
-of the sweep folder, so remote workers need no shared disk.
-
-By default the engine is a ``LocalCluster`` with one single-threaded worker
-process per core (``workers`` sets how many): a run switches ``gc`` off and
-the Python callbacks of the loop hold the interpreter, both per process.  A
-worker runs each case in a case process that it replaces every
-``cases_per_process`` cases (:mod:`drake_fxt.sweep.caseproc`), so its memory
-stays flat however many cases it runs.
-``scheduler`` connects to a running cluster instead (its workers should be
-started with ``--nthreads 1``).  Dask is an optional extra, imported only
-when a sweep runs; without it the command exits 2 naming the install line.
+A task carries a case's complete config as YAML text and the worker builds
+and runs its own closed loop (:func:`run_case`); the client is the only writer
+of the sweep folder.  Dask is the optional ``[sweep]`` extra.
 """
 
 from __future__ import annotations

@@ -1,24 +1,9 @@
 """The plots of a sweep, written beside ``sweep.csv``.
 
-For each metric (default :data:`DEFAULT_METRICS`; a per-joint metric gets one
-panel per joint):
-
-- a spec with ``random``: ``hist_<metric>.png``, a histogram (``status`` and
-  ``envelope_held``: bar counts), and ``scatter_<metric>.png``, the metric
-  against each numeric swept parameter and against the feasibility column
-  ``gravity_margin_min``;
-- a grid with one numeric parameter: ``<metric>_vs_<param>.png``;
-- a grid with two: ``heatmap_<metric>.png``, one heat map per category;
-- a grid with more: ``scatter_<metric>.png`` as for random cases.
-
-A categorical parameter (strings or booleans, such as ``controller.kind``)
-is a colour, never an axis.  Every plot marks the status of each case: a
-filled circle for ``complete``, a cross for ``incomplete``, a hollow square
-for ``failed``; a case without a value of the metric (a settling time of a
-run that stopped) is drawn on the bottom edge of the panel with its status
-marker (in a heat map: a grey cell with the marker).
-
-Only :class:`matplotlib.figure.Figure` is used, never ``pyplot``.
+Histograms and scatter plots of random cases, line plots and heat maps of
+grids, one panel per joint for a per-joint metric; a categorical parameter is
+a colour, and every point is marked with its case's status.  Only
+:class:`matplotlib.figure.Figure` is used, never ``pyplot``.
 """
 
 from __future__ import annotations

@@ -1,19 +1,8 @@
 """The sweep folder: ``spec.yaml``, ``sweep.csv``, ``cases/<case_id>/``, plots, manifests.
 
-Layout::
-
-    <out>/manifest.json       content "sweep", the spec's identity, status, files
-    <out>/spec.yaml           the spec as given
-    <out>/sweep.csv           one row per case (:func:`csv_table`)
-    <out>/cases/manifest.json registers every case folder by its case_id (--force clears them)
-    <out>/cases/<case_id>/    config.yaml, metrics.json, manifest.json[, trajectory.npz]
-    <out>/*.png               the plots (:mod:`drake_fxt.sweep.plots`)
-
-A case folder is written into a temporary folder beside it and renamed into
-place (:func:`write_case`), so it exists only once complete: a case is done
-iff its folder has a manifest of ours and, when the spec saves trajectories
-and the run logged samples, a ``trajectory.npz`` (:func:`read_case`).  The
-client is the only writer.
+A case folder is written beside its place and renamed into it
+(:func:`write_case`), so a case is done iff its folder is there and complete
+(:func:`read_case`).
 """
 
 from __future__ import annotations

@@ -1,39 +1,9 @@
 """The sweep spec: parsing, validation, random draws, and the cases with their ids.
 
-A spec is a YAML file with exactly these keys::
-
-    base: paper            # a shipped config name, or a config file relative to the spec
-    overrides: {}          # dotted keys applied to every case, e.g. {scenario.t_final: 5.0}
-    grid:                  # the cartesian product of these lists
-      scenario.u_max: [42, 50]
-    random:                # count draws with seed; every draw meets every grid point
-      count: 200
-      seed: 1
-      params:
-        scenario.disturbance_amplitude: {uniform: [0.0, 3.0]}
-        scenario.q0: {uniform: [[1.2, 0.6], [1.6, 1.0]]}   # per-joint bounds
-        scenario.plant_mismatch.payload_mass: {normal: [0.1, 0.05]}
-        controller.kind: {choice: [paper, computed_torque]}
-    save: metrics          # metrics | trajectories (adds trajectory.npz per case)
-
-A case is the base config's mapping with the overrides, then the case's grid
-point and draw, set by their dotted keys *before* the config is validated, so
-every error names the config field.  Every case is validated before anything
-runs (:func:`build_cases`); one bad case rejects the sweep, naming the case's
-index and the field.
-
-Draws use ``numpy.random.default_rng(seed)``, one draw after another, the keys
-of each draw in the spec's order, so raising ``count`` keeps the earlier
-draws (and, since draws are the outer loop and grid points the inner one, the
-earlier cases keep their indices).  ``uniform: [low, high]`` takes numbers or,
-for a per-joint list, a vector of lower and a vector of upper bounds;
-``normal: [mean, sd]`` the same shapes, and a drawn value that makes the case
-invalid *in that field* (a negative payload, a q0 outside the envelope, ...)
-is drawn again, at most :data:`MAX_REDRAWS` times per draw; ``choice`` picks
-one of its values with equal probability.
-
-``case_id`` is the SHA-256 of :func:`canonical_json` of the case's complete
-config; two identical cases in one spec are an error.
+A spec is a YAML file with the keys ``base``, ``overrides``, ``grid``,
+``random`` and ``save`` (README, "Sweeps and Monte Carlo studies").  Every case is validated before
+anything runs (:func:`build_cases`), and ``case_id`` is the SHA-256 of
+:func:`canonical_json` of the case's complete config.
 """
 
 from __future__ import annotations

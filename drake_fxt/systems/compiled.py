@@ -1,18 +1,9 @@
-"""LeafSystems over the compiled chain of :mod:`drake_fxt.compiled` (docs/performance.md).
+"""LeafSystems over the compiled chain: the ``compiled`` and ``fused`` implementations.
 
-:class:`CompiledFixedTimeController` (``controller.implementation: compiled``)
-fuses the controller (29)-(41), the auxiliary system (24) and the adaptive laws
-(42)-(43) into one system, wired to the MultibodyPlant through the
-``Saturation`` block like the reference systems, and reads the reference from
-its ``desired_state`` input as :class:`FixedTimeController` does.
-:class:`CompiledClosedLoop` (``fused``, the default) also holds the arm, in the
-closed form (1) whose parameters are read off the MultibodyPlant, the
-saturation (2), the disturbance and the sinusoidal reference of Section 4: one
-Python callback per derivative evaluation.  The per-equation systems of
-:mod:`drake_fxt.systems.paper_systems` are the ``reference`` implementation;
-tests check that all three give the same run to within rounding.  Both RBF forms
-of ``controller.rbf`` (the paper's and the scaled one) run in the compiled code;
-the params vector carries the form's input map and divisors.
+:class:`CompiledFixedTimeController` is the controller (29)-(41), the
+auxiliary system (24) and the adaptive laws (42)-(43) in one system;
+:class:`CompiledClosedLoop` adds the arm in closed form (1), the saturation
+(2), the disturbance and the sinusoidal reference of Section 4.
 """
 
 from __future__ import annotations

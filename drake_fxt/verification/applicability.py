@@ -1,15 +1,8 @@
 """When a check applies to a run or a config, and why not otherwise.
 
-A check reads some signals of the run and is about one theorem of the paper.
-It does not apply when a signal it reads is absent from the run (a baseline or
-an ablation has no hbar, theta_hat, tau_hat, ...), when the run is not the
-system the theorem is about (another controller, a switched-off part).
-:func:`why_not` returns the reason as the report prints it after "not
-applicable: ".  Two more rules are stated where they arise: a check that
-rebuilds the closed loop needs the run's plant (:func:`.plant.model_dynamics`:
-not applicable when the plant was built in Python and not passed to
-``verify``), and the RBF fit has a cap on its dense feature matrix
-(:func:`.assumptions.why_no_fit`).
+A check does not apply when a signal it reads is absent from the run, or when
+the run is not the system its theorem is about; :func:`why_not` returns the
+reason as the report prints it after "not applicable: ".
 """
 
 from __future__ import annotations

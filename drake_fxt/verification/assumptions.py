@@ -1,18 +1,9 @@
 """Checks of the paper's assumptions on a run: |u - v| <= U, and the RBF fit of f(Z) (14)-(15).
 
-The ideal weights W* of (14) are unknown; they are estimated by a ridge-regularised
-least-squares fit (cvxpy) of the lumped uncertainty ``f(Z) = M0 qddot - u - tau_d``
-of (15) on trajectory samples, joint i on its own network of width eta_i.  From the
-fit, ``theta* = ||W*||_F^2 / kN`` (Remark 1) and ``eps* = max ||f - W*^T phi||``;
-with the scaled regressor (``controller.rbf.form: scaled``) the fit is on the
-controller's phi_bar, and gives theta_bar* and eps_bar* (docs/paper-notes.md).
-The plant's accelerations in f come from the run's MultibodyPlant
-(:func:`~.trajectory.derivatives`).
-
-The fit is dense: its matrix has one column per RBF feature, ``|C|^(2n)`` of
-them for ``|C|`` centres per input (625 on the paper's arm, 15 625 for n = 3,
-6.1e9 for n = 7).  It is not applicable above :data:`MAX_RBF_FEATURES`
-(:func:`why_no_fit`).
+The ideal weights W* of (14) are estimated by a ridge-regularised
+least-squares fit (cvxpy) of the lumped uncertainty f(Z) of (15) on the run's
+samples, giving theta* (Remark 1) and eps*.  The dense fit is not applicable
+above :data:`MAX_RBF_FEATURES` features (:func:`why_no_fit`).
 """
 
 from __future__ import annotations
