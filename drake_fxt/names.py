@@ -1,8 +1,7 @@
 """Names the command line needs before any heavy import: one source for each.
 
-``drake-fxt --help`` and ``drake-fxt config`` import only this module (and the
-standard library), so they never load pydrake, matplotlib or NumPy;
-:mod:`drake_fxt.config` and :mod:`drake_fxt.compare` import these names from here.
+Standard library only, so ``drake-fxt --help`` and ``drake-fxt config`` never
+load pydrake, matplotlib or NumPy.
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
 """Write a run folder: trajectory.npz, metrics.json, config.yaml, manifest.json, figures, diagram.
 
-``run_and_write`` applies the folder rule of :mod:`drake_fxt.io`, then writes
-``config.yaml`` and an ``incomplete`` manifest before the closed loop is even
-built, so an interrupted or crashed run still leaves a folder that says what
-it was and that it did not finish.
+``run_and_write`` writes ``config.yaml`` and an ``incomplete`` manifest before
+the closed loop is built, so an interrupted or crashed run still leaves a
+folder that says what it was and that it did not finish.
 """
 
 from __future__ import annotations

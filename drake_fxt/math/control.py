@@ -1,8 +1,7 @@
 """The adaptive neural fixed-time control law, eq. (41), and the signal chain.
 
 :func:`control_law` is eq. (41) alone.  :func:`controller_signals` composes
-the chain (56) -> (20)-(23) -> (29)-(30) -> (14) -> (41) once, so that the
-Drake controller system, the verifier and the tests all evaluate the same code.
+the chain (56) -> (20)-(23) -> (29)-(30) -> (14) -> (41) once.
 """
 
 from __future__ import annotations

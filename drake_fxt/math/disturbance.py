@@ -1,9 +1,7 @@
 """The external disturbance of Section 4: ``tau_d(t) = a sin(t)`` on every joint.
 
-This function is the rule's one definition.  The Drake diagram draws it with
-Drake's ``Sine`` block built from :data:`FREQUENCY` and :data:`PHASE`
-(:mod:`drake_fxt.closed_loop`), and the fused C loop computes it inline
-(``drake_fxt/compiled/_fxt.c``); tests check both against this function.
+This function is the rule's one definition; :data:`FREQUENCY` and :data:`PHASE`
+parametrise it for the systems that draw it.
 """
 
 from __future__ import annotations

@@ -1,9 +1,7 @@
 """The Lyapunov functions V1 (26), V2 (32), V3 (44) and their time derivatives.
 
 Each is evaluated row by row (the last axis holds the joints), so one call
-covers a whole trajectory or a set of sampled states.  The verifier
-(:mod:`drake_fxt.verification`) compares the derivatives with the right-hand
-sides of (28), (37) and (52).
+covers a whole trajectory or a set of sampled states.
 """
 
 from __future__ import annotations

@@ -1,25 +1,9 @@
 """Gaussian RBF network on a tensor grid, Section 2.3 eq. (14), and its scaled form.
 
-Only ``phi(Z)^T phi(Z)`` enters the controller (41) and the adaptive law (42).
-For Gaussians ``phi_j(Z) = exp(-||Z - xi_j||^2 / eta^2)`` whose centres
-``xi_j`` form a tensor grid ``C^d``, the sum of squares factorises exactly:
-
-    sum_j phi_j(Z)^2 = prod_k sum_{c in C} exp(-2 (Z_k - c)^2 / eta^2)
-
-which costs ``O(d |C|)`` instead of ``O(|C|^d)``.
-
-The paper's form (``controller.rbf.form: paper``) grows like about
-``4.5^(2n)`` with the number of joints n.  The scaled form
-(``controller.rbf.form: scaled``, docs/paper-notes.md) evaluates the same
-network at the normalised input ``Zhat_k = (Z_k - m_k) / r_k`` (``m_k`` the
-midpoint and ``r_k`` the half-range of input k, from the joint position and
-velocity limits) and divides each of the 2n factors by its maximum
-``S_max(eta)`` over the real line, so that
-
-    phi_bar^T phi_bar = prod_k S(Zhat_k; eta) / S_max(eta)  in (0, 1]
-
-for any n.  :func:`rbf_sq_norm` computes both forms (the paper's is the map
-``m = 0``, ``r = 1``, ``S_max = 1``, evaluated with the same arithmetic).
+Only ``phi(Z)^T phi(Z)`` enters the controller (41) and the adaptive law (42);
+on a tensor grid of centres it factorises into a product over the inputs.
+:func:`rbf_sq_norm` computes the paper's form and the scaled form
+(``controller.rbf.form: scaled``), whose value is in (0, 1] for any n.
 """
 
 from __future__ import annotations

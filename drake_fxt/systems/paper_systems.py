@@ -1,8 +1,7 @@
 """Thin Drake LeafSystems for the paper's controller: read ports, call the math, write outputs.
 
 Every equation lives in :mod:`drake_fxt.math`; these classes only route
-signals.  Ports have snake_case names and are connected by name in
-:func:`drake_fxt.closed_loop.make_closed_loop`.
+signals, through ports with snake_case names.
 """
 
 from __future__ import annotations

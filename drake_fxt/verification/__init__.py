@@ -1,1 +1,1 @@
-"""Numerical checks of the paper's Lyapunov inequalities and settling-time bounds (issue 3)."""
+"""Numerical checks of the paper's Lyapunov inequalities and settling-time bounds."""

@@ -1,12 +1,8 @@
 """Lyapunov functions V1 (26), V2 (32), V3 (44) along a logged run, and their decrease checks.
 
-Every derivative is computed from the package's math functions: (24) at the
-logged hbar, u, v for hbar; (23) for S1; and for V3 the closed-loop
-right-hand side :func:`drake_fxt.reference.closed_loop_xdot` (which composes
-(1), (2), (24), (41)-(43)), with the plant's M, C, G and joint damping from the
-run's MultibodyPlant (:mod:`.plant`), and a central difference of the surface
-(29) along it for s.  Each derivative is then cross-checked against finite differences of
-the logged V.  Every logged sample is tested.
+Each derivative is computed from the equations, (24) for hbar, (23) for S1 and
+the closed loop (1), (2), (24), (41)-(43) for V3 with the run's plant, and is
+cross-checked against finite differences of the logged V at every sample.
 """
 
 from __future__ import annotations
