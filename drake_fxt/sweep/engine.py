@@ -27,10 +27,10 @@ from ..io import FolderError, os_error_text, remove_temp_files, versions, write_
 from ..metrics import compute_metrics
 from ..outputs import BuildError, build_closed_loop
 from ..run import simulate
+from . import plots as sweep_plots
 from . import results as rs
 from .caseproc import CASES_PER_PROCESS, case_processes, run_case_in_process
 from .feasibility import gravity_margin
-from .plots import check_metrics, write_plots
 from .spec import Case, SpecError, SweepSpec, build_cases, load_spec
 
 #: The install line printed when Dask is missing.
@@ -364,7 +364,7 @@ def run_sweep(spec_path: str | Path, out: Path | None = None, *, workers: int | 
         raise SpecError(f"--workers: must be at least 1, got {workers}")
     if cases_per_process < 1:
         raise SpecError(f"--cases-per-process: must be at least 1, got {cases_per_process}")
-    metrics = check_metrics(metrics)
+    metrics = sweep_plots.check_metrics(metrics)
     dd = import_dask() if client is None else None
     say = echo if progress else (lambda _msg: None)
     spec = load_spec(spec_path)
@@ -460,7 +460,7 @@ def _sweep_into_folder(spec: SweepSpec, cases: list[Case], feasibility: dict[int
         files: list[str] = []
         if plots and not interrupted and crash is None:
             try:
-                files = write_plots(folder, table.rows(), spec, metrics)
+                files = sweep_plots.write_plots(folder, table.rows(), spec, metrics)
             except OSError as e:
                 crash, write_failed = f"writing the plots failed: {os_error_text(e)}", e
         extra.update(counts=counts, ran=ran, reused=reused, task_errors=errors, engine=engine)
