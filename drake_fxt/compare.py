@@ -1,15 +1,8 @@
 """Every controller on equal terms: ``compare(config, names, out_dir)``.
 
 Each controller runs on the same arm, saturation, disturbance and desired
-trajectory and is judged by the same metrics.  The baselines share one diagram
-with the MultibodyPlant and the ``Saturation`` block; the paper's controller and
-its ablations run as the config's ``controller.implementation`` (by default the
-fused loop, whose arm is the closed form read off that MultibodyPlant and whose
-saturation is the same law; ``compiled`` or ``reference`` put them in the shared
-diagram).  A
-controller that fails (leaves its envelope, diverges, raises) is recorded as
-such and the others still run.  Each gets a run folder in the layout of
-``drake-fxt simulate``.
+trajectory, is judged by the same metrics and gets a run folder in the layout
+of ``drake-fxt simulate``; one that fails is recorded and the others still run.
 """
 
 from __future__ import annotations
@@ -35,6 +28,7 @@ from .io import (
     write_bytes,
     write_text,
 )
+from .math.baselines import RBF_SMC_MAX_FEATURES
 from .math.envelope import envelope_bounds
 from .metrics import T_STEADY
 from .names import ABLATIONS, CONTROLLER_NAMES
@@ -65,8 +59,6 @@ def left_out(config: Config) -> str | None:
     :data:`~drake_fxt.math.baselines.RBF_SMC_MAX_FEATURES` per joint (n >= 4 with
     the paper's 5 centres) it is left out.  Every other controller runs at any n.
     """
-    from .math.baselines import RBF_SMC_MAX_FEATURES
-
     if config.controller.kind != "rbf_smc":
         return None
     nodes = len(config.controller.rbf_centers) ** (2 * config.n)

@@ -1,37 +1,9 @@
 """Case processes: a sweep's cases run in processes that are replaced every few cases.
 
-Drake never frees a ``LeafSystem`` implemented in Python, so a process that
-builds one closed loop after another grows with every case (about 0.4 MB per
-case of the paper's fused loop, 1 MB per ``three_link`` case).  So a Dask
-worker runs no case itself.  It starts a *case server* (:class:`CaseServer`,
-``python -m drake_fxt.sweep.caseproc N``), which imports what a case needs,
-builds nothing, and forks a *case process* for the cases: each case process
-runs at most ``N`` cases (:data:`CASES_PER_PROCESS` by default), one at a
-time, and exits; the next case gets a new one.  Every case process starts
-from the same clean copy of the server, so a case's results do not depend on
-the cases run before it, and a restart costs a fork, not a new interpreter.
-
-Messages are pickles, each preceded by its length (8 bytes, big-endian): the
-worker writes a job ``(config_text, trajectories, version)`` to the server's
-stdin and reads the reply from its stdout (the server moves its own stdout to
-stderr, so a stray print cannot break a message).  The server passes each
-job to its case process and the reply back, and watches the worker's pipe
-meanwhile: if the worker dies, the server kills the case process and exits
-at once.  A case process ends with the server (:mod:`drake_fxt.lifeline`).
-A reply is ``("ok", outcome, info)``, ``("raise", exception, info)`` (the
-case raised), or ``("crash", message, info)`` (the case process died);
-``info`` is the case process's ``pid``, the number ``case`` of this case in
-it (from 1), its resident memory ``rss_mb`` after the case and
-``rss_start_mb`` before its first case, the same of its private memory
-(:func:`private_mb`: ``private_mb``, ``private_start_mb``), and the case's wall
-time ``seconds``.  Unix only
+A *case server* (:class:`CaseServer`, ``python -m drake_fxt.sweep.caseproc N``)
+forks a *case process* that runs at most N cases and exits, so a worker's
+memory stays flat.  Messages are length-prefixed pickles; Unix only
 (``os.fork``), as Drake is.
-
-On the Dask side, :func:`case_processes` registers a worker plugin
-(:func:`worker_plugin`, a :class:`CaseProcesses`: the worker's case servers, one
-per thread that runs cases) on every worker of a client for the time of a sweep
-(workers that join later get it too), and the task :func:`run_case_in_process`
-runs its case through it.  This module imports Dask only inside those functions.
 """
 
 from __future__ import annotations
@@ -39,11 +11,13 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import resource
 import select
 import signal
 import subprocess
 import sys
 import threading
+import time
 import uuid
 from collections.abc import Iterator
 from typing import Any
@@ -68,8 +42,6 @@ def rss_mb() -> float:
         with open("/proc/self/statm", encoding="ascii") as f:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
     except OSError:
-        import resource
-
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
 
@@ -125,9 +97,8 @@ def _picklable(e: BaseException) -> BaseException:
 def _case_process(server: int, jobs: int, replies: int, cases: int) -> None:
     """A case process: run up to ``cases`` jobs read from ``jobs``, reply on ``replies``, exit."""
     exit_with_parent(server, signal.SIGKILL)
-    import time
 
-    from .engine import run_case
+    from .engine import run_case  # lazy: import cycle with sweep.engine
 
     start, private = rss_mb(), private_mb()
     for k in range(1, cases + 1):
@@ -232,12 +203,7 @@ def main(argv: list[str] | None = None) -> None:
     os.dup2(devnull, 0)
     os.close(devnull)
     os.dup2(2, 1)
-    # what a case needs, imported once here and inherited by every case process
-    import drake_fxt.config  # noqa: F401
-    import drake_fxt.metrics  # noqa: F401
-    import drake_fxt.outputs  # noqa: F401
-    import drake_fxt.run  # noqa: F401
-
+    # lazy: import cycle with sweep.engine (it loads what every case process inherits)
     from .engine import installed_version
 
     installed_version()
@@ -396,6 +362,7 @@ def worker_plugin(cases_per_process: int = CASES_PER_PROCESS) -> CaseProcesses:
     The class is made here, since Dask is an optional extra, imported only when
     a sweep runs.
     """
+    # lazy: optional extra [sweep] (distributed)
     from distributed import WorkerPlugin
 
     class CaseProcessesPlugin(CaseProcesses, WorkerPlugin):
@@ -412,6 +379,7 @@ def run_case_in_process(plugin: str, config_text: str, trajectories: bool, versi
     ``plugin`` is the name :func:`case_processes` registered the worker's
     :func:`worker_plugin` under.
     """
+    # lazy: optional extra [sweep] (distributed)
     from distributed import get_worker
 
     procs = get_worker().plugins.get(plugin)

@@ -1,24 +1,9 @@
 """The plots of a sweep, written beside ``sweep.csv``.
 
-For each metric (default :data:`DEFAULT_METRICS`; a per-joint metric gets one
-panel per joint):
-
-- a spec with ``random``: ``hist_<metric>.png``, a histogram (``status`` and
-  ``envelope_held``: bar counts), and ``scatter_<metric>.png``, the metric
-  against each numeric swept parameter and against the feasibility column
-  ``gravity_margin_min``;
-- a grid with one numeric parameter: ``<metric>_vs_<param>.png``;
-- a grid with two: ``heatmap_<metric>.png``, one heat map per category;
-- a grid with more: ``scatter_<metric>.png`` as for random cases.
-
-A categorical parameter (strings or booleans, such as ``controller.kind``)
-is a colour, never an axis.  Every plot marks the status of each case: a
-filled circle for ``complete``, a cross for ``incomplete``, a hollow square
-for ``failed``; a case without a value of the metric (a settling time of a
-run that stopped) is drawn on the bottom edge of the panel with its status
-marker (in a heat map: a grey cell with the marker).
-
-Only :class:`matplotlib.figure.Figure` is used, never ``pyplot``.
+Histograms and scatter plots of random cases, line plots and heat maps of
+grids, one panel per joint for a per-joint metric; a categorical parameter is
+a colour, and every point is marked with its case's status.  Only
+:class:`matplotlib.figure.Figure` is used, never ``pyplot``.
 """
 
 from __future__ import annotations
@@ -32,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..io import write_figure
+from .spec import SpecError
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -72,7 +58,6 @@ def check_metrics(names: Sequence[str] | None) -> list[str]:
     """The metrics to plot: ``names`` checked against :data:`PLOTTABLE`, or the defaults."""
     if names is None:
         return list(DEFAULT_METRICS)
-    from .spec import SpecError
 
     if not names:
         raise SpecError("--metrics: the list is empty; give names such as "
@@ -175,6 +160,7 @@ def _points(ax: Axes, d: _Data, x: np.ndarray, y: np.ndarray) -> None:
 
 def _legend(fig: Any, d: _Data, note: str = "", markers: bool = True) -> None:
     """One legend for the figure: the categories' colours and (if ``markers``) the statuses'."""
+    # lazy: matplotlib only when drawing
     from matplotlib.lines import Line2D
 
     handles = []
@@ -195,6 +181,7 @@ def _legend(fig: Any, d: _Data, note: str = "", markers: bool = True) -> None:
 
 
 def _figure(rows: int, cols: int, title: str) -> tuple[Any, np.ndarray]:
+    # lazy: matplotlib only when drawing
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(PANEL_W * cols + 0.6, PANEL_H * rows + 0.7))
@@ -338,6 +325,7 @@ def heatmap_figure(d: _Data, metric: str, xname: str, yname: str) -> Any:
     A cell whose case did not complete carries its status marker; a cell without
     a value is grey.
     """
+    # lazy: matplotlib only when drawing
     import matplotlib
     from matplotlib.colors import ListedColormap, LogNorm
 
