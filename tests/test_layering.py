@@ -18,10 +18,6 @@ REASONS = (
     "import cycle with",  # names the module that imports this one at its top
     "matplotlib only when drawing",  # run, sweep and verify processes load no matplotlib
 )
-#: Modules another branch is changing; their in-function imports are annotated there.
-PENDING = {"plant/arm.py", "plant/dynamics.py", "sweep/feasibility.py", "verification/plant.py"}
-
-
 def _function_imports(tree: ast.Module) -> list[ast.stmt]:
     found = []
     for f in ast.walk(tree):
@@ -50,8 +46,6 @@ def unexplained_imports(sources: list[Path], root: Path = PACKAGE) -> list[str]:
     bad = []
     for path in sources:
         rel = path.relative_to(root).as_posix()
-        if rel in PENDING:
-            continue
         text = path.read_text(encoding="utf-8")
         lines = text.splitlines()
         imports = _function_imports(ast.parse(text))

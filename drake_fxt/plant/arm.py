@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from ..math.plant_model import PAPER_G
-from .model import PYTHON_SCHEME, ModelError
+from ..math.plant_model import PAPER_G, coriolis_matrix, gravity_vector, mass_matrix
+from .model import MODELS_DIR, PYTHON_SCHEME, ModelConfig, ModelError, load_model
 
 ARM_MODEL = Path(str(resources.files("drake_fxt.plant") / "models" / "two_link_arm.sdf"))
 
@@ -57,8 +58,6 @@ def set_arm_parameters(plant: MultibodyPlant, context, link_mass_scale=(1.0, 1.0
     body that frame is attached to.  The model file's defaults are untouched, so
     other contexts keep the nominal arm.  The defaults are the paper's arm.
     """
-    from pydrake.multibody.tree import SpatialInertia, UnitInertia
-
     scales = np.broadcast_to(np.asarray(link_mass_scale, float), (len(bodies),))
     for name, scale in zip(bodies, scales, strict=True):
         body = plant.GetBodyByName(name)
@@ -104,8 +103,6 @@ def simulated_arm(model, link_mass_scale=(1.0,), payload_mass: float = 0.0):
     -------
     (Arm, Context)
     """
-    from .model import load_model
-
     arm = load_model(model, Path.cwd())
     ctx = arm.plant.CreateDefaultContext()
     apply_mismatch(arm, ctx, link_mass_scale, payload_mass)
@@ -149,7 +146,6 @@ def lumped_parameters(plant: MultibodyPlant, context, *, check_states: int = 20,
     p4 = G0[0] / g - p5
     p = np.array([p1, p2, p3, p4, p5])
 
-    from ..math.plant_model import coriolis_matrix, gravity_vector, mass_matrix
 
     rng = np.random.default_rng(0)
     worst = 0.0
@@ -205,7 +201,6 @@ def _model_key(model) -> tuple:
 
 @functools.lru_cache(maxsize=64)
 def _arm_info(key: tuple, base_dir: str) -> ArmInfo:
-    from .model import MODELS_DIR, ModelConfig, load_model
 
     file, pmap, base_frame, joints, fixed, tip, add_act, collision, gravity = key
     model = ModelConfig(file=file, package_map=dict(pmap), base_frame=base_frame,
@@ -318,7 +313,6 @@ def register_python_arm(name: str, plant: MultibodyPlant) -> ArmInfo:
         closed, why = True, ""
     except ValueError as e:
         closed, why = False, str(e)
-    from .model import ModelConfig
 
     info = ArmInfo(n=n, joint_names=tuple(joints), effort_limits=tuple(limits),
                    position_lower=tuple(map(float, pos_lo)),

@@ -30,6 +30,8 @@ from numpy.typing import ArrayLike, NDArray
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context
 
+from .arm import simulated_arm
+
 if TYPE_CHECKING:
     from ..config import Config
 
@@ -283,8 +285,6 @@ def model_plant(config: Config, mass_scale: float = 1.0) -> tuple[MultibodyPlant
     ValueError
         ``mass_scale`` is not a positive finite number.
     """
-    from .arm import simulated_arm
-
     if not (np.isfinite(mass_scale) and mass_scale > 0):
         raise ValueError(f"model mass scale: expected a positive finite number, got "
                          f"{mass_scale!r}")

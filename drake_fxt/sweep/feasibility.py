@@ -20,6 +20,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..config import DesiredTrajectoryConfig
+from ..math.trajectory import sinusoidal_reference
+from ..plant.arm import simulated_arm
+from ..plant.dynamics import ArmDynamics
+from ..plant.model import ModelConfig
+from ..trajectories import WaypointsConfig, waypoint_trajectory
+
 if TYPE_CHECKING:
     from ..config import Config
 
@@ -98,9 +105,6 @@ def _gravity_key(config: Config) -> str:
 
 def desired_positions(q_desired, t: np.ndarray, n: int) -> np.ndarray:
     """q_d at the times ``t`` (rows) of a ``scenario.q_desired`` block: sinusoid or waypoints."""
-    from ..math.trajectory import sinusoidal_reference
-    from ..trajectories import waypoint_trajectory
-
     wp = q_desired.waypoints
     if len(wp.times):
         traj = waypoint_trajectory(wp.times, wp.positions, n=n)
@@ -112,12 +116,6 @@ def desired_positions(q_desired, t: np.ndarray, n: int) -> np.ndarray:
 @functools.lru_cache(maxsize=4096)
 def _peak_gravity(key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``(max_t |G_i(q_d(t))|, a time of it)`` per joint for a :func:`_gravity_key`."""
-    from ..config import DesiredTrajectoryConfig
-    from ..plant.arm import simulated_arm
-    from ..plant.dynamics import ArmDynamics
-    from ..plant.model import ModelConfig
-    from ..trajectories import WaypointsConfig
-
     k = json.loads(key)
     pm, qd_raw = k["plant_mismatch"], dict(k["q_desired"])
     qd_raw["waypoints"] = WaypointsConfig(**qd_raw["waypoints"])

@@ -30,8 +30,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ForceElementIndex
 
 from ..config import Config
+from ..plant.arm import simulated_arm
 from ..plant.dynamics import ArmDynamics
-from ..plant.model import PYTHON_SCHEME
+from ..plant.model import PYTHON_SCHEME, ModelError
 
 #: Why a check that needs the model does not apply to such a run.
 PYTHON_PLANT = "the plant was built in Python; pass plant= to verify()"
@@ -125,8 +126,6 @@ def model_dynamics(cfg: Config, n: int, plant: Any = None, plant_context: Any = 
     ValueError
         ``plant`` does not fit the run (:func:`from_plant`).
     """
-    from ..plant.model import ModelError
-
     try:
         if plant is not None:
             if hasattr(plant, "position_indices"):  # an Arm of drake_fxt.plant.model
@@ -135,7 +134,6 @@ def model_dynamics(cfg: Config, n: int, plant: Any = None, plant_context: Any = 
         model = cfg.scenario.model
         if model.file.startswith(PYTHON_SCHEME):
             return None, PYTHON_PLANT
-        from ..plant.arm import simulated_arm
 
         pm = cfg.scenario.plant_mismatch
         try:
