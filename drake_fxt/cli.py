@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .names import (
+    CASES_PER_PROCESS,
     CONTROLLER_NAMES,
     IMPLEMENTATIONS,
     config_name,
@@ -172,9 +173,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--metrics", metavar="LIST", default=None,
                    help="comma-separated metrics to plot (default: max_abs_z1_window, "
                         "settling_time.0.02, saturated_fraction, status)")
-    w.add_argument("--cases-per-process", metavar="N", type=int, default=None,
+    w.add_argument("--cases-per-process", metavar="N", type=int, default=CASES_PER_PROCESS,
                    help="cases a worker runs in one process before the next case gets a new "
-                        "one, which keeps the worker's memory flat (default: 10)")
+                        f"one, which keeps the worker's memory flat (default: {CASES_PER_PROCESS})")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no messages")
 
     r = sub.add_parser("replay", help="write a run's Meshcat replay as one HTML file",

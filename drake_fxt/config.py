@@ -38,7 +38,7 @@ from .names import (  # noqa: F401  (re-exported)
 from .plant.arm import ArmInfo, arm_info, register_python_arm
 from .plant.model import PAPER_MODEL_FILE, PYTHON_SCHEME, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
-from .yamlio import load_yaml
+from .yamlio import SAFE_DUMPER, load_yaml
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
@@ -376,7 +376,6 @@ class Config:
 
 #: Errors ``yaml_load_typed`` raises for data that does not fit the schema.
 _DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
-_FAST_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 #: The most entries a list or mapping of the config may have when it is read
 #: (before the model gives n, which a per-joint list must then match), unless
 #: :data:`LIST_CAPS` gives its key another cap.  A row of waypoint positions too.
@@ -439,7 +438,7 @@ def _type_name(tp: type) -> str:
 
 def _dump(data: dict) -> str:
     """Plain YAML data as text, for ``yaml_load_typed``."""
-    return yaml.dump(data, Dumper=_FAST_DUMPER)
+    return yaml.dump(data, Dumper=SAFE_DUMPER)
 
 
 def _drake_rejects(schema: type, defaults: object, key: str, value: object) -> bool:

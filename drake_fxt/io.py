@@ -78,9 +78,14 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _json_bytes(obj: Any) -> bytes:
+    """``obj`` as indented JSON text in UTF-8 (NaN and inf become null)."""
+    return (json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
 def write_json(path: Path, obj: Any) -> Path:
     """Write ``obj`` as indented JSON atomically (NaN and inf become null)."""
-    return write_text(path, json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
+    return write_bytes(path, _json_bytes(obj))
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
@@ -160,7 +165,7 @@ def write_manifest(out_dir: Path, *, status: str, reason: str | None, config_tex
     }
     man.update(extra or {})
     path = Path(out_dir) / MANIFEST
-    data = (json.dumps(_jsonable(man), indent=2, allow_nan=False) + "\n").encode("utf-8")
+    data = _json_bytes(man)
     try:
         return write_bytes(path, data)
     except OSError:
@@ -360,8 +365,9 @@ def _registered(folder: Path, man: dict[str, Any]) -> tuple[set[Path], list[Path
             files.add(path)
     key = man.get(SUBFOLDERS_BY)
     if isinstance(key, str) and key:
+        listed = set(subfolders)
         subfolders += [p for p in sorted(folder.iterdir())
-                       if p.is_dir() and not p.is_symlink() and p not in subfolders
+                       if p.is_dir() and not p.is_symlink() and p not in listed
                        and (read_manifest(p) or {}).get(key) == p.name]
     return files, subfolders
 
@@ -416,7 +422,8 @@ def kept_by_clear(folder: Path) -> list[Path]:
     """
     folder = Path(folder)
     man = _our_manifest(folder)
-    files, subfolders = _registered(folder, man)
+    files, registered = _registered(folder, man)
+    subfolders = set(registered)
     kept: list[Path] = []
     for p in sorted(folder.iterdir()):
         if p in subfolders and p.is_dir() and not p.is_symlink():

@@ -29,6 +29,8 @@ ABLATIONS = {
 CONTROLLER_NAMES = ("paper", *ABLATIONS, *[k for k in KINDS if k != "paper"])
 
 #: File name of the shipped defaults (the paper's Section 4 values).
+#: Cases a sweep's case process runs before it exits and the next case gets a new one.
+CASES_PER_PROCESS = 10
 PAPER_CONFIG = "paper.yaml"
 
 

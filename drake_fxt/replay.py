@@ -245,7 +245,7 @@ class _Scene:
         """The plant's geometries with the illustration role."""
         plant = self.plant
         return [g for i in range(plant.num_bodies())
-                for g in plant.GetVisualGeometriesForBody(plant.get_body(_body_index(i)))]
+                for g in plant.GetVisualGeometriesForBody(plant.get_body(BodyIndex(i)))]
 
     def has_meshes(self) -> bool:
         """Whether any visual of the plant is a mesh (a file embedded in the replay)."""
@@ -259,10 +259,6 @@ class _Scene:
         x = self.plant.GetPositions(plant_context)
         x[self.position_indices] = q
         self.plant.SetPositions(plant_context, x)
-
-
-def _body_index(i: int):
-    return BodyIndex(i)
 
 
 def _scene(diagram: Diagram, plant: MultibodyPlant, joints: list[str] | None,
@@ -300,7 +296,7 @@ def _scene(diagram: Diagram, plant: MultibodyPlant, joints: list[str] | None,
     if tip_frame is None:
         tip_frame = plant.get_joint(_joint_index(plant, joints[-1])).child_body().body_frame(
         ).name()
-    frames = [plant.get_frame(f) for f in _frame_indices(plant)
+    frames = [plant.get_frame(f) for f in map(FrameIndex, range(plant.num_frames()))
               if plant.get_frame(f).name() == tip_frame]
     if len(frames) != 1:
         raise ValueError(f"tip_frame: {'no' if not frames else 'several'} frame(s) named "
@@ -310,10 +306,6 @@ def _scene(diagram: Diagram, plant: MultibodyPlant, joints: list[str] | None,
 
 def _joint_index(plant: MultibodyPlant, name: str):
     return next(j for j in plant.GetJointIndices() if plant.get_joint(j).name() == name)
-
-
-def _frame_indices(plant: MultibodyPlant) -> list:
-    return [FrameIndex(i) for i in range(plant.num_frames())]
 
 
 # --- recording ----------------------------------------------------------------------

@@ -16,6 +16,10 @@ import yaml
 
 from .describe import quote
 
+#: The safe YAML loader, with libyaml's parser when PyYAML has it (same constructor, faster).
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: The safe YAML dumper, libyaml's when PyYAML has it.
+SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 #: The tag of a YAML merge key, ``<<``.
 _MERGE_TAG = "tag:yaml.org,2002:merge"
 
@@ -47,7 +51,7 @@ class _UniqueKeys:
         return super().construct_mapping(node, deep=deep)  # type: ignore[misc]
 
 
-class UniqueKeyLoader(_UniqueKeys, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+class UniqueKeyLoader(_UniqueKeys, SAFE_LOADER):
     """PyYAML's safe loader (libyaml's parser when available), duplicate keys refused."""
 
 

@@ -227,9 +227,8 @@ class ArmDynamics:
 
     def terms(self, q: ArrayLike, qdot: ArrayLike) -> tuple[Array, Array, Array]:
         """``(M(q), C(q, qdot) qdot, G(q))`` of (1), setting q once."""
-        self._set_q(q)
-        return (self._mass_at_set_q(), self._joints(self._bias_at_set_q(self._plant_v(qdot))),
-                self._gravity_at_set_q())
+        M = self.mass_matrix(q)
+        return M, self._joints(self._bias_at_set_q(self._plant_v(qdot))), self._gravity_at_set_q()
 
     def forward_dynamics(self, q: ArrayLike, qdot: ArrayLike, tau: ArrayLike) -> Array:
         """The accelerations solving ``M qddot + C qdot + G + D qdot = B tau`` (1)."""

@@ -23,9 +23,8 @@ from collections.abc import Iterator
 from typing import Any
 
 from ..lifeline import exit_with_parent
+from ..names import CASES_PER_PROCESS
 
-#: Cases a case process runs before it exits and the next case gets a new one.
-CASES_PER_PROCESS = 10
 #: The start of the worker plugin's name (a sweep adds a unique suffix).
 PLUGIN_PREFIX = "drake-fxt-case-processes"
 #: Bytes of the length that precedes each message.

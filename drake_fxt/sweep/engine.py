@@ -522,8 +522,7 @@ def command(args: argparse.Namespace) -> int:
     try:
         summary = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
                             force=args.force, metrics=names, progress=not args.quiet,
-                            cases_per_process=CASES_PER_PROCESS if args.cases_per_process is None
-                            else args.cases_per_process)
+                            cases_per_process=args.cases_per_process)
     except DaskMissingError as e:
         return error(str(e))
     except SpecError as e:

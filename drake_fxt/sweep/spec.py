@@ -26,7 +26,7 @@ from ..config import ConfigError, config_from_yaml_text, dump_config
 from ..describe import UnreadableTextError, quote, read_text_file
 from ..names import paper_config_path
 from ..plant.model import MODELS_DIR, PACKAGE, _distribution_share
-from ..yamlio import load_yaml
+from ..yamlio import SAFE_DUMPER, SAFE_LOADER, load_yaml
 
 if TYPE_CHECKING:
     from ..config import Config
@@ -196,12 +196,6 @@ def sha256_hex(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-#: The safe YAML loader, with libyaml's parser when PyYAML has it (same constructor, faster).
-SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-#: The safe YAML dumper, libyaml's when PyYAML has it.
-SAFE_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-
-
 def case_id(config_text: str) -> str:
     """The id of a case: SHA-256 of :func:`canonical_json` of its complete config (YAML text)."""
     return sha256_hex(canonical_json(yaml.load(config_text, Loader=SAFE_LOADER)))
@@ -308,15 +302,14 @@ def case_count(grid: dict[str, list[Any]], random: RandomSpec | None) -> int:
     return (random.count if random else 1) * math.prod(len(v) for v in grid.values())
 
 
-def check_case_count(grid: dict[str, list[Any]], random: RandomSpec | None) -> int:
-    """:func:`case_count`, or a :class:`SpecError` naming it if it exceeds :data:`MAX_CASES`."""
+def check_case_count(grid: dict[str, list[Any]], random: RandomSpec | None) -> None:
+    """Raise a :class:`SpecError` naming :func:`case_count` if it exceeds :data:`MAX_CASES`."""
     n = case_count(grid, random)
     if n > MAX_CASES:
         sizes = " x ".join([*(f"{len(v)} {k}" for k, v in grid.items()),
                             *([f"random.count {random.count}"] if random else [])])
         raise SpecError(f"the spec has {n} cases ({sizes}); a sweep may have at most "
                         f"{MAX_CASES}: lower random.count or shorten the grid lists")
-    return n
 
 
 def check_list_lengths(obj: Any, where: str = "") -> None:

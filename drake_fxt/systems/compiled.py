@@ -169,7 +169,7 @@ class CompiledFixedTimeController(LeafSystem):
         return None
 
     def _evaluate(self, context: Context, u: np.ndarray | None) -> np.ndarray:
-        """One compiled call into the context's buffer; raises on a bad state (_raise_for)."""
+        """One compiled call into this thread's buffer; raises on a bad state (_raise_for)."""
         t = context.get_time()
         scratch = self._scratch
         buf = scratch.buf
