@@ -7,11 +7,8 @@ would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
 """
 
 import dataclasses as dc
-import functools
-import logging
 import math
 import os
-import re
 import typing
 from pathlib import Path
 
@@ -20,16 +17,14 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
+from .checks import ConfigError, number, require, vector
+from .controllers import PER_JOINT, REGISTRY, Envelope, Setting, check_envelope, per_joint
 from .describe import UnreadableTextError, quote, read_text_file
-from .log_once import ONCE, once_filter
-from .math.control import ControlParams
 from .math.envelope import inside_envelope, performance_function
-from .math.rbf import rbf_factor_max, rbf_sq_norm, resolve_input_ranges, scaled_input_map
 from .math.trajectory import sinusoidal_reference
 from .names import (  # noqa: F401  (re-exported)
     IMPLEMENTATION_CHOICES,
     IMPLEMENTATIONS,
-    KINDS,
     PAPER_CONFIG,
     config_name,
     find_config,
@@ -38,14 +33,14 @@ from .names import (  # noqa: F401  (re-exported)
 from .plant.arm import ArmInfo, arm_info, register_python_arm
 from .plant.model import PAPER_MODEL_FILE, PYTHON_SCHEME, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
-from .yamlio import SAFE_DUMPER, load_yaml
+from .yamlio import SAFE_DUMPER, SAFE_LOADER, load_yaml
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
 
 
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown, mistyped or out of range."""
+__all__ = ["Config", "ConfigError", "ControllerConfig", "ScenarioConfig", "dump_config",
+           "load_config"]
 
 
 def _floats(*values: float) -> typing.Any:
@@ -77,10 +72,10 @@ class DesiredTrajectoryConfig:
     last time.
     """
 
-    offset: list[float] = _floats(0.6, 0.3)
-    cos_amplitude: list[float] = _floats(0.5, 0.0)
-    sin_amplitude: list[float] = _floats(0.0, 0.8)
-    frequency: list[float] = _floats(1.0, 1.0)
+    offset: list[float] = per_joint(0.6, 0.3)
+    cos_amplitude: list[float] = per_joint(0.5, 0.0)
+    sin_amplitude: list[float] = per_joint(0.0, 0.8)
+    frequency: list[float] = per_joint(1.0, 1.0)
     waypoints: WaypointsConfig = dc.field(default_factory=WaypointsConfig)
 
     @property
@@ -100,7 +95,7 @@ class PlantMismatchConfig:
     defaults are the nominal arm.
     """
 
-    link_mass_scale: list[float] = _floats(1.0, 1.0)
+    link_mass_scale: list[float] = per_joint(1.0, 1.0)
     payload_mass: float = 0.0
 
 
@@ -118,218 +113,36 @@ class ScenarioConfig:
 
     model: ModelConfig = dc.field(default_factory=paper_model)
     t_final: float = 20.0
-    q0: list[float] = _floats(1.4, 0.8)
-    qdot0: list[float] = _floats(0.0, 0.0)
-    u_max: list[float] = _floats(50.0)
+    q0: list[float] = per_joint(1.4, 0.8)
+    qdot0: list[float] = per_joint(0.0, 0.0)
+    u_max: list[float] = per_joint(50.0, model=True)
     disturbance_amplitude: float = 0.3
     q_desired: DesiredTrajectoryConfig = dc.field(default_factory=DesiredTrajectoryConfig)
     plant_mismatch: PlantMismatchConfig = dc.field(default_factory=PlantMismatchConfig)
-
-
-@dc.dataclass
-class AblationConfig:
-    """Switches for the paper controller's parts (all on: the paper).
-
-    ``auxiliary``: the anti-saturation system (24) (off: hbar = 0);
-    ``prescribed_performance``: the transform (20) (off: S1 = z1, h = 1, Psi = 0);
-    ``adaptation``: the laws (42)-(43) (off: theta_hat = tau_hat = 0);
-    ``fixed_time_surface``: the exponents of (29)-(30) (off: all 1, a linear surface).
-    """
-
-    auxiliary: bool = True
-    prescribed_performance: bool = True
-    adaptation: bool = True
-    fixed_time_surface: bool = True
-
-
-@dc.dataclass
-class ComputedTorqueConfig:
-    """Computed torque through Drake's InverseDynamicsController.
-
-    ``tau = M_model(q)(qdd_d + kd (qd_d - qd) + kp (q_d - q)) + C_model qd + G_model``,
-    with the model's link masses scaled by ``model_mass_scale``.
-    """
-
-    kp: list[float] = _floats(400.0, 400.0)
-    kd: list[float] = _floats(40.0, 40.0)
-    model_mass_scale: float = 1.0
-
-
-@dc.dataclass
-class PdGravityConfig:
-    """PD plus gravity compensation: Drake's PidController and the model's G(q)."""
-
-    kp: list[float] = _floats(1600.0, 1600.0)
-    kd: list[float] = _floats(80.0, 80.0)
-
-
-@dc.dataclass
-class SlidingModeConfig:
-    """Classical sliding mode with a boundary layer (Slotine and Li).
-
-    ``s = e_dot + Lambda e``;
-    ``tau = M q_r_ddot + C q_r_dot + G - KD s - K sat(s / boundary_layer)`` with the
-    nominal model.
-    """
-
-    Lambda: list[float] = _floats(20.0, 20.0)
-    K: list[float] = _floats(10.0, 10.0)
-    KD: list[float] = _floats(20.0, 20.0)
-    boundary_layer: float = 0.01
-
-
-@dc.dataclass
-class RbfSmcConfig:
-    """Adaptive RBF sliding mode with a full weight matrix (textbook style).
-
-    ``s = e_dot + Lambda e``; ``tau = W^T phi(Z) - Kv s``;
-    ``W_dot_i = -Gamma (phi_i s_i + kappa ||s|| W_i)`` (e-modification), with the
-    paper's RBF grid and widths.
-    """
-
-    Lambda: list[float] = _floats(2.0, 2.0)
-    Kv: list[float] = _floats(30.0, 30.0)
-    Gamma: float = 10.0
-    kappa: float = 0.01
-
-
-#: ``controller.rbf.form`` values: the paper's regressor (14), or the scaled one.
-RBF_FORMS = ("paper", "scaled")
-#: The input-range keys of ``controller.rbf`` (one value, n values, or ``model``).
-RBF_RANGE_KEYS = ("position_lower", "position_upper", "velocity_max")
-
-
-@dc.dataclass
-class RbfConfig:
-    """The form of the paper controller's RBF regressor phi(Z), Z = [q; qdot] (14).
-
-    ``form: paper`` (the default) is the paper's network: the grid of
-    ``controller.rbf_centers`` in every input, width ``controller.eta[i]``;
-    its phi^T phi grows like about 4.5^(2n).  ``form: scaled`` evaluates that
-    network at ``Zhat = (Z - m) / r``, each input's range mapped onto [-1, 1],
-    and divides each of its 2n factors by the factor's maximum, so that
-    phi^T phi lies in (0, 1] for any n (:mod:`drake_fxt.math.rbf`;
-    docs/paper-notes.md derives what that does to (41), (42), (47) and
-    Theorem 3).  The ranges: angle i in ``[position_lower[i],
-    position_upper[i]]``, velocity i in ``[-velocity_max[i], velocity_max[i]]``;
-    each key is one value, n values, or ``model`` (the default, written ``[]``
-    here): the model's joint position and velocity limits, read when the
-    config loads and stored as numbers.  A joint the model gives no finite
-    limit keeps the paper's range, [-1, 1] rad or rad/s (logged when the
-    config loads).  The ranges are used by the scaled form only.
-    """
-
-    form: str = "paper"
-    position_lower: list[float] = dc.field(default_factory=list)
-    position_upper: list[float] = dc.field(default_factory=list)
-    velocity_max: list[float] = dc.field(default_factory=list)
-
-
-# IMPLEMENTATIONS (``controller.implementation``) and KINDS (``controller.kind``)
-# live in drake_fxt.names, which the command line reads without importing this module.
+    envelope: Envelope = dc.field(default_factory=Envelope)
 
 
 @dc.dataclass
 class ControllerConfig:
-    """Design constants of the controller, named after their paper symbols.
+    """``controller``: the ``kind`` that runs, its ``implementation`` and the kinds' blocks.
 
-    Diagonal matrices are given by their diagonals.  ``k1``/``k2`` are the
-    lower/upper envelope coefficients of (16); ``sigma0``, ``sigma_inf`` and
-    ``varpi`` define sigma(t) (17)/(56); ``eta`` is the RBF width per joint
-    and ``rbf_centers`` the 1-D centres whose ``2n``-fold product is the RBF
-    grid (14); ``rbf`` chooses the paper's regressor or the scaled one
-    (:class:`RbfConfig`); ``U`` is the bound of ``|u - v|`` in (2), (24), (41);
-    ``sign_width > 0`` replaces sign(x) by tanh(x / sign_width).
-    ``implementation`` (kind ``paper`` only, docs/performance.md): ``fused``
-    runs the whole loop, the arm in closed form included, as one compiled
-    system (the paper's planar 2-link arm only); ``compiled`` runs the
-    controller, auxiliary system and adaptive laws as one compiled system
-    wired to the MultibodyPlant; ``reference`` runs one NumPy system per
-    equation group; ``auto`` (the default) chooses by
-    :func:`choose_implementation`.  All give the same run to within rounding
-    (tests/test_compiled.py, tests/test_paper_run.py).
+    ``blocks`` maps a kind to its params (``controller.<kind>`` of the YAML,
+    :class:`drake_fxt.controllers.Controller.params`): every kind the config
+    gives, and the kind that runs.  ``implementation`` is ``auto`` or one of
+    the kind's implementations (the paper's: ``fused``, ``compiled``,
+    ``reference``; :func:`choose_implementation`); a kind with one
+    implementation ignores it.
     """
 
-    M0: list[float] = _floats(2.0, 4.0)
-    H1: list[float] = _floats(10.0, 10.0)
-    H2: list[float] = _floats(10.0, 10.0)
-    Lambda1: list[float] = _floats(5.0, 3.0)
-    Lambda2: list[float] = _floats(5.0, 4.0)
-    K1: list[float] = _floats(8.0, 8.0)
-    K2: list[float] = _floats(8.0, 8.0)
-    m1: int = 21
-    n1: int = 17
-    p1: int = 11
-    q1: int = 17
-    m2: int = 23
-    n2: int = 17
-    p2: int = 17
-    q2: int = 23
-    m3: int = 37
-    n3: int = 29
-    p3: int = 31
-    q3: int = 33
-    mu: float = 0.1
-    kN: float = 5.0
-    kd: float = 15.0
-    r1: float = 3.0
-    r2: float = 3.0
-    r3: float = 0.9
-    r4: float = 0.9
-    k1: list[float] = _floats(1.0, 0.8)
-    k2: list[float] = _floats(0.8, 1.0)
-    sigma0: list[float] = _floats(1.5, 1.5)
-    sigma_inf: list[float] = _floats(0.02, 0.02)
-    varpi: list[float] = _floats(1.0, 1.0)
-    eta: list[float] = _floats(3.0, 5.0)
-    rbf_centers: list[float] = _floats(-1.0, -0.5, 0.0, 0.5, 1.0)
-    rbf: RbfConfig = dc.field(default_factory=RbfConfig)
-    U: float = 0.0
-    sign_width: float = 0.0
     kind: str = "paper"
     implementation: str = "auto"
-    ablation: AblationConfig = dc.field(default_factory=AblationConfig)
-    computed_torque: ComputedTorqueConfig = dc.field(default_factory=ComputedTorqueConfig)
-    computed_torque_mismatched: ComputedTorqueConfig = dc.field(
-        default_factory=lambda: ComputedTorqueConfig(model_mass_scale=0.8))
-    pd_gravity: PdGravityConfig = dc.field(default_factory=PdGravityConfig)
-    smc_boundary_layer: SlidingModeConfig = dc.field(default_factory=SlidingModeConfig)
-    rbf_smc: RbfSmcConfig = dc.field(default_factory=RbfSmcConfig)
+    blocks: dict[str, typing.Any] = dc.field(
+        default_factory=lambda: {"paper": REGISTRY.get("paper").params()})
 
-    def params(self) -> ControlParams:
-        """The paper controller's constants as the NumPy :class:`ControlParams`.
-
-        With ``ablation.fixed_time_surface`` off, the surface exponents m2, n2,
-        p2, q2 are all 1, so (29)-(30) become the linear surface
-        ``S2 + (Lambda1 + Lambda2) S1 - hbar``.
-        """
-        names = {f.name for f in dc.fields(ControlParams)}
-        kw = {}
-        for f in dc.fields(self):
-            if f.name not in names:
-                continue
-            val = getattr(self, f.name)
-            kw[f.name] = np.asarray(val, float) if isinstance(val, list) else val
-        if not self.ablation.fixed_time_surface:
-            kw.update(m2=1, n2=1, p2=1, q2=1)
-        kw["prescribed_performance"] = self.ablation.prescribed_performance
-        kw.update(self._rbf_params())
-        return ControlParams(**kw)
-
-    def _rbf_params(self) -> dict[str, typing.Any]:
-        """The scaled form's input map and divisors for :class:`ControlParams` (paper: none)."""
-        r = self.rbf
-        if r.form != "scaled":
-            return {}
-        missing = [k for k in RBF_RANGE_KEYS if len(getattr(r, k)) != len(self.M0)]
-        if missing:
-            raise ConfigError(f"controller.rbf.{missing[0]}: the scaled form needs one value per "
-                              f"joint; model is resolved when the config loads (load_config, "
-                              f"config_from_yaml_text), so a config changed in Python must give "
-                              f"numbers")
-        offset, half = scaled_input_map(r.position_lower, r.position_upper, r.velocity_max)
-        return {"rbf_offset": offset, "rbf_half_range": half,
-                "rbf_factor_max": rbf_factor_max(self.rbf_centers, self.eta)}
+    @property
+    def params(self) -> typing.Any:
+        """The params of the kind that runs."""
+        return self.blocks[self.kind]
 
 
 @dc.dataclass
@@ -382,33 +195,21 @@ _DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
 MAX_ENTRIES = 100
 #: The caps of the lists whose length is free (README, Configuration).
 LIST_CAPS = {
-    "controller.rbf_centers": 100,
     "scenario.q_desired.waypoints.times": 1000,
     "scenario.q_desired.waypoints.positions": 1000,
 }
-#: The per-joint lists: n values each, n being the model's number of controlled
-#: joints; one value (a number or a 1-entry list) means the same on every joint.
-PER_JOINT_FIELDS = (
-    "scenario.q0", "scenario.qdot0", "scenario.u_max",
-    "scenario.q_desired.offset", "scenario.q_desired.cos_amplitude",
-    "scenario.q_desired.sin_amplitude", "scenario.q_desired.frequency",
-    "scenario.plant_mismatch.link_mass_scale",
-    "controller.M0", "controller.H1", "controller.H2", "controller.Lambda1",
-    "controller.Lambda2", "controller.K1", "controller.K2", "controller.eta",
-    "controller.k1", "controller.k2", "controller.sigma0", "controller.sigma_inf",
-    "controller.varpi",
-    "controller.computed_torque.kp", "controller.computed_torque.kd",
-    "controller.computed_torque_mismatched.kp", "controller.computed_torque_mismatched.kd",
-    "controller.pd_gravity.kp", "controller.pd_gravity.kd",
-    "controller.smc_boundary_layer.Lambda", "controller.smc_boundary_layer.K",
-    "controller.smc_boundary_layer.KD", "controller.rbf_smc.Lambda", "controller.rbf_smc.Kv",
-)
-#: The paper controller's own per-joint gains: used only when ``controller.kind`` is paper.
-_PAPER_ONLY = frozenset({"controller.M0", "controller.H1", "controller.H2",
-                         "controller.Lambda1", "controller.Lambda2", "controller.K1",
-                         "controller.K2", "controller.eta"})
-#: List fields that also take one number, meaning the same value on every joint.
-_ONE_OR_PER_JOINT = frozenset(PER_JOINT_FIELDS) | {f"controller.rbf.{k}" for k in RBF_RANGE_KEYS}
+#: The envelope's keys, which configs before ``scenario.envelope`` gave under ``controller``.
+ENVELOPE_KEYS = tuple(f.name for f in dc.fields(Envelope))
+
+
+def _per_joint_kind(schema: type, key: str) -> str | None:
+    """``numbers`` or ``model`` for a :func:`~drake_fxt.controllers.per_joint` field, else None."""
+    if not dc.is_dataclass(schema):
+        return None
+    for f in dc.fields(schema):
+        if f.name == key:
+            return f.metadata.get(PER_JOINT)
+    return None
 
 
 def _fields_of(schema: type) -> dict[str, type]:
@@ -456,7 +257,7 @@ def _where(path: str, key: object) -> str:
     return f"{path}.{name}" if path else str(name)
 
 
-def _check_size(val: object, tp: object, where: str, cap: int) -> None:
+def _check_size(val: object, tp: object, where: str, cap: int, per_joint: bool = False) -> None:
     """Refuse a value longer or more deeply nested than its field allows, before any dump.
 
     A list or mapping of type ``tp`` has at most ``cap`` entries, each checked
@@ -471,7 +272,7 @@ def _check_size(val: object, tp: object, where: str, cap: int) -> None:
             return
         if len(val) > cap:
             hint = (" (a per-joint list has n values, n the model's number of controlled "
-                    "joints, or one)" if where in _ONE_OR_PER_JOINT else "")
+                    "joints, or one)" if per_joint else "")
             raise ConfigError(f"{where}: {len(val)} entries, more than the {cap} this key "
                               f"allows{hint}")
         entry = typing.get_args(tp)[-1]
@@ -505,17 +306,18 @@ def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> obj
         tp = fields[key]
         if _is_struct(tp):
             continue
-        if where in _ONE_OR_PER_JOINT and not isinstance(val, (list, dict)):
+        per_joint = _per_joint_kind(schema, key) is not None
+        if per_joint and not isinstance(val, (list, dict)):
             if isinstance(val, (str, bool)) or val is None:
                 raise ConfigError(f"{where}: expected a number or a list of numbers (one per "
                                   f"joint), got {quote(val)}")
             val = [val]
             wrapped.add(key)
         if _is_list(tp) and not isinstance(val, list):
-            what = "a number or " if where in _ONE_OR_PER_JOINT else ""
+            what = "a number or " if per_joint else ""
             raise ConfigError(f"{where}: expected {what}{_type_name(tp)} (one per joint), "
                               f"got {quote(val)}")
-        _check_size(val, tp, where, LIST_CAPS.get(where, MAX_ENTRIES))
+        _check_size(val, tp, where, LIST_CAPS.get(where, MAX_ENTRIES), per_joint)
         leaves[key] = val
     try:
         result = yaml_load_typed(schema=schema, data=_dump(leaves), defaults=defaults)
@@ -536,10 +338,48 @@ def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> obj
                 raise ConfigError(f"{where}: expected {_type_name(tp)}, got {quote(val)}") from None
         raise ConfigError(f"{path or 'config'}: {e}") from None  # not traced to one key
     for key, val in raw.items():
-        if _is_struct(fields[key]):
+        if fields[key] is ControllerConfig:
+            result.controller = _load_controller(val)
+        elif _is_struct(fields[key]):
             where = _where(path, key)
             setattr(result, key, _load_mapping(val, fields[key], getattr(defaults, key), where))
     return result
+
+
+def _load_controller(raw: object) -> ControllerConfig:
+    """``controller``: ``kind``, ``implementation`` and each ``controller.<kind>`` block.
+
+    A block is loaded with its kind's params type (the registry), so an
+    unknown key, a wrong type or a wrong list names the dotted field.
+    """
+    kinds = REGISTRY.kinds()
+    if not isinstance(raw, dict):
+        raise ConfigError(f"controller: expected a mapping with the keys kind, implementation "
+                          f"or a kind's block ({', '.join(kinds)}); got {quote(raw)}")
+    top = {k: v for k, v in raw.items() if k in ("kind", "implementation")}
+    for key in raw:
+        if key not in top and key not in kinds:
+            raise ConfigError(f"{_where('controller', key)}: unknown key; valid keys here are "
+                              f"kind, implementation and the registered kinds' blocks "
+                              f"({', '.join(kinds)})")
+    c = _load_mapping(top, ControllerConfig, ControllerConfig(blocks={}), "controller")
+    c.blocks = {}
+    for key, val in raw.items():
+        if key not in top:
+            c.blocks[key] = _load_block(key, val)
+    return c
+
+
+def _load_block(kind: str, raw: object) -> typing.Any:
+    """The params of ``kind`` from its YAML block (``{}``: the defaults)."""
+    schema = REGISTRY.get(kind).params
+    where = f"controller.{kind}"
+    hints = typing.get_type_hints(schema)
+    bad = [k for k in (raw if isinstance(raw, dict) else ()) if hints.get(k) is Envelope]
+    if bad:
+        raise ConfigError(f"{where}.{bad[0]}: not a key of this block; the envelope is "
+                          f"scenario.envelope (it judges every controller)")
+    return _load_mapping({} if raw is None else raw, schema, schema(), where)
 
 
 def _yaml_data(text: str, source: str) -> object:
@@ -576,76 +416,138 @@ def _given_paths(raw: object, path: str = "") -> set[str]:
     return out
 
 
-def _prepare_raw(raw: dict) -> None:
-    """Rewrite the two values whose YAML form is not their field's type.
+def _flat_owner(key: object) -> str | None:
+    """The new place of a key that older configs gave directly under ``controller``.
 
-    ``scenario.u_max: model`` becomes ``[]`` (the effort limits of the model);
-    a ``scenario.model`` block that names another file than the paper's arm and
-    gives no ``gravity`` gets Drake's default gravity (the field's default, the
-    paper's arm, has the paper's 9.8).  The ``controller.rbf`` ranges: :func:`_prepare_rbf`.
+    ``scenario.envelope`` for the envelope's keys, ``controller.<kind>`` for a
+    key a registered kind claims (:attr:`Controller.flat_keys`), else None.
     """
-    _prepare_rbf(raw)
+    if key in ENVELOPE_KEYS:
+        return "scenario.envelope"
+    for kind in REGISTRY.kinds():
+        if key in REGISTRY.get(kind).flat_keys:
+            return f"controller.{kind}"
+    return None
+
+
+def normalize_key(path: str) -> str:
+    """A dotted config key in its current form (``controller.kN`` -> ``controller.paper.kN``).
+
+    Keys of the current form are returned unchanged.
+    """
+    parts = path.split(".")
+    if len(parts) >= 2 and parts[0] == "controller":
+        owner = _flat_owner(parts[1])
+        if owner is not None:
+            return ".".join([owner, *parts[1:]])
+    return path
+
+
+def _normalize_raw(raw: dict) -> None:
+    """Move the keys older configs gave flat under ``controller`` to their current places.
+
+    Giving a key in both forms is a :class:`ConfigError` naming both.
+    """
+    c = raw.get("controller")
+    if not isinstance(c, dict):
+        return
+    for key in list(c):
+        owner = _flat_owner(key)
+        if owner is None:
+            continue
+        section, name = owner.split(".")
+        parent = raw.setdefault(section, {})
+        if not isinstance(parent, dict):
+            return  # the loader names the section that is not a mapping
+        target = parent.setdefault(name, {})
+        if not isinstance(target, dict):
+            raise ConfigError(f"{owner}: expected a mapping, got {quote(target)}")
+        if key in target:
+            raise ConfigError(f"controller.{key} and {owner}.{key} are both given: they are "
+                              f"one key (controller.{key} is its old name); give only "
+                              f"{owner}.{key}")
+        target[key] = c.pop(key)
+
+
+def _model_words(raw: object, schema: type, path: str) -> None:
+    """A per-joint value written ``model`` becomes ``[]`` where the field allows it.
+
+    ``[]`` or another string there is refused, naming the field.
+    """
+    if not isinstance(raw, dict) or not dc.is_dataclass(schema):
+        return
+    hints = typing.get_type_hints(schema)
+    for f in dc.fields(schema):
+        if f.name not in raw:
+            continue
+        where = _where(path, f.name)
+        tp = hints[f.name]
+        if f.metadata.get(PER_JOINT) == "model":
+            val = raw[f.name]
+            if val == "model":
+                raw[f.name] = []
+            elif val == [] or isinstance(val, str):
+                raise ConfigError(f"{where}: expected a number or a list of numbers (one per "
+                                  f"joint), or model (the model's values); got {quote(val)}")
+        elif tp is ControllerConfig and isinstance(raw[f.name], dict):
+            for kind, block in raw[f.name].items():
+                if kind in REGISTRY.kinds():
+                    _model_words(block, REGISTRY.get(kind).params, f"{where}.{kind}")
+        elif isinstance(tp, type) and dc.is_dataclass(tp):
+            _model_words(raw[f.name], tp, where)
+
+
+def _prepare_raw(raw: dict) -> None:
+    """Bring the YAML data to the schema's form before it is loaded.
+
+    The old flat ``controller`` keys move (:func:`_normalize_raw`); ``model``
+    becomes ``[]`` where a per-joint field allows it (:func:`_model_words`); a
+    ``scenario.model`` block that names another file than the paper's arm and
+    gives no ``gravity`` gets Drake's default gravity (the field's default, the
+    paper's arm, has the paper's 9.8).
+    """
+    _normalize_raw(raw)
+    _model_words(raw, Config, "")
     scen = raw.get("scenario")
     if not isinstance(scen, dict):
         return
-    if "u_max" in scen:
-        if scen["u_max"] == "model":
-            scen["u_max"] = []
-        elif scen["u_max"] == [] or isinstance(scen["u_max"], str):
-            raise ConfigError(f"scenario.u_max: expected a number or a list of numbers (one "
-                              f"per joint), or model (the actuators' effort limits); got "
-                              f"{quote(scen['u_max'])}")
     model = scen.get("model")
     if isinstance(model, dict) and "gravity" not in model \
             and model.get("file", PAPER_MODEL_FILE) != PAPER_MODEL_FILE:
         model["gravity"] = []
 
 
-def _prepare_rbf(raw: dict) -> None:
-    """``controller.rbf.<range key>: model`` becomes ``[]`` (the model's limits, resolved later)."""
-    c = raw.get("controller")
-    r = c.get("rbf") if isinstance(c, dict) else None
-    if not isinstance(r, dict):
-        return
-    for key in RBF_RANGE_KEYS:
-        if key not in r:
-            continue
-        if r[key] == "model":
-            r[key] = []
-        elif r[key] == [] or isinstance(r[key], str):
-            raise ConfigError(f"controller.rbf.{key}: expected a number or a list of numbers "
-                              f"(one per joint), or model (the model's joint limits); got "
-                              f"{quote(r[key])}")
+def _per_joint_paths(cfg: "Config") -> list[tuple[str, object, str, str]]:
+    """``(dotted path, owner object, field name, per-joint kind)`` of every per-joint list."""
+    out = []
 
+    def walk(obj: object, path: str) -> None:
+        for f in dc.fields(obj):
+            val = getattr(obj, f.name)
+            where = f"{path}.{f.name}"
+            if f.metadata.get(PER_JOINT):
+                out.append((where, obj, f.name, f.metadata[PER_JOINT]))
+            elif dc.is_dataclass(val) and not isinstance(val, type) and where != \
+                    "scenario.model":
+                walk(val, where)
 
-def _get(cfg: object, path: str) -> object:
-    for part in path.split("."):
-        cfg = getattr(cfg, part)
-    return cfg
-
-
-def _set(cfg: object, path: str, value: object) -> None:
-    *head, last = path.split(".")
-    for part in head:
-        cfg = getattr(cfg, part)
-    setattr(cfg, last, value)
+    walk(cfg.scenario, "scenario")
+    for kind, block in cfg.controller.blocks.items():
+        walk(block, f"controller.{kind}")
+    return out
 
 
 def _active(cfg: "Config", path: str) -> bool:
     """Whether a per-joint field is used by this config (so its length matters).
 
-    The sinusoid's keys are unused with waypoints, the paper controller's own
-    gains with another ``controller.kind``, and a baseline's block unless it
-    is that kind.  The envelope (16)-(17) keys judge every controller.
+    The sinusoid's keys are unused with waypoints, and a kind's block unless it
+    is the kind that runs.  The envelope (16)-(17) judges every controller.
     """
-    c = cfg.controller
     if path.startswith("scenario.q_desired.") and cfg.scenario.q_desired.uses_waypoints:
         return False
-    if path in _PAPER_ONLY:
-        return c.kind == "paper"
     parts = path.split(".")
-    if parts[0] == "controller" and len(parts) == 3:
-        return c.kind == parts[1]
+    if parts[0] == "controller":
+        return cfg.controller.kind == parts[1]
     return True
 
 
@@ -653,38 +555,40 @@ def _fit_joints(cfg: "Config", given: set[str]) -> None:
     """Give every per-joint list n values: one value is broadcast (rule of issue 10).
 
     On a model other than the paper's arm, a list the config leaves out takes
-    the paper's value when the paper gives the same value for every joint
-    (H1 = 10, K1 = 8, ...); when the paper's values differ per joint (M0,
-    Lambda1, k1, eta, q0, q_desired, ...) a used list is an error naming it,
-    since the paper's 2-joint numbers are never reused silently.  A list
-    whose controller does not run is left as it is.
+    its default when the default gives the same value for every joint
+    (H1 = 10, K1 = 8, ...); when the default differs per joint (M0, Lambda1,
+    k1, eta, q0, q_desired, ...) a used list is an error naming it, since the
+    paper's 2-joint numbers are never reused silently.  A list whose
+    controller does not run is left as it is; ``[]`` (``model``) is kept.
     """
     info = cfg.arm
     n, label = info.n, info.label
     joints = f"{n} controlled joint{'s' if n != 1 else ''}"
-    for path in PER_JOINT_FIELDS:
-        val = list(_get(cfg, path))
-        if path == "scenario.u_max":
+    for path, obj, name, kind in _per_joint_paths(cfg):
+        val = list(getattr(obj, name))
+        if path == "scenario.u_max":  # one value stays one value (the bound of every joint)
             if len(val) not in (0, 1, n):
                 raise ConfigError(f"{path}: {len(val)} values, but model {label} has {joints}; "
                                   f"give one value, {n} values or model")
             continue
+        if kind == "model" and not val:
+            continue
         if path not in given and not info.paper_arm:
             if len(set(val)) == 1:
-                _set(cfg, path, val[:1] * n)
+                setattr(obj, name, val[:1] * n)
             elif _active(cfg, path):
                 raise ConfigError(
-                    f"{path}: not given, and the paper's default {val} is for its 2-joint arm; "
+                    f"{path}: not given, and the default {val} is for the paper's 2-joint arm; "
                     f"model {label} has {joints}: give {n} values (or one for every joint)")
             continue
         if len(val) == n:
             continue
         if len(val) == 1:
-            _set(cfg, path, val * n)
+            setattr(obj, name, val * n)
         elif _active(cfg, path):
             raise ConfigError(f"{path}: {len(val)} value{'s' if len(val) != 1 else ''}, but "
                               f"model {label} has {joints}; give {n} values or one for every "
-                              f"joint")
+                              f"joint{' or model' if kind == 'model' else ''}")
 
 
 def _resolve_model(cfg: "Config", base_dir: Path) -> None:
@@ -705,108 +609,51 @@ def _resolve_model(cfg: "Config", base_dir: Path) -> None:
     cfg.scenario.model = dc.replace(info.resolved)
 
 
-def _resolve_rbf(cfg: "Config") -> None:
-    """Give the ``controller.rbf`` ranges n numbers: one value broadcast, ``model`` read.
-
-    ``model`` (``[]``) is resolved only for the scaled form, which uses the
-    ranges: the model's limits, an infinite one replaced by the paper's range
-    (:func:`drake_fxt.math.rbf.resolve_input_ranges`, logged once).
-    """
-    r, info = cfg.controller.rbf, cfg.arm
-    n, label = info.n, info.label
-    for key in RBF_RANGE_KEYS:
-        val = list(getattr(r, key))
-        if len(val) not in (0, 1, n):
-            raise ConfigError(f"controller.rbf.{key}: {len(val)} values, but model {label} has "
-                              f"{n} controlled joints; give one value, {n} values or model")
-        if len(val) == 1:
-            setattr(r, key, val * n)
-    if r.form != "scaled" or all(len(getattr(r, k)) == n for k in RBF_RANGE_KEYS):
-        return
-    lo, hi, vm, fallback = resolve_input_ranges(info.position_lower, info.position_upper,
-                                                info.velocity_upper)
-    model = {"position_lower": lo, "position_upper": hi, "velocity_max": vm}
-    taken = np.zeros(2 * n, bool)
-    for key in RBF_RANGE_KEYS:
-        if not getattr(r, key):
-            setattr(r, key, [float(x) for x in model[key]])
-            half = slice(n, 2 * n) if key == "velocity_max" else slice(0, n)
-            taken[half] |= fallback[half]
-    used = [f"{info.joint_names[k % n]} {'velocity' if k >= n else 'position'}"
-            for k in np.flatnonzero(taken)]
-    if used:
-        _log_once(f"controller.rbf: model {label} gives no finite limit for {', '.join(used)}; "
-                  f"the scaled form keeps the paper's range [-1, 1] (rad, rad/s) for these "
-                  f"inputs; set controller.rbf.position_lower/position_upper/velocity_max to "
-                  f"give them a range")
+def setting(cfg: "Config") -> Setting:
+    """What a controller's ``prepare`` reads of ``cfg``'s scenario."""
+    info = cfg.arm
+    sc = cfg.scenario
+    return Setting(n=info.n, label=info.label, joint_names=tuple(info.joint_names),
+                   position_lower=np.asarray(info.position_lower, float),
+                   position_upper=np.asarray(info.position_upper, float),
+                   velocity_upper=np.asarray(info.velocity_upper, float),
+                   q0=np.asarray(sc.q0, float), qdot0=np.asarray(sc.qdot0, float),
+                   envelope=sc.envelope)
 
 
-_LOG = logging.getLogger(__name__)
-once_filter(_LOG)
+def with_kind(cfg: "Config", kind: str, params: typing.Any = None) -> "Config":
+    """``cfg`` running ``kind``: with ``params``, or the config's block of it, or its defaults.
 
-
-def _log_once(msg: str) -> None:
-    """``logging`` warning on ``drake_fxt.config`` (stderr by default), once per process.
-
-    The logger's :class:`~drake_fxt.log_once.OncePerKey` filter drops repeats.
-    """
-    _LOG.warning(msg, extra={ONCE: msg})
-
-
-def rbf_start_gain(cfg: "Config") -> float:
-    """``max_i kN phi_i(Z0)^T phi_i(Z0)`` at the start ``Z0 = [q0; qdot0]`` (41)-(42).
-
-    The gain of the RBF terms of (41) and (42) when the run starts, in the
-    config's own form; :func:`warn_rbf_start` compares it with the paper's.
-    """
-    P = cfg.controller.params()
-    z0 = np.concatenate([np.asarray(cfg.scenario.q0, float), np.asarray(cfg.scenario.qdot0, float)])
-    sq = rbf_sq_norm(z0, P.rbf_centers, P.eta, P.rbf_offset, P.rbf_half_range, P.rbf_factor_max)
-    return float(P.kN * np.max(sq))
-
-
-@functools.cache
-def _paper_start_gain() -> float:
-    """:func:`rbf_start_gain` of the Section 4 defaults (a constant, computed once)."""
-    return rbf_start_gain(Config())
-
-
-def warn_rbf_start(cfg: "Config") -> float | None:
-    """Log a warning when the paper's form starts more than ten times stiffer than the paper.
-
-    With ``controller.rbf.form: paper`` (and the paper controller adapting),
-    if :func:`rbf_start_gain` exceeds ten times the paper's value (the
-    Section 4 defaults at their q0), a ``logging`` warning names the scaled
-    form and its key, once per process: phi^T phi grows like 4.5^(2n), and a
-    7-joint run at the paper's kN takes steps of about 1e-11 s.  Returns the
-    ratio when it warned, else None.
+    The block is fitted to the model's n and prepared (:func:`validate`); the
+    other blocks are kept.
     """
     c = cfg.controller
-    if c.kind != "paper" or not c.ablation.adaptation or c.rbf.form != "paper":
-        return None
-    paper, here = _paper_start_gain(), rbf_start_gain(cfg)
-    ratio = here / paper
-    if not ratio > 10.0:
-        return None
-    _log_once(f"controller.rbf.form: paper on model {cfg.arm.label} ({cfg.n} joints): "
-              f"kN phi^T phi at the start is {here:.3g}, {ratio:.3g} times the paper's "
-              f"{paper:.3g} (phi^T phi grows like 4.5^(2n)); the adaptive law (42) will be "
-              f"stiff and the run may crawl. Set controller.rbf.form: scaled (phi^T phi in "
-              f"(0, 1] for any n; docs/paper-notes.md), or lower controller.kN")
-    return ratio
+    blocks = dict(c.blocks)
+    if params is not None:
+        blocks[kind] = params
+    elif kind not in blocks:
+        blocks[kind] = REGISTRY.get(kind).params()
+        fresh = dc.replace(cfg, controller=dc.replace(c, kind=kind, blocks=blocks))
+        _fit_joints_of(fresh, kind)
+        blocks = fresh.controller.blocks
+    out = dc.replace(cfg, controller=dc.replace(c, kind=kind, blocks=blocks))
+    validate(out)
+    return out
+
+
+def _fit_joints_of(cfg: "Config", kind: str) -> None:
+    """:func:`_fit_joints` of one block the config did not give."""
+    given = {p for p, *_ in _per_joint_paths(cfg) if not p.startswith(f"controller.{kind}.")}
+    _fit_joints(cfg, given)
 
 
 def config_from_yaml_text(text: str, source: str = "config text",
                           base_dir: str | Path | None = None) -> Config:
-    """Parse, type-check and validate a config given as YAML text.
+    """Load a config from YAML text (keys absent from the text keep their defaults).
 
-    Keys that are absent take the paper's defaults; the text must give at
-    least one.  A single number for a per-joint list means the same value on
-    every joint.  A key given twice in a mapping is an error naming both lines
-    (:func:`drake_fxt.yamlio.load_yaml`).  ``source`` names the text in error
-    messages; ``base_dir`` is the folder that relative paths of
-    ``scenario.model`` are relative to (the config file's folder; default the
-    current folder).
+    Relative model paths are resolved against ``base_dir`` (default: the
+    working directory).  The keys of older configs (``controller.kN``,
+    ``controller.k1``, ...) load as their current ones (:func:`normalize_key`).
     """
     raw = _yaml_data(text, source)
     if raw is None:
@@ -816,11 +663,13 @@ def config_from_yaml_text(text: str, source: str = "config text",
         _prepare_raw(raw)
     cfg = _load_mapping(raw, Config, Config(), "")
     given = _given_paths(raw)  # after the load, which refuses values too big to walk
+    c = cfg.controller
+    REGISTRY.get(c.kind)  # an unknown kind is named before the model loads
+    if c.kind not in c.blocks:
+        c.blocks[c.kind] = REGISTRY.get(c.kind).params()
     _resolve_model(cfg, Path.cwd() if base_dir is None else Path(base_dir))
     _fit_joints(cfg, given)
-    _resolve_rbf(cfg)
     validate(cfg)
-    warn_rbf_start(cfg)
     return cfg
 
 
@@ -867,36 +716,82 @@ def load_config(path: str | Path | None = None) -> Config:
     return config_from_yaml_text(text, source=source, base_dir=p.resolve().parent)
 
 
-def dump_config(cfg: Config) -> str:
-    """The config as YAML text; loading it back gives an equal config.
+def _data(obj: object) -> object:
+    """A config dataclass as plain YAML data (Drake's ``yaml_dump_typed`` read back)."""
+    return yaml.load(yaml_dump_typed(obj), Loader=SAFE_LOADER)
 
-    Drake's ``yaml_dump_typed`` writes the fields; a ``scenario.u_max`` with
-    one value is written as that number, as the shipped file has it, and the
-    effort limits as ``model``.
-    """
-    text = yaml_dump_typed(cfg)
-    if len(cfg.scenario.u_max) == 1:  # Drake writes a list of scalars on one line
-        text = re.sub(r"^(  u_max: )\[([^,\]]+)\]$", r"\1\2", text, count=1, flags=re.M)
-    elif not cfg.scenario.u_max:
-        text = re.sub(r"^(  u_max: )\[\]$", r"\1model", text, count=1, flags=re.M)
-    for key in RBF_RANGE_KEYS:  # the rbf block's unresolved ranges
-        if not getattr(cfg.controller.rbf, key):
-            text = re.sub(rf"^(    {key}: )\[\]$", r"\1model", text, count=1, flags=re.M)
-    return text
+
+def _model_word_back(data: object, obj: object) -> None:
+    """``[]`` of a per-joint field that allows ``model`` is written ``model``."""
+    if not (isinstance(data, dict) and dc.is_dataclass(obj)):
+        return
+    for f in dc.fields(obj):
+        if f.name not in data:
+            continue
+        if f.metadata.get(PER_JOINT) == "model" and data[f.name] == []:
+            data[f.name] = "model"
+        elif dc.is_dataclass(getattr(obj, f.name)):
+            _model_word_back(data[f.name], getattr(obj, f.name))
+
+
+def config_data(cfg: Config) -> dict:
+    """The config as plain YAML data, in the current form (``controller.<kind>`` blocks)."""
+    scenario = _data(cfg.scenario)
+    _model_word_back(scenario, cfg.scenario)
+    if len(cfg.scenario.u_max) == 1:
+        scenario["u_max"] = float(cfg.scenario.u_max[0])
+    controller: dict[str, object] = {"kind": cfg.controller.kind,
+                                     "implementation": cfg.controller.implementation}
+    kinds = REGISTRY.kinds()
+    for kind, block in sorted(cfg.controller.blocks.items(), key=lambda kb: kinds.index(kb[0])):
+        data = _data(block)
+        hints = typing.get_type_hints(type(block))
+        for f in dc.fields(block):
+            if hints[f.name] is Envelope:
+                data.pop(f.name, None)
+        _model_word_back(data, block)
+        controller[kind] = data
+    return {"scenario": scenario, "controller": controller, "simulator": _data(cfg.simulator),
+            "output": _data(cfg.output)}
+
+
+class _Dumper(SAFE_DUMPER):
+    """Block mappings, lists on one line (as Drake's ``yaml_dump_typed`` writes them)."""
+
+
+_Dumper.add_representer(
+    list, lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data,
+                                                         flow_style=True))
+
+
+def dump_config(cfg: Config) -> str:
+    """The config as YAML text in the current form; loading it back gives an equal config."""
+    return yaml.dump(config_data(cfg), Dumper=_Dumper, sort_keys=False,
+                     default_flow_style=False, width=100)
 
 
 def choose_implementation(cfg: Config) -> tuple[str, str]:
-    """The paper controller's implementation for ``cfg``, and why (recorded in the manifest).
+    """The implementation of ``cfg``'s controller, and why (recorded in the manifest).
 
-    ``auto`` takes ``fused`` when it applies -- the model is the planar 2-link
-    arm of Section 4 (its dynamics match the closed form), q_d is the
-    sinusoid (the fused loop computes it inside) and the scheme is not cenic
-    (which needs a MultibodyPlant) -- and ``compiled`` otherwise.  An explicit
-    choice is kept; an explicit ``fused`` where it does not apply is a
-    :class:`ConfigError`.
+    A kind with one implementation runs it.  For a kind with a fused loop
+    (:attr:`Controller.fused`), ``auto`` takes ``fused`` when it applies --
+    the model is the planar 2-link arm of Section 4 (its dynamics match the
+    closed form), q_d is the sinusoid (the fused loop computes it inside) and
+    the scheme is not cenic (which needs a MultibodyPlant) -- and the kind's
+    first implementation otherwise.  An explicit choice is kept; an explicit
+    ``fused`` where it does not apply is a :class:`ConfigError`.
     """
     c = cfg.controller
+    ctrl = REGISTRY.get(c.kind)
+    if not ctrl.implementations:
+        return c.kind, f"controller.kind: {c.kind}"
+    valid = ("auto", *(("fused",) if ctrl.fused else ()), *ctrl.implementations)
+    require(c.implementation in valid, "controller.implementation",
+            f"must be one of {', '.join(valid)} for controller.kind {c.kind}; got "
+            f"{quote(c.implementation)}")
     why_not = []
+    if ctrl.fused is None:
+        why_not.append(f"controller.kind {c.kind} has no fused loop")
     if not cfg.arm.closed_form:
         why_not.append(f"model {cfg.arm.label}: {cfg.arm.closed_form_reason}")
     if cfg.scenario.q_desired.uses_waypoints:
@@ -904,60 +799,21 @@ def choose_implementation(cfg: Config) -> tuple[str, str]:
                        "sinusoid inside)")
     if cfg.simulator.integration_scheme == "cenic":
         why_not.append("cenic needs the diagram's MultibodyPlant")
+    first = ctrl.implementations[0]
     if c.implementation == "auto":
         if why_not:
-            return "compiled", "auto: compiled, since the fused loop does not apply: " + \
+            return first, f"auto: {first}, since the fused loop does not apply: " + \
                 "; ".join(why_not)
         return "fused", "auto: fused (the paper's 2-link arm in closed form, the sinusoid)"
     if c.implementation == "fused" and why_not:
         raise ConfigError("controller.implementation: fused does not apply here: "
-                          + "; ".join(why_not) + "; use auto, compiled or reference")
+                          + "; ".join(why_not) + f"; use auto or one of "
+                          f"{', '.join(ctrl.implementations)}")
     return c.implementation, f"{c.implementation} (as configured)"
 
 
 # ----------------------------------------------------------------------------
 # Validation
-
-
-def _require(cond: bool, field: str, msg: str) -> None:
-    if not cond:
-        raise ConfigError(f"{field}: {msg}")
-
-
-def _vector(cfg_section: object, section: str, name: str, n: int, *, positive: bool = True,
-            allow_one: bool = False, model: str = "") -> np.ndarray:
-    val = np.asarray(getattr(cfg_section, name), float)
-    field = f"{section}.{name}"
-    sizes = (1, n) if allow_one else (n,)
-    where = f"model {model} has {n} controlled joint{'s' if n != 1 else ''}" if model else \
-        f"{n} joints"
-    _require(val.ndim == 1 and val.size in sizes, field,
-             f"{val.size} value{'s' if val.size != 1 else ''}, but {where}; give "
-             f"{'one value or ' if allow_one else ''}{n} values (one per joint)")
-    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {quote(val)}")
-    if positive:
-        _require(bool(np.all(val > 0)), field,
-                 f"every value must be > 0, got {quote(val)}")
-    return val
-
-
-def _values(cfg_section: object, section: str, name: str, *, positive: bool = True) -> None:
-    """The values of a list whose length does not matter here (its controller does not run)."""
-    val = np.asarray(getattr(cfg_section, name), float)
-    field = f"{section}.{name}"
-    _require(bool(np.all(np.isfinite(val))), field, f"values must be finite, got {quote(val)}")
-    if positive:
-        _require(bool(np.all(val > 0)), field, f"every value must be > 0, got {quote(val)}")
-
-
-def _gains(cfg_section: object, section: str, names: tuple[str, ...], n: int, label: str,
-           active: bool) -> None:
-    """Per-joint gains: n positive values where they are used, positive values anyway."""
-    for name in names:
-        if active:
-            _vector(cfg_section, section, name, n, model=label)
-        else:
-            _values(cfg_section, section, name)
 
 
 def desired_at_zero(cfg: "Config") -> np.ndarray:
@@ -969,71 +825,46 @@ def desired_at_zero(cfg: "Config") -> np.ndarray:
                                 qd.frequency)[0]
 
 
-def check_initial_error(q0: np.ndarray, qd0: np.ndarray, c: "ControllerConfig",
+def check_initial_error(q0: np.ndarray, qd0: np.ndarray, env: Envelope,
                         field: str = "scenario.q0") -> None:
     """Require z1(0) = q0 - q_d(0) strictly inside the envelope (16) at t = 0."""
-    sigma, _, _ = performance_function(0.0, c.sigma0, c.sigma_inf, c.varpi)
+    sigma, _, _ = performance_function(0.0, env.sigma0, env.sigma_inf, env.varpi)
     z10 = np.asarray(q0, float) - np.asarray(qd0, float)
-    inside = inside_envelope(z10, sigma, c.k1, c.k2)
+    inside = inside_envelope(z10, sigma, env.k1, env.k2)
     if not np.all(inside):
         i = int(np.argmin(inside))
+        k1, k2 = env.k1, env.k2
         raise ConfigError(
             f"{field}[{i}]: q0 - q_d(0) = {z10[i]:.4g} lies outside the prescribed "
             f"envelope (16) at t = 0; it must lie strictly in "
-            f"({-c.k1[i] * sigma[i]:.4g}, {c.k2[i] * sigma[i]:.4g}), i.e. q0[{i}] in "
-            f"({qd0[i] - c.k1[i] * sigma[i]:.4g}, {qd0[i] + c.k2[i] * sigma[i]:.4g})")
-
-
-def _number(val: float, field: str, *, minimum: float = 0.0, strict: bool = True) -> None:
-    """Require a finite number ``> minimum`` (``>= minimum`` if not ``strict``)."""
-    ok = math.isfinite(val) and (val > minimum if strict else val >= minimum)
-    _require(ok, field, f"must be a finite number {'>' if strict else '>='} {minimum:g}, "
-             f"got {quote(val)}")
-
-
-def _odd(x: int) -> bool:
-    return x % 2 == 1
-
-
-def _validate_rbf(r: RbfConfig, n: int, label: str) -> None:
-    """``controller.rbf``: the form; n finite ranges where given or the scaled form needs them."""
-    _require(r.form in RBF_FORMS, "controller.rbf.form",
-             f"must be one of {', '.join(RBF_FORMS)}; got {quote(r.form)}")
-    vals = {}
-    for key in RBF_RANGE_KEYS:
-        field = f"controller.rbf.{key}"
-        if r.form == "scaled" and not getattr(r, key):
-            raise ConfigError(f"{field}: the scaled form needs the ranges; model is resolved "
-                              f"when the config loads, so a config changed in Python must give "
-                              f"{n} numbers")
-        if getattr(r, key):
-            vals[key] = _vector(r, "controller.rbf", key, n, positive=key == "velocity_max",
-                                model=label)
-    if "position_lower" in vals and "position_upper" in vals:
-        lo, hi = vals["position_lower"], vals["position_upper"]
-        _require(bool(np.all(lo < hi)), "controller.rbf.position_upper",
-                 f"must exceed position_lower joint by joint, got {quote(hi)} vs "
-                 f"{quote(lo)}")
+            f"({-k1[i] * sigma[i]:.4g}, {k2[i] * sigma[i]:.4g}), i.e. q0[{i}] in "
+            f"({qd0[i] - k1[i] * sigma[i]:.4g}, {qd0[i] + k2[i] * sigma[i]:.4g})")
 
 
 def validate(cfg: Config) -> None:
-    """Check ranges, shapes and the paper's conditions; raise :class:`ConfigError`."""
+    """Check ranges and shapes, and prepare the block of the kind that runs.
+
+    The kind's ``prepare`` (:class:`~drake_fxt.controllers.Controller`)
+    checks its block against the scenario and resolves what it reads off the
+    model; the prepared block replaces the config's.  Raises :class:`ConfigError`.
+    """
     sc, c, o, sim = cfg.scenario, cfg.controller, cfg.output, cfg.simulator
+    ctrl = REGISTRY.get(c.kind)
     info = cfg.arm
     n, label = info.n, info.label
-    _number(sc.t_final, "scenario.t_final")
-    q0 = _vector(sc, "scenario", "q0", n, positive=False, model=label)
-    _vector(sc, "scenario", "qdot0", n, positive=False, model=label)
+    number(sc.t_final, "scenario.t_final")
+    q0 = vector(sc, "scenario", "q0", n, positive=False, model=label)
+    vector(sc, "scenario", "qdot0", n, positive=False, model=label)
     if sc.u_max:
-        _vector(sc, "scenario", "u_max", n, allow_one=True, model=label)
+        vector(sc, "scenario", "u_max", n, allow_one=True, model=label)
     else:
         unlimited = [j for j, e in zip(info.joint_names, info.effort_limits, strict=True)
                      if not math.isfinite(e)]
-        _require(not unlimited, "scenario.u_max",
-                 f"model: model {label} gives no effort limit for joint(s) "
-                 f"{', '.join(unlimited)}; give u_max as numbers instead")
-    _require(math.isfinite(sc.disturbance_amplitude), "scenario.disturbance_amplitude",
-             f"must be a finite number, got {quote(sc.disturbance_amplitude)}")
+        require(not unlimited, "scenario.u_max",
+                f"model: model {label} gives no effort limit for joint(s) "
+                f"{', '.join(unlimited)}; give u_max as numbers instead")
+    require(math.isfinite(sc.disturbance_amplitude), "scenario.disturbance_amplitude",
+            f"must be a finite number, got {quote(sc.disturbance_amplitude)}")
     if sc.q_desired.uses_waypoints:
         wp = sc.q_desired.waypoints
         try:
@@ -1042,62 +873,31 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{e} (model {label})") from None
     else:
         for name in ("offset", "cos_amplitude", "sin_amplitude", "frequency"):
-            _vector(sc.q_desired, "scenario.q_desired", name, n, positive=False, model=label)
-    _gains(c, "controller", ("M0", "H1", "H2", "Lambda1", "Lambda2", "K1", "K2", "eta"), n,
-           label, c.kind == "paper")
-    _gains(c, "controller", ("k1", "k2", "sigma0", "sigma_inf", "varpi"), n, label, True)
-    _require(bool(np.all(np.asarray(c.sigma0) > np.asarray(c.sigma_inf))), "controller.sigma0",
-             f"must exceed sigma_inf elementwise (17), got {quote(c.sigma0)} vs "
-             f"{quote(c.sigma_inf)}")
-    centres = np.asarray(c.rbf_centers, float)
-    _require(centres.ndim == 1 and centres.size >= 1 and bool(np.all(np.isfinite(centres))),
-             "controller.rbf_centers", "expected a non-empty list of finite numbers")
-    _validate_rbf(c.rbf, n, label)
-    for k in (1, 2, 3):
-        m, nn, p, q = (getattr(c, f"{x}{k}") for x in "mnpq")
-        for x in "mnpq":
-            val = getattr(c, f"{x}{k}")
-            _require(val > 0 and _odd(val), f"controller.{x}{k}",
-                     f"must be a positive odd integer (Lemma 1), got {quote(val)}")
-        _require(m > nn, f"controller.m{k}", f"must exceed n{k} (Lemma 1: m > n), "
-                 f"got m{k}={m}, n{k}={nn}")
-        _require(p < q, f"controller.p{k}", f"must be less than q{k} (Lemma 1: p < q), "
-                 f"got p{k}={p}, q{k}={q}")
-    for name in ("mu", "kN", "kd", "r1", "r2", "r3", "r4"):
-        _number(getattr(c, name), f"controller.{name}")
-    for name in ("U", "sign_width"):
-        _number(getattr(c, name), f"controller.{name}", strict=False)
-    _require(c.kind in KINDS, "controller.kind",
-             f"must be one of {', '.join(KINDS)}; got {quote(c.kind)}")
-    _require(c.implementation in IMPLEMENTATION_CHOICES, "controller.implementation",
-             f"must be one of {', '.join(IMPLEMENTATION_CHOICES)}; got {quote(c.implementation)}")
+            vector(sc.q_desired, "scenario.q_desired", name, n, positive=False, model=label)
+    check_envelope(sc.envelope, n, label, "scenario.envelope")
     pm = sc.plant_mismatch
-    _vector(pm, "scenario.plant_mismatch", "link_mass_scale", n, model=label)
-    _number(pm.payload_mass, "scenario.plant_mismatch.payload_mass", strict=False)
-    # A baseline's block is checked when it is the controller that runs (compare
-    # validates each variant), so an unused block never forces a length.
-    for block in ("computed_torque", "computed_torque_mismatched"):
-        b = getattr(c, block)
-        _gains(b, f"controller.{block}", ("kp", "kd"), n, label, c.kind == block)
-        _number(b.model_mass_scale, f"controller.{block}.model_mass_scale")
-    _gains(c.pd_gravity, "controller.pd_gravity", ("kp", "kd"), n, label,
-           c.kind == "pd_gravity")
-    _gains(c.smc_boundary_layer, "controller.smc_boundary_layer", ("Lambda", "K", "KD"), n,
-           label, c.kind == "smc_boundary_layer")
-    _number(c.smc_boundary_layer.boundary_layer, "controller.smc_boundary_layer.boundary_layer")
-    _gains(c.rbf_smc, "controller.rbf_smc", ("Lambda", "Kv"), n, label, c.kind == "rbf_smc")
-    for name in ("Gamma", "kappa"):
-        _number(getattr(c.rbf_smc, name), f"controller.rbf_smc.{name}")
-    _number(o.log_period, "output.log_period")
+    vector(pm, "scenario.plant_mismatch", "link_mass_scale", n, model=label)
+    number(pm.payload_mass, "scenario.plant_mismatch.payload_mass", strict=False)
+    number(o.log_period, "output.log_period")
     schemes = GetIntegrationSchemes()
-    _require(sim.integration_scheme in schemes, "simulator.integration_scheme",
-             f"must be one of {', '.join(schemes)}; got {quote(sim.integration_scheme)}")
-    if c.kind == "paper":
-        choose_implementation(cfg)  # an explicit fused where it does not apply is refused
-    _number(sim.max_step_size, "simulator.max_step_size")
-    _number(sim.accuracy, "simulator.accuracy")
-    _number(sim.target_realtime_rate, "simulator.target_realtime_rate", strict=False)
-    _require(sim.start_time == 0.0, "simulator.start_time",
-             f"must be 0 (the paper's initial conditions are given at t = 0), "
-             f"got {quote(sim.start_time)}")
-    check_initial_error(q0, desired_at_zero(cfg), c)
+    require(sim.integration_scheme in schemes, "simulator.integration_scheme",
+            f"must be one of {', '.join(schemes)}; got {quote(sim.integration_scheme)}")
+    require(c.implementation in IMPLEMENTATION_CHOICES, "controller.implementation",
+            f"must be one of {', '.join(IMPLEMENTATION_CHOICES)}; got {quote(c.implementation)}")
+    if c.kind not in c.blocks:
+        raise ConfigError(f"controller.{c.kind}: no block of the kind that runs; make the config "
+                          f"with drake_fxt.config.with_kind")
+    block = c.blocks[c.kind]
+    if not isinstance(block, ctrl.params):
+        raise ConfigError(f"controller.{c.kind}: expected {ctrl.params.__name__}, got "
+                          f"{type(block).__name__}")
+    if ctrl.prepare is not None:
+        c.blocks[c.kind] = ctrl.prepare(block, setting(cfg), f"controller.{c.kind}")
+    choose_implementation(cfg)  # an explicit fused where it does not apply is refused
+    number(sim.max_step_size, "simulator.max_step_size")
+    number(sim.accuracy, "simulator.accuracy")
+    number(sim.target_realtime_rate, "simulator.target_realtime_rate", strict=False)
+    require(sim.start_time == 0.0, "simulator.start_time",
+            f"must be 0 (the paper's initial conditions are given at t = 0), "
+            f"got {quote(sim.start_time)}")
+    check_initial_error(q0, desired_at_zero(cfg), sc.envelope)

@@ -7,6 +7,7 @@ integrator error; either way the samples logged so far are kept.
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import time
 from dataclasses import dataclass, field
@@ -20,12 +21,8 @@ from tqdm import tqdm
 from .closed_loop import ClosedLoop, make_closed_loop
 from .compiled import DIVERGED
 from .config import Config, check_initial_error
-from .math.envelope import (
-    envelope_bounds,
-    inside_envelope,
-    performance_function,
-    transformed_error,
-)
+from .controllers import REGISTRY
+from .math.envelope import envelope_bounds, inside_envelope, performance_function
 from .systems.compiled import StateDivergedError
 from .systems.paper_systems import EnvelopeViolationError
 
@@ -104,6 +101,12 @@ def split_arrays(arrays: dict[str, np.ndarray]
 BOUNDARY_FRACTION = 1e-3
 
 
+def _envelope(cfg: Config) -> dict[str, np.ndarray]:
+    """``scenario.envelope`` (16)-(17) as arrays."""
+    e = cfg.scenario.envelope
+    return {f.name: np.asarray(getattr(e, f.name), float) for f in dataclasses.fields(e)}
+
+
 def envelope_margin(loop: ClosedLoop, root_context: Context
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(margin, z1, lower, upper)`` of (16) at the context's time and plant state.
@@ -112,14 +115,14 @@ def envelope_margin(loop: ClosedLoop, root_context: Context
     envelope's width; it is negative outside.  Uses (17) and (16), the same
     functions as the controller.
     """
-    P = loop.params
+    E = _envelope(loop.config)
     t = root_context.get_time()
     q = loop.positions(root_context)
     qd = loop.signal("desired_state", root_context)[:loop.n]  # the trajectory connected
-    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0]
-    lo, hi = envelope_bounds(sigma, P.k1, P.k2)
+    sigma = performance_function(t, E["sigma0"], E["sigma_inf"], E["varpi"])[0]
+    lo, hi = envelope_bounds(sigma, E["k1"], E["k2"])
     z1 = q - qd
-    inside = inside_envelope(z1, sigma, P.k1, P.k2)
+    inside = inside_envelope(z1, sigma, E["k1"], E["k2"])
     margin = np.where(inside, np.minimum(z1 - lo, hi - z1) / (hi - lo), -1.0)
     return margin, z1, lo, hi
 
@@ -192,41 +195,44 @@ def _diagnose_failure(loop: ClosedLoop, root_context: Context, err: Exception
     return "failed", f"integration failed at t = {t:.6g} s: {err}"
 
 
+#: Signal ports logged under the README's npz names: ``(key, one value per sample)``.
+_LOGGED_AS = {"sliding_surface": ("s", False), "hbar": ("hbar", False),
+              "theta_hat": ("theta_hat", True), "tau_hat": ("tau_hat", True)}
+#: The loop's own ports, stored as q, qdot, q_des, ..., v, u.
+_LOOP_PORTS = ("plant_state", "desired_state", "commanded_torque", "applied_torque")
+
+
 def _derive(loop: ClosedLoop, t: np.ndarray, raw: dict[str, np.ndarray]
             ) -> dict[str, np.ndarray]:
     """The run folder's signals from the loggers' data ``raw`` (rows sampled at ``t``).
 
-    z1 and sigma follow from (16)-(17); S1 is the paper controller's own: (20),
-    or z1 when the transform is ablated.  Only the signals the controller has
-    are returned (:data:`OPTIONAL`); ``theta_hat`` of the full-weight RBF
-    baseline is ``||W||_F^2 / kN``, the paper's theta read off its weights.
+    z1 and sigma follow from ``scenario.envelope`` (16)-(17).  The
+    controller's signal outputs are stored under the README's names
+    (:data:`_LOGGED_AS`) or their port names, and its ``derive`` adds its own
+    (the paper's S1 (20); rbf_smc's theta_hat).  Only the signals the
+    controller has are returned (:data:`OPTIONAL`).
     """
     cfg = loop.config
     n = cfg.n
-    c = cfg.controller
-    P = c.params()
+    E = _envelope(cfg)
     m = len(t)
     x, d = raw["plant_state"], raw["desired_state"]
     q, qdot, q_des, qdot_des = x[:, :n], x[:, n:2 * n], d[:, :n], d[:, n:2 * n]
     z1 = q - q_des
-    sigma = performance_function(t, P.sigma0, P.sigma_inf, P.varpi)[0].reshape(m, n)
+    sigma = performance_function(t, E["sigma0"], E["sigma_inf"], E["varpi"])[0].reshape(m, n)
     sg: dict[str, np.ndarray] = {"q": q, "qdot": qdot, "q_des": q_des, "qdot_des": qdot_des,
                                  "qddot_des": d[:, 2 * n:], "z1": z1}
-    if c.kind == "paper":
-        sg["S1"] = (transformed_error(z1, sigma, P.k1, P.k2)
-                    if c.ablation.prescribed_performance else z1.copy())
-    if "sliding_surface" in raw:
-        sg["s"] = raw["sliding_surface"]
     sg["v"], sg["u"] = raw["commanded_torque"], raw["applied_torque"]
-    if "hbar" in raw:
-        sg["hbar"] = raw["hbar"]
     sg["sigma_joints"], sg["sigma"] = sigma, sigma[:, 0].copy()
-    if "theta_hat" in raw:
-        sg["theta_hat"] = raw["theta_hat"][:, 0]
-    elif "weight_norm" in raw:
-        sg["theta_hat"] = raw["weight_norm"][:, 0] / P.kN
-    if "tau_hat" in raw:
-        sg["tau_hat"] = raw["tau_hat"][:, 0]
+    for name, series in raw.items():  # the controller's own signals
+        if name in _LOGGED_AS:
+            key, scalar = _LOGGED_AS[name]
+            sg[key] = series[:, 0] if scalar else series
+        elif name not in _LOOP_PORTS:
+            sg[name] = series
+    ctrl = REGISTRY.get(cfg.controller.kind)
+    if ctrl.derive is not None:
+        sg.update(ctrl.derive(cfg.controller.params, cfg.scenario.envelope, sg))
     return sg
 
 
@@ -384,7 +390,7 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
     # q0 against the trajectory that is actually connected (a user's loop may differ
     # from the config's): (16) must hold at t = 0.
     check_initial_error(np.asarray(config.scenario.q0, float),
-                        loop.signal("desired_state", ctx)[:loop.n], config.controller)
+                        loop.signal("desired_state", ctx)[:loop.n], config.scenario.envelope)
     if wall_budget is not None and not (np.isfinite(wall_budget) and wall_budget > 0):
         raise ValueError(f"wall_budget must be a positive number of seconds or None, "
                          f"got {wall_budget}")
