@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING, Any
 
 from .names import (
     CASES_PER_PROCESS,
-    CONTROLLER_NAMES,
     IMPLEMENTATIONS,
     config_name,
     configs_dir,
@@ -137,8 +136,11 @@ def _parser() -> argparse.ArgumentParser:
                        epilog=FOLDER_RULE)
     _add_config(c, "YAML config")
     c.add_argument("--controllers", metavar="LIST", default=None,
-                   help="comma-separated names (default: all of them): "
-                        + ", ".join(CONTROLLER_NAMES))
+                   help="comma-separated controller kinds or variants, plug-ins included "
+                        "(default: paper, its four ablations paper_no_auxiliary, "
+                        "paper_no_prescribed_performance, paper_no_adaptation, "
+                        "paper_linear_surface, and the five baselines computed_torque, "
+                        "computed_torque_mismatched, pd_gravity, smc_boundary_layer, rbf_smc)")
     c.add_argument("--mismatch", action="store_true",
                    help="simulate the mismatched plant: link masses x1.1 and a 0.1 kg "
                         "payload at the tip; the controllers keep the nominal model")
@@ -475,14 +477,14 @@ def _verify_into(res: RunResult, run_dir: Path, out: Path, args: argparse.Namesp
 def cmd_compare(args: argparse.Namespace) -> int:
     """``drake-fxt compare``."""
     # lazy: keeps --help fast
-    from .compare import compare, variant, with_mismatch
+    from .compare import compare, controller_names, variant, with_mismatch
     from .config import ConfigError, load_config
     from .io import FolderError, WriteError
 
     try:
         cfg = load_config(args.config)
         names = ([x.strip() for x in args.controllers.split(",") if x.strip()]
-                 if args.controllers else list(CONTROLLER_NAMES))
+                 if args.controllers else controller_names())
         if not names:
             raise ConfigError("--controllers: the list is empty")
         budget = args.wall_budget

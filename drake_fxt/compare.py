@@ -12,6 +12,7 @@ import dataclasses
 import io
 import math
 import sys
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .config import AblationConfig, Config, ConfigError, dump_config
+from .config import Config, ConfigError, dump_config, with_kind
+from .controllers import REGISTRY
 from .figures import legend_outside, minmax_decimate, render_png
 from .io import (
     FolderWriter,
@@ -28,15 +30,10 @@ from .io import (
     write_bytes,
     write_text,
 )
-from .math.baselines import RBF_SMC_MAX_FEATURES
 from .math.envelope import envelope_bounds
 from .metrics import T_STEADY
-from .names import ABLATIONS, CONTROLLER_NAMES
 from .outputs import kept_files_warning, run_and_write
 from .run import RunResult
-
-# ABLATIONS (name -> the switch turned off) and CONTROLLER_NAMES (every name
-# ``--controllers`` accepts) live in drake_fxt.names, read by the CLI's parser.
 
 #: The plant mismatch of ``--mismatch``: heavier links and a payload at the tip.
 MISMATCH = {"link_mass_scale": 1.1, "payload_mass": 0.1}
@@ -54,38 +51,59 @@ def mismatch_text(config: Config) -> str:
 def left_out(config: Config) -> str | None:
     """Why the controller of ``config`` does not run on its model, or None if it does.
 
-    The rule: ``rbf_smc`` holds one weight per RBF node and joint, and its grid
-    has ``len(rbf_centers) ** (2 n)`` nodes; above
-    :data:`~drake_fxt.math.baselines.RBF_SMC_MAX_FEATURES` per joint (n >= 4 with
-    the paper's 5 centres) it is left out.  Every other controller runs at any n.
+    The controller's own rule (:attr:`Controller.left_out`); rbf_smc's: its
+    grid of ``len(rbf_centers) ** (2 n)`` nodes is capped.
     """
-    if config.controller.kind != "rbf_smc":
-        return None
-    nodes = len(config.controller.rbf_centers) ** (2 * config.n)
-    if nodes <= RBF_SMC_MAX_FEATURES:
-        return None
-    return (f"rbf_smc needs {len(config.controller.rbf_centers)}^(2n) = {nodes} RBF nodes "
-            f"(and as many weights) per joint at n = {config.n}, above its cap of "
-            f"{RBF_SMC_MAX_FEATURES}; not run")
+    ctrl = REGISTRY.get(config.controller.kind)
+    return None if ctrl.left_out is None else ctrl.left_out(config.controller.params, config.n)
+
+
+def controller_names() -> list[str]:
+    """The default ``--controllers``: each built-in kind, then its variants (today's set)."""
+    names = []
+    for kind in REGISTRY.builtin_kinds():
+        names.append(kind)
+        names += list(REGISTRY.get(kind).variants)
+    return names
+
+
+def _variant_owner(name: str) -> tuple[str, typing.Any] | None:
+    for kind in REGISTRY.kinds():
+        ctrl = REGISTRY.get(kind)
+        if name in ctrl.variants:
+            return kind, ctrl.variants[name]
+    return None
 
 
 def variant(config: Config, name: str) -> Config:
-    """``config`` with controller ``name`` (a kind or an ablation of the paper's).
+    """``config`` with controller ``name``: a registered kind or a kind's named variant.
 
-    The name decides the controller entirely: ``paper`` is the whole paper
-    controller and each ablation switches off exactly one part, whatever
-    ``controller.ablation`` says in ``config``; gains and the other blocks are kept.
+    The name decides the controller entirely: a kind runs its config block
+    with its variants' switches reset (the paper's ``ablation`` all on), and a
+    variant (``paper_no_auxiliary``, ...) is that block with exactly its one
+    change; the other blocks are kept.
     """
-    if name not in CONTROLLER_NAMES:
+    owner = _variant_owner(name)
+    if owner is None and name not in REGISTRY.kinds():
+        valid = [*REGISTRY.kinds(),
+                 *(v for k in REGISTRY.kinds() for v in REGISTRY.get(k).variants)]
         raise ConfigError(f"--controllers: unknown controller {name!r}; valid names are "
-                          f"{', '.join(CONTROLLER_NAMES)}")
+                          f"{', '.join(valid)}")
+    kind = owner[0] if owner else name
+    ctrl = REGISTRY.get(kind)
+    if kind not in config.controller.blocks:
+        config = with_kind(config, kind)  # the kind's defaults, fitted to the model
     c = config.controller
-    if name in ABLATIONS:
-        ablation = dataclasses.replace(AblationConfig(), **{ABLATIONS[name]: False})
-        c = dataclasses.replace(c, kind="paper", ablation=ablation)
-    else:
-        c = dataclasses.replace(c, kind=name, ablation=AblationConfig())
-    return dataclasses.replace(config, controller=c)
+    params = c.blocks[kind]
+    if ctrl.reset is not None:
+        params = ctrl.reset(params)
+    if owner:
+        params = owner[1](params)
+    if ctrl.left_out is not None and ctrl.left_out(params, config.n) is not None:
+        # not run at this n (compare writes the reason): not prepared for it either
+        return dataclasses.replace(config, controller=dataclasses.replace(
+            c, kind=kind, blocks={**c.blocks, kind: params}))
+    return with_kind(config, kind, params)
 
 
 def with_mismatch(config: Config) -> Config:

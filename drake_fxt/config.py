@@ -122,6 +122,11 @@ class ScenarioConfig:
     envelope: Envelope = dc.field(default_factory=Envelope)
 
 
+def _builtin_blocks() -> dict[str, typing.Any]:
+    """The defaults of every built-in kind's block (what the shipped paper config gives)."""
+    return {kind: REGISTRY.get(kind).params() for kind in REGISTRY.builtin_kinds()}
+
+
 @dc.dataclass
 class ControllerConfig:
     """``controller``: the ``kind`` that runs, its ``implementation`` and the kinds' blocks.
@@ -136,8 +141,7 @@ class ControllerConfig:
 
     kind: str = "paper"
     implementation: str = "auto"
-    blocks: dict[str, typing.Any] = dc.field(
-        default_factory=lambda: {"paper": REGISTRY.get("paper").params()})
+    blocks: dict[str, typing.Any] = dc.field(default_factory=lambda: _builtin_blocks())
 
     @property
     def params(self) -> typing.Any:
@@ -363,7 +367,7 @@ def _load_controller(raw: object) -> ControllerConfig:
                               f"kind, implementation and the registered kinds' blocks "
                               f"({', '.join(kinds)})")
     c = _load_mapping(top, ControllerConfig, ControllerConfig(blocks={}), "controller")
-    c.blocks = {}
+    c.blocks = _builtin_blocks()
     for key, val in raw.items():
         if key not in top:
             c.blocks[key] = _load_block(key, val)
@@ -443,7 +447,7 @@ def normalize_key(path: str) -> str:
     return path
 
 
-def _normalize_raw(raw: dict) -> None:
+def normalize_mapping(raw: dict) -> None:
     """Move the keys older configs gave flat under ``controller`` to their current places.
 
     Giving a key in both forms is a :class:`ConfigError` naming both.
@@ -500,13 +504,13 @@ def _model_words(raw: object, schema: type, path: str) -> None:
 def _prepare_raw(raw: dict) -> None:
     """Bring the YAML data to the schema's form before it is loaded.
 
-    The old flat ``controller`` keys move (:func:`_normalize_raw`); ``model``
+    The old flat ``controller`` keys move (:func:`normalize_mapping`); ``model``
     becomes ``[]`` where a per-joint field allows it (:func:`_model_words`); a
     ``scenario.model`` block that names another file than the paper's arm and
     gives no ``gravity`` gets Drake's default gravity (the field's default, the
     paper's arm, has the paper's 9.8).
     """
-    _normalize_raw(raw)
+    normalize_mapping(raw)
     _model_words(raw, Config, "")
     scen = raw.get("scenario")
     if not isinstance(scen, dict):
@@ -528,8 +532,8 @@ def _per_joint_paths(cfg: "Config") -> list[tuple[str, object, str, str]]:
             if f.metadata.get(PER_JOINT):
                 out.append((where, obj, f.name, f.metadata[PER_JOINT]))
             elif dc.is_dataclass(val) and not isinstance(val, type) and where != \
-                    "scenario.model":
-                walk(val, where)
+                    "scenario.model" and not (isinstance(val, Envelope) and path != "scenario"):
+                walk(val, where)  # a block's Envelope is scenario.envelope's copy
 
     walk(cfg.scenario, "scenario")
     for kind, block in cfg.controller.blocks.items():

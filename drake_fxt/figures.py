@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .controllers import REGISTRY
 from .diagram import controller_label
 from .io import write_bytes
 from .lifeline import exit_with_parent, while_parent_lives
@@ -106,7 +107,8 @@ def _line(ax: Axes, x: np.ndarray, y: np.ndarray, *args, **kwargs) -> None:
 
 
 def _is_paper(res: RunResult) -> bool:
-    return res.config.controller.kind == "paper"
+    """Whether the controller implements the paper's law (its figures cite the equations)."""
+    return REGISTRY.get(res.config.controller.kind).law is not None
 
 
 def _eq(res: RunResult, text: str) -> str:
@@ -238,9 +240,9 @@ def plot_tracking(res: RunResult, i: int) -> Figure:
 def plot_error_envelope(res: RunResult, i: int) -> Figure:
     """Figs. 3-4: z1_i inside its prescribed envelope (16), with a zoom on the steady part."""
     j = i + 1
-    c = res.config.controller
+    env = res.config.scenario.envelope
     t, z = res.t, res.signals["z1"][:, i]
-    lo, hi = envelope_bounds(res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
+    lo, hi = envelope_bounds(res.signals["sigma_joints"][:, i], env.k1[i], env.k2[i])
     where = "its prescribed envelope (16)" if _is_paper(res) else "the paper's prescribed envelope"
     fig, (ax,) = _figure(res, f"Tracking error $z_{{1,{j}}}$ and {where}",
                          [f"$z_{{1,{j}}}$ (rad)"])
@@ -263,7 +265,7 @@ def plot_error_envelope(res: RunResult, i: int) -> Figure:
 def plot_transformed_error(res: RunResult, i: int) -> Figure:
     """Figs. 5-6: the paper controller's transformed error S1_i (20) (z1_i when ablated)."""
     j = i + 1
-    if res.config.controller.ablation.prescribed_performance:
+    if not np.array_equal(res.signals["S1"], res.signals["z1"]):
         title, ylabel = f"Transformed error $S_{{1,{j}}}$ (20)", f"$S_{{1,{j}}}$"
     else:
         title = f"$S_{{1,{j}}} = z_{{1,{j}}}$ (the transform (20) is switched off)"
@@ -275,11 +277,10 @@ def plot_transformed_error(res: RunResult, i: int) -> Figure:
 
 def _surface_title(res: RunResult, j: int) -> str:
     c = res.config.controller
-    if c.kind == "paper":
-        return f"Sliding mode surface $s_{{{j}}}$ (29)"
-    lam = getattr(c, c.kind).Lambda[j - 1]
-    return (f"Sliding variable $s_{{{j}}} = \\dot e_{{{j}}} + \\Lambda_{{{j}}} e_{{{j}}}$, "
-            f"$\\Lambda_{{{j}}}$ = {lam:g}, $e = q - q_d$")
+    ctrl = REGISTRY.get(c.kind)
+    if ctrl.surface_label is None:
+        return f"Sliding surface $s_{{{j}}}$ of {c.kind}"
+    return ctrl.surface_label(c.params, j)
 
 
 def plot_surface(res: RunResult, i: int) -> Figure:

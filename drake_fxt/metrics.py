@@ -52,7 +52,7 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
     never the densely sampled start.
     """
     cfg = res.config
-    P = cfg.controller.params()
+    env = cfg.scenario.envelope
     t, sg = res.t, res.signals
     z1 = sg["z1"]
     n = z1.shape[1]
@@ -62,7 +62,7 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
     w0 = window_start(t_final)
     win = t >= w0
     u_max = cfg.u_max()
-    inside = inside_envelope(z1, sg["sigma_joints"], P.k1, P.k2)
+    inside = inside_envelope(z1, sg["sigma_joints"], np.asarray(env.k1), np.asarray(env.k2))
     ok_rows = np.all(inside, axis=1)
     left = np.flatnonzero(~ok_rows)
     out: dict[str, Any] = {

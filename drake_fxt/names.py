@@ -15,19 +15,6 @@ from .describe import not_a_file
 IMPLEMENTATIONS = ("fused", "compiled", "reference")
 #: What ``controller.implementation`` accepts: ``auto`` chooses one of them by a rule.
 IMPLEMENTATION_CHOICES = ("auto", *IMPLEMENTATIONS)
-#: Controller kinds, selected by ``controller.kind``.
-KINDS = ("paper", "computed_torque", "computed_torque_mismatched", "pd_gravity",
-         "smc_boundary_layer", "rbf_smc")
-#: Ablations of the paper controller: name -> the switch of ``controller.ablation`` turned off.
-ABLATIONS = {
-    "paper_no_auxiliary": "auxiliary",
-    "paper_no_prescribed_performance": "prescribed_performance",
-    "paper_no_adaptation": "adaptation",
-    "paper_linear_surface": "fixed_time_surface",
-}
-#: Every name ``drake-fxt compare --controllers`` accepts, in the default order.
-CONTROLLER_NAMES = ("paper", *ABLATIONS, *[k for k in KINDS if k != "paper"])
-
 #: File name of the shipped defaults (the paper's Section 4 values).
 #: Cases a sweep's case process runs before it exits and the next case gets a new one.
 CASES_PER_PROCESS = 10

@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .config import Config
+from .controllers import law_params
 from .math.adaptation import tau_hat_dot, theta_hat_dot
 from .math.auxiliary import hbar_dot
 from .math.control import ControlParams, controller_signals
@@ -80,7 +81,7 @@ def closed_loop_rhs(cfg: Config) -> Callable[[float, np.ndarray], np.ndarray]:
     The plant is the paper's closed form (:mod:`drake_fxt.math.plant_model`) and
     q_d the config's sinusoid, as in :func:`closed_loop_xdot`.
     """
-    P = cfg.controller.params()
+    P = law_params(cfg.controller.kind, cfg.controller.params)
     u_max = cfg.u_max()
     a = cfg.scenario.disturbance_amplitude
     qd = cfg.scenario.q_desired

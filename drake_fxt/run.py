@@ -319,33 +319,45 @@ def _integrator_stats(sim: Simulator) -> dict[str, Any]:
     return stats
 
 
-def _advance(sim: Simulator, monitor: Any, t_final: float, chunks: int, bar: Any,
+def _advance(sim: Simulator, monitor: Any, t_final: float, bar: Any,
              installed: Any = None, start: StartLog | None = None) -> tuple[str, str | None]:
-    """Advance to ``t_final`` in ``chunks`` pieces; stop early on the monitor's word.
+    """One ``AdvanceTo(t_final)``; stop early on the monitor's word.
 
-    ``installed`` is the monitor the run keeps (or None); ``start``, if given,
-    records every step until the first chunk boundary past ``start.until``.
+    ``installed`` is the run's own monitor (or None); ``start``, if given,
+    records every step of the start; ``bar`` follows the simulated time.  All
+    three ride on one Simulator monitor, called after every step, so the
+    integration is exactly that of a plain ``Simulator.AdvanceTo(t_final)``:
+    splitting the run into pieces for progress would change its steps.
     """
     ctx = sim.get_context()
-    if start is not None:
-        sim.set_monitor(start.monitor(installed))
-    sim.Initialize()
-    for k in range(1, chunks + 1):
-        st = sim.AdvanceTo(t_final * k / chunks)
-        if start is not None and ctx.get_time() >= start.until:
-            if installed is None:
-                sim.clear_monitor()
-            else:
-                sim.set_monitor(installed)
-            start = None
+    ok = EventStatus.Succeeded()
+    shown = [0.0]
+    step = t_final / 200.0  # the bar moves in 200 steps at most
+
+    def on_step(root_context: Context) -> EventStatus:
+        status = installed(root_context) if installed is not None else ok
+        if start is not None and status.severity() in (EventStatus.Severity.kDidNothing,
+                                                        EventStatus.Severity.kSucceeded):
+            start.record(root_context)
         if bar is not None:
-            bar.update(ctx.get_time() - bar.n)
-        if st.reason() == st.ReturnReason.kReachedTerminationCondition:
-            return "incomplete", monitor.reason.get("reason", st.message())
+            t = root_context.get_time()
+            if t - shown[0] >= step:
+                bar.update(t - shown[0])
+                shown[0] = t
+        return status
+
+    if installed is not None or start is not None or bar is not None:
+        sim.set_monitor(on_step)
+    sim.Initialize()
+    st = sim.AdvanceTo(t_final)
+    if bar is not None:
+        bar.update(ctx.get_time() - shown[0])
+    if st.reason() == st.ReturnReason.kReachedTerminationCondition:
+        return "incomplete", monitor.reason.get("reason", st.message())
     return "complete", None
 
 
-def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int = 200,
+def simulate(config: Config | ClosedLoop, *, progress: bool = False,
              loop: ClosedLoop | None = None, dense_start: float = DENSE_START,
              wall_budget: float | None = None) -> RunResult:
     """Simulate ``config`` for ``scenario.t_final`` seconds.
@@ -354,12 +366,9 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
     ----------
     config : Config or ClosedLoop
         A validated configuration, or a loop built for one (by
-        :func:`~drake_fxt.closed_loop.make_closed_loop` or
-        :func:`~drake_fxt.closed_loop.add_closed_loop`).
+        :func:`~drake_fxt.closed_loop.MakeClosedLoop`).
     progress : bool
         Show a tqdm progress bar over simulated time.
-    chunks : int
-        The run advances in this many equal pieces (progress granularity).
     loop : ClosedLoop, optional
         A prebuilt closed loop for ``config`` (default: built here).
     dense_start : float
@@ -404,8 +413,6 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
                    " sim-s [{elapsed}<{remaining}]")
     if wall_budget is not None:  # installed last, so the budget counts from here
         installed = budget_monitor(loop, installed, monitor.reason, float(wall_budget))
-    if installed is not None:
-        sim.set_monitor(installed)
     start = time.perf_counter()
     interrupted = False
     gc_was_enabled = gc.isenabled()
@@ -415,7 +422,7 @@ def simulate(config: Config | ClosedLoop, *, progress: bool = False, chunks: int
         gc.disable()
         # Non-finite values are detected and reported below, not warned about.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            status, reason = _advance(sim, monitor, t_final, chunks, bar, installed, start_log)
+            status, reason = _advance(sim, monitor, t_final, bar, installed, start_log)
     except (EnvelopeViolationError, StateDivergedError) as e:
         status, reason = "incomplete", f"{e} during an integration step"
     except KeyboardInterrupt:

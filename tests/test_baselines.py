@@ -5,7 +5,7 @@ import pytest
 from pydrake.systems.controllers import InverseDynamicsController, PidController
 
 from drake_fxt.closed_loop import make_closed_loop
-from drake_fxt.compare import CONTROLLER_NAMES, compare, variant, with_mismatch
+from drake_fxt.compare import compare, controller_names, variant, with_mismatch
 from drake_fxt.config import ConfigError, config_from_yaml_text
 from drake_fxt.math.baselines import (
     RBF_SMC_MAX_FEATURES,
@@ -502,7 +502,7 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
 
 
 def test_short_comparison_has_a_row_per_controller(tmp_path, short_cfg):
-    names = list(CONTROLLER_NAMES)
+    names = controller_names()
     rows = compare(short_cfg, names, tmp_path)
     assert [r["controller"] for r in rows] == names
     assert all(r["status"] == "complete" for r in rows)

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from _helpers import fresh_log_once, three_link_yaml
 
-from drake_fxt.config import ConfigError, config_from_yaml_text, dump_config, rbf_start_gain
+from drake_fxt.config import ConfigError, config_from_yaml_text, dump_config
+from drake_fxt.controllers.paper import prepare as paper_prepare
 from drake_fxt.math.control import controller_signals
 from drake_fxt.math.rbf import (
     FALLBACK_HALF_RANGE,
@@ -193,6 +194,12 @@ def test_a_model_without_limits_takes_the_fallback_and_says_so(caplog):
 
 # ---------------------------------------------------------------------------
 # The load-time warning on the paper's form
+
+
+def rbf_start_gain(cfg):
+    """kN phi^T phi at the config's start, in its form (41)-(42)."""
+    return paper_prepare.rbf_start_gain(cfg.controller.params, cfg.scenario.q0,
+                                        cfg.scenario.qdot0)
 
 
 def _warnings(caplog):

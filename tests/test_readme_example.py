@@ -1,10 +1,14 @@
-"""The README's Python example (your own plant) runs as written."""
+"""The README's Python example (the paper's controller in your own diagram) runs as written."""
 
-import json
 import re
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+EXAMPLE = ROOT / "examples" / "panda_in_your_diagram.py"
+T_END = 0.3  # the example cut short (the comparison is sample by sample)
 
 
 def _example() -> str:
@@ -14,21 +18,34 @@ def _example() -> str:
     return m.group(1)
 
 
-def test_readme_example_runs_and_writes_a_run_folder(tmp_path, monkeypatch, capsys):
-    monkeypatch.chdir(tmp_path)
-    exec(compile(_example(), "README example", "exec"), {"__name__": "readme_example"})
-    out = capsys.readouterr().out
-    assert out.startswith("complete ")
-    run = tmp_path / "runs" / "my_three_link"
-    man = json.loads((run / "manifest.json").read_text())
-    assert man["status"] == "complete" and man["implementation"] == "compiled"
-    assert man["model"]["rebuildable"] is False and man["model"]["n"] == 3
-    metrics = json.loads((run / "metrics.json").read_text())
-    assert len(metrics["max_abs_v"]) == 3
-    # the folder reads back (the plant's n and joints come from the manifest)
-    from drake_fxt.outputs import read_run
-    from drake_fxt.plant import arm
+def test_readme_example_is_the_shipped_file_and_short():
+    code = _example()
+    assert code == EXAMPLE.read_text()
+    assert len(code.splitlines()) <= 40
 
-    arm.PYTHON_ARMS.forget("my_three_link")  # as in a new process
-    res = read_run(run)
-    assert res.config.n == 3 and res.signals["q"].shape[1] == 3
+
+def test_readme_example_equals_drake_fxt_simulate_bit_for_bit(tmp_path, monkeypatch):
+    """The user's own diagram with MakeFixedTimeController gives simulate's run exactly."""
+    import dataclasses as dc
+
+    from drake_fxt.config import load_config
+    from drake_fxt.run import simulate
+
+    monkeypatch.chdir(tmp_path)
+    code = _example().replace("sim.AdvanceTo(sc.t_final)", f"sim.AdvanceTo({T_END})")
+    assert code != _example()
+    scope = {"__name__": "readme_example"}
+    exec(compile(code, "README example", "exec"), scope)
+    sim = scope["sim"]
+    logger = sim.get_system().GetSubsystemByName("log")
+    mine = logger.FindLog(sim.get_context())
+    cfg = load_config("panda")
+    cfg = dc.replace(cfg, scenario=dc.replace(cfg.scenario, t_final=T_END))
+    res = simulate(cfg)
+    assert res.status == "complete"
+    n = cfg.n
+    x = mine.data().T
+    assert np.array_equal(mine.sample_times(), res.t)
+    assert np.array_equal(x[:, :n], res.signals["q"])  # bit for bit
+    assert np.array_equal(x[:, n:], res.signals["qdot"])
+    assert np.abs(res.signals["q"][-1] - res.signals["q"][0]).max() > 1e-3  # it moved

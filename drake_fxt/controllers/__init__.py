@@ -25,6 +25,8 @@ from ..describe import quote
 ENTRY_POINT_GROUP = "drake_fxt.controllers"
 #: The ports every controller Diagram has (inputs, then the one output).
 PORTS = ("plant_state", "desired_state", "commanded_torque")
+#: The source of the kinds drake-fxt provides.
+BUILTIN = "built-in"
 #: The optional input a controller declares when it needs the saturated torque u (2).
 APPLIED_TORQUE = "applied_torque"
 
@@ -158,6 +160,12 @@ class Controller:
         ``inputs`` allows it (the paper's 2-link arm).  The system has
         ``named_outputs()`` (``{signal: (port, start, stop)}``) and the state
         ``[q; qdot; controller state]``.
+    variants : dict
+        ``{name: change}``: named variants for ``compare --controllers``,
+        ``change(params) -> params`` (the paper's ablations).
+    reset : callable, optional
+        ``reset(params) -> params``: the block with every variant's switch
+        back at its default (what ``compare`` runs under the kind's name).
     flat_keys : tuple of str
         Keys of the block that configs written before the ``controller.<kind>``
         blocks gave directly under ``controller`` (loaded as aliases).
@@ -177,6 +185,8 @@ class Controller:
     law: Callable[[Any], Any] | None = None
     left_out: Callable[[Any, int], str | None] | None = None
     fused: Callable[..., Any] | None = None
+    variants: Mapping[str, Callable[[Any], Any]] = dc.field(default_factory=dict)
+    reset: Callable[[Any], Any] | None = None
     flat_keys: tuple[str, ...] = ()
     description: str = ""
 
@@ -246,6 +256,10 @@ class Registry:
                               f"entry-point group {ENTRY_POINT_GROUP})")
         return self._kinds[kind][0]
 
+    def builtin_kinds(self) -> tuple[str, ...]:
+        """The kinds drake-fxt itself provides, in their order."""
+        return tuple(k for k, (_, src) in self._kinds.items() if src.startswith(BUILTIN))
+
     def source(self, kind: str) -> str:
         """Where ``kind`` came from (built-in, an entry point or register())."""
         self.get(kind)
@@ -270,6 +284,19 @@ def kinds() -> tuple[str, ...]:
     return REGISTRY.kinds()
 
 
+def law_params(kind: str, params: Any) -> Any:
+    """The paper-law constants (:attr:`Controller.law`) of ``kind``'s ``params``.
+
+    Raises :class:`ConfigError` when the kind does not implement the paper's
+    law (41)-(43), naming it.
+    """
+    ctrl = REGISTRY.get(kind)
+    if ctrl.law is None:
+        raise ConfigError(f"controller.kind {kind}: not applicable: the controller does not "
+                          f"implement the paper's law (41)-(43) (no Controller.law)")
+    return ctrl.law(params)
+
+
 def _register_builtins() -> None:
     from . import (  # lazy: import cycle with this module
         computed_torque,
@@ -280,7 +307,7 @@ def _register_builtins() -> None:
     )
     for module in (paper, computed_torque, pd_gravity, smc_boundary_layer, rbf_smc):
         for kind, controller in module.CONTROLLERS.items():
-            REGISTRY.register(kind, controller, f"built-in ({module.__name__})")
+            REGISTRY.register(kind, controller, f"{BUILTIN} ({module.__name__})")
 
 
 _register_builtins()

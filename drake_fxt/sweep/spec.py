@@ -22,7 +22,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
-from ..config import ConfigError, config_from_yaml_text, dump_config
+from ..config import (
+    ConfigError,
+    config_from_yaml_text,
+    dump_config,
+    normalize_key,
+    normalize_mapping,
+)
 from ..describe import UnreadableTextError, quote, read_text_file
 from ..names import paper_config_path
 from ..plant.model import MODELS_DIR, PACKAGE, _distribution_share
@@ -71,8 +77,10 @@ def set_dotted(mapping: dict[str, Any], key: str, value: Any, where: str) -> Non
     """Set ``mapping[a][b][c] = value`` for ``key = "a.b.c"``, creating missing mappings.
 
     ``where`` names the spec entry in the error raised when a prefix of the key
-    holds something other than a mapping.
+    holds something other than a mapping.  A key of an older config form
+    (``controller.kN``) is set at its current place (``controller.paper.kN``).
     """
+    key = normalize_key(key)
     parts = key.split(".")
     node = mapping
     for i, part in enumerate(parts[:-1]):
@@ -519,6 +527,10 @@ def parse_spec(text: str, path: Path) -> SweepSpec:
         raise SpecError(f"base: cannot read the config {str(base_path)!r}: {e}") from None
     if not isinstance(base_mapping, dict):
         raise SpecError(f"base: the config {str(base_path)!r} is not a mapping")
+    try:
+        normalize_mapping(base_mapping)
+    except ConfigError as e:
+        raise SpecError(f"base: the config {str(base_path)!r}: {e}") from None
     absolute_model_paths(base_mapping, base_path.parent)
     spec_dir = path.parent.resolve()
     for key, val in overrides.items():

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Collection, Iterable
 
-from ..config import Config
+from ..config import Config, with_kind
+from ..controllers import REGISTRY
 
 #: The ablation switches each theorem needs on: Theorem 1 is about the auxiliary
 #: system (24); Theorem 2 about the transformed error (20) on the fixed-time
@@ -46,11 +47,31 @@ def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterab
     if present is not None:
         missing = [k for k in signals if k not in present]
         if missing:
-            return f"{', '.join(missing)} absent"
+            ports = ", ".join(_PORT_OF.get(k, k) for k in missing)
+            return f"the controller has no {ports} output"
     c = cfg.controller
-    if paper_run and c.kind != "paper":
-        return f"controller.kind is {c.kind!r}, not the paper controller"
-    off = [a for a in ablations if not getattr(c.ablation, a)]
+    if paper_run and REGISTRY.get(c.kind).law is None:
+        return (f"controller.kind is {c.kind!r}, which does not implement the paper's law "
+                f"(41)-(43)")
+    switches = getattr(law_config(cfg).controller.params, "ablation", None)
+    off = [a for a in ablations if switches is not None and not getattr(switches, a)]
     if off:
-        return f"controller.ablation.{', '.join(off)} off"
+        return f"controller.{law_config(cfg).controller.kind}.ablation.{', '.join(off)} off"
     return None
+
+
+#: The controller output behind each run signal the checks read.
+_PORT_OF = {"s": "sliding_surface", "S1": "transformed-error (S1)"}
+
+
+def law_config(cfg: Config) -> Config:
+    """The config whose controller implements the paper's law: ``cfg``, or its first such kind.
+
+    The bounds, sampled states and sweeps check the paper's law; for a
+    controller without one (:attr:`Controller.law`) they use the config's
+    block of the first registered kind that has one.
+    """
+    if REGISTRY.get(cfg.controller.kind).law is not None:
+        return cfg
+    kind = next(k for k in REGISTRY.kinds() if REGISTRY.get(k).law is not None)
+    return with_kind(cfg, kind)

@@ -19,11 +19,12 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers import law_params
 from ..figures import minmax_decimate
 from ..io import write_figure, write_json, write_text
 from ..metrics import settling_time
 from ..run import RunResult
-from .applicability import THEOREM1, THEOREM2, THEOREM3, why_not
+from .applicability import THEOREM1, THEOREM2, THEOREM3, law_config, why_not
 from .assumptions import estimate_constants, saturation_defect, why_no_fit
 from .bounds import (
     Rates,
@@ -553,7 +554,8 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
         verdict per check and :func:`summary_lines` prints them.
     """
     cfg = res.config
-    P = cfg.controller.params()
+    law = law_config(cfg)
+    P = law_params(law.controller.kind, law.controller.params)
     present = set(res.signals)
     rng = np.random.default_rng(seed)
     prog = _Progress(progress, total=8 if out_dir is not None else 7)
@@ -650,7 +652,8 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
 
     report: dict[str, Any] = {
         "run": {"status": res.status, "t_end": res.t_end, "samples": int(len(res.t)),
-                "controller": cfg.controller.kind, "signals": sorted(present),
+                "controller": cfg.controller.kind, "law": law.controller.kind,
+                "signals": sorted(present),
                 "joints": P.n, "plant": _plant_text(dyn) if dyn is not None else None},
         "bounds": bounds, "measured": measured,
         "decrease_trajectory": trajectory,
@@ -902,10 +905,10 @@ def render_markdown(r: dict[str, Any]) -> str:
     if run.get("plant"):
         lines += [f"The closed loop along the run (V3, the RBF fit, T3) is rebuilt with the "
                   f"{run['plant']}.", ""]
-    if run["controller"] != "paper":
-        lines += ["The bounds, the sampled states and the sweeps are those of the paper "
-                  "controller with this config's gains; the checks on the run need the paper "
-                  "controller's signals and are not applicable.", ""]
+    if run["controller"] != run.get("law", run["controller"]):
+        lines += [f"The bounds, the sampled states and the sweeps are those of the paper's "
+                  f"law with this config's block `controller.{run['law']}`; the checks on the "
+                  f"run need the paper controller's signals and are not applicable.", ""]
     vs = r["verdicts"]
     counts = ", ".join(f"{sum(v['status'] == st for v in vs)} {st}" for st in (PASS, FAIL, NA))
     lines += [f"{len(vs)} checks: {counts}. Each section ends with a verdict per check and the "

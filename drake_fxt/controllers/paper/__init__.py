@@ -37,6 +37,21 @@ def _make(plant, params: PaperParams, implementation: str = IMPLEMENTATIONS[0]):
     return MakeFixedTimeController(plant, params, implementation)
 
 
+#: The ablations: variant name -> the switch of ``ablation`` turned off.
+ABLATIONS = {
+    "paper_no_auxiliary": "auxiliary",
+    "paper_no_prescribed_performance": "prescribed_performance",
+    "paper_no_adaptation": "adaptation",
+    "paper_linear_surface": "fixed_time_surface",
+}
+
+
+def _ablated(switch: str):
+    def change(p: PaperParams) -> PaperParams:
+        return dc.replace(p, ablation=dc.replace(AblationConfig(), **{switch: False}))
+    return change
+
+
 def _surface_label(p: PaperParams, j: int) -> str:
     return f"Sliding mode surface $s_{{{j}}}$ (29)"
 
@@ -47,5 +62,7 @@ CONTROLLERS = {"paper": Controller(
     uses_envelope=lambda p: p.ablation.prescribed_performance,
     derive=_derive, blocks=blocks, surface_label=_surface_label, law=control_params,
     fused=fused_loop,
+    variants={name: _ablated(switch) for name, switch in ABLATIONS.items()},
+    reset=lambda p: dc.replace(p, ablation=AblationConfig()),
     flat_keys=tuple(f.name for f in dc.fields(PaperParams) if f.name != "envelope"),
     description="the paper's adaptive neural fixed-time sliding mode controller")}

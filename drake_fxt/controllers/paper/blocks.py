@@ -7,14 +7,14 @@ from .params import PaperParams
 
 
 def label(p: PaperParams) -> str:
-    """Which variant runs, in words ('paper' for the complete controller)."""
+    """Which variant runs, in words ('' for the complete controller, as the paper has it)."""
     ab = p.ablation
     off = [text for flag, text in (
         (ab.auxiliary, "no auxiliary system (24)"),
         (ab.prescribed_performance, "no prescribed performance (20)"),
         (ab.adaptation, "no adaptation (42)-(43)"),
         (ab.fixed_time_surface, "linear surface")) if not flag]
-    return "paper, " + ", ".join(off) if off else "paper"
+    return "paper, " + ", ".join(off) if off else ""
 
 
 def blocks(p: PaperParams) -> tuple[str, list[str]]:
