@@ -256,6 +256,14 @@ class Registry:
                               f"entry-point group {ENTRY_POINT_GROUP})")
         return self._kinds[kind][0]
 
+    def unregister(self, kind: str) -> None:
+        """Remove ``kind`` (one registered by :meth:`register`; a built-in stays)."""
+        if kind not in self._kinds:
+            raise ConfigError(f"controller kind {kind!r} is not registered")
+        if self._kinds[kind][1].startswith(BUILTIN):
+            raise ConfigError(f"controller kind {kind!r} is built in; it cannot be removed")
+        del self._kinds[kind]
+
     def builtin_kinds(self) -> tuple[str, ...]:
         """The kinds drake-fxt itself provides, in their order."""
         return tuple(k for k, (_, src) in self._kinds.items() if src.startswith(BUILTIN))

@@ -10,7 +10,8 @@ from __future__ import annotations
 from collections.abc import Collection, Iterable
 
 from ..config import Config, with_kind
-from ..controllers import REGISTRY
+from ..controllers import REGISTRY, law_params
+from ..math.control import ControlParams
 
 #: The ablation switches each theorem needs on: Theorem 1 is about the auxiliary
 #: system (24); Theorem 2 about the transformed error (20) on the fixed-time
@@ -75,3 +76,9 @@ def law_config(cfg: Config) -> Config:
         return cfg
     kind = next(k for k in REGISTRY.kinds() if REGISTRY.get(k).law is not None)
     return with_kind(cfg, kind)
+
+
+def law_of(cfg: Config) -> ControlParams:
+    """The paper-law constants (41)-(43) the checks use for ``cfg`` (:func:`law_config`)."""
+    law = law_config(cfg)
+    return law_params(law.controller.kind, law.controller.params)

@@ -13,11 +13,11 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..controllers import law_params
 from ..math.control import ControlParams
 from ..math.disturbance import disturbance
 from ..math.rbf import rbf_basis, rbf_grid
 from ..run import RunResult
+from .applicability import law_of
 from .trajectory import Derivatives
 
 #: The most RBF features (columns of the dense fit) for which the fit is run.
@@ -52,7 +52,7 @@ def why_no_fit(P: ControlParams) -> str | None:
 
 def saturation_defect(res: RunResult) -> dict[str, Any]:
     """``max |u - v|`` per joint and the samples with ``||u - v|| > U`` (count, fraction)."""
-    P = law_params(res.config.controller.kind, res.config.controller.params)
+    P = law_of(res.config)
     du = res.signals["u"] - res.signals["v"]
     norm = np.linalg.norm(du, axis=1)
     over = norm > P.U + 1e-12
@@ -64,7 +64,7 @@ def saturation_defect(res: RunResult) -> dict[str, Any]:
 def lumped_uncertainty(res: RunResult, d: Derivatives) -> tuple[np.ndarray, np.ndarray]:
     """``(Z, f)`` at every sample: Z = [q; qdot] and f(Z) = M0 qddot - u - tau_d (15)."""
     cfg = res.config
-    P = law_params(cfg.controller.kind, cfg.controller.params)
+    P = law_of(cfg)
     n = P.n
     qddot = d.xdot[:, n:2 * n]
     tau_d = disturbance(res.t, cfg.scenario.disturbance_amplitude)[:, None]
@@ -153,7 +153,7 @@ def estimate_constants(res: RunResult, d: Derivatives, stride: int = 10,
     and the first set with each ridge weight in ``ridges``.  eps* is measured on
     all samples, so a fit that does not generalise shows a larger eps*.
     """
-    P = law_params(res.config.controller.kind, res.config.controller.params)
+    P = law_of(res.config)
     Z, f = lumped_uncertainty(res, d)
     ok = np.all(np.isfinite(f), axis=1)
     Z, f, t = Z[ok], f[ok], res.t[ok]

@@ -19,12 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import law_params
 from ..figures import minmax_decimate
 from ..io import write_figure, write_json, write_text
 from ..metrics import settling_time
 from ..run import RunResult
-from .applicability import THEOREM1, THEOREM2, THEOREM3, law_config, why_not
+from .applicability import THEOREM1, THEOREM2, THEOREM3, law_config, law_of, why_not
 from .assumptions import estimate_constants, saturation_defect, why_no_fit
 from .bounds import (
     Rates,
@@ -555,7 +554,7 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
     """
     cfg = res.config
     law = law_config(cfg)
-    P = law_params(law.controller.kind, law.controller.params)
+    P = law_of(cfg)
     present = set(res.signals)
     rng = np.random.default_rng(seed)
     prog = _Progress(progress, total=8 if out_dir is not None else 7)

@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import law_params
 from ..math.auxiliary import hbar_dot
 from ..math.control import controller_signals
 from ..math.envelope import performance_function, psi_terms, s2_error, transform_gain
@@ -20,6 +19,7 @@ from ..math.lyapunov import v1_decrease, v2_decrease, v3_decrease
 from ..plant.dynamics import ArmDynamics
 from ..reference import closed_loop_xdot
 from ..run import RunResult
+from .applicability import law_of
 from .bounds import Rates, aux_rates, theorem3_constants, violates
 from .plant import model_dynamics, saturation_bound
 
@@ -155,7 +155,7 @@ def derivatives(res: RunResult, dynamics: ArmDynamics | None = None, eps: float 
         No dynamics were given and the run's model cannot give them (the reason).
     """
     cfg = res.config
-    P = law_params(cfg.controller.kind, cfg.controller.params)
+    P = law_of(cfg)
     n = P.n
     if dynamics is None:
         dynamics, why = model_dynamics(cfg, n)
@@ -196,7 +196,7 @@ def check_v1(res: RunResult, rates: Rates | None = None) -> DecreaseCheck:
     those three signals (:data:`V1_SIGNALS`) and holds for any plant.  Cause of
     a violation: ``|u - v| > U``, which (28) assumes away.
     """
-    P = law_params(res.config.controller.kind, res.config.controller.params)
+    P = law_of(res.config)
     sg = res.signals
     hd = hbar_dot(sg["hbar"], sg["u"], sg["v"], P.H1, P.H2, P.M0, P.m1, P.n1, P.p1, P.q1,
                   P.U, P.sign_width)
@@ -218,7 +218,7 @@ def check_v2(res: RunResult, s_tol: float = 1e-3, hbar_tol: float = 1e-6) -> Dec
     ``hbar != 0`` (which (34) drops; not a cause when the run has no hbar), and
     ``|S1| <= mu`` (phi of (30) is then polynomial, not the Sig^(p2/q2) of (33)).
     """
-    P = law_params(res.config.controller.kind, res.config.controller.params)
+    P = law_of(res.config)
     sg = res.signals
     sigma, sd, sdd = performance_function(res.t, P.sigma0, P.sigma_inf, P.varpi)
     psi, _ = psi_terms(sigma, sd, sdd)
@@ -244,7 +244,7 @@ def check_v3(res: RunResult, d: Derivatives, theta_star: float, tau_star: float,
     not covered by (47) with these estimates, i.e. the estimates are too small;
     reported as unexplained.
     """
-    P = law_params(res.config.controller.kind, res.config.controller.params)
+    P = law_of(res.config)
     n = P.n
     k = theorem3_constants(P, theta_star, tau_star, eps_star, n_networks=P.n)
     V, Vdot = v3_decrease(d.s, d.s_dot, d.x[:, 3 * n], d.xdot[:, 3 * n], d.x[:, 3 * n + 1],
