@@ -21,7 +21,7 @@ def _example() -> str:
 def test_readme_example_is_the_shipped_file_and_short():
     code = _example()
     assert code == EXAMPLE.read_text()
-    assert len(code.splitlines()) <= 40
+    assert len(code.splitlines()) < 30  # the bound
 
 
 def test_readme_example_equals_drake_fxt_simulate_bit_for_bit(tmp_path, monkeypatch):
@@ -38,6 +38,7 @@ def test_readme_example_equals_drake_fxt_simulate_bit_for_bit(tmp_path, monkeypa
     exec(compile(code, "README example", "exec"), scope)
     sim = scope["sim"]
     logger = sim.get_system().GetSubsystemByName("log")
+    assert sim.get_system().GetSubsystemByName("plant").num_positions() == 7
     mine = logger.FindLog(sim.get_context())
     cfg = load_config("panda")
     cfg = dc.replace(cfg, scenario=dc.replace(cfg.scenario, t_final=T_END))
