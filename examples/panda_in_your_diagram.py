@@ -20,7 +20,7 @@ add("saturation", Saturation(-u_max, u_max)), add("torque", Adder(2, n))
 add("disturbance", Sine(sc.disturbance_amplitude, 1, 0, n)), add("log", VectorLogSink(2 * n, 1e-3))
 wires = """plant.state arm.u0  arm.y0 controller.plant_state  arm.y0 log.data  desired.y0
 controller.desired_state  controller.commanded_torque saturation.u0  saturation.y0 torque.u0
-saturation.y0 controller.applied_torque  disturbance.y0 torque.u1  torque.sum plant.actuation"""  # output -> input, by name
+saturation.y0 controller.applied_torque  disturbance.y0 torque.u1  torque.sum plant.actuation"""
 for (src, out), (dst, inp) in zip(*[(w.split(".") for w in wires.split())] * 2, strict=True):
     builder.Connect(get(src).GetOutputPort(out), get(dst).GetInputPort(inp))
 sim = Simulator(builder.Build())
