@@ -43,22 +43,6 @@ __all__ = ["Config", "ConfigError", "ControllerConfig", "ScenarioConfig", "dump_
            "load_config"]
 
 
-def _floats(*values: float) -> typing.Any:
-    """A dataclass field whose default is a new list of ``values`` for each instance.
-
-    Parameters
-    ----------
-    *values : float
-        The default list's items, in order.
-
-    Returns
-    -------
-    dataclasses.Field
-        ``dataclasses.field(default_factory=lambda: list(values))``.
-    """
-    return dc.field(default_factory=lambda: list(values))
-
-
 @dc.dataclass
 class DesiredTrajectoryConfig:
     """The desired joint trajectory q_d(t): a sinusoid per joint, or waypoints.
