@@ -18,12 +18,18 @@ def short_run():
 
 
 IMPLEMENTATIONS = ("fused", "compiled", "reference")
+#: The loop's own systems by implementation; "controller" is the controller's Diagram.
+LOOP_SYSTEMS = ("plant", "controller", "saturation", "disturbance", "torque_adder",
+                "desired_trajectory", "log_signals")
 EXPECTED_SYSTEMS = {
-    "reference": ("plant", "controller", "auxiliary_system", "adaptive_laws", "saturation",
-                  "disturbance", "torque_adder", "desired_trajectory", "log_signals"),
-    "compiled": ("plant", "controller", "controller_state_split", "saturation", "disturbance",
-                 "torque_adder", "desired_trajectory", "log_signals"),
+    "reference": LOOP_SYSTEMS,
+    "compiled": LOOP_SYSTEMS,
     "fused": ("closed_loop", "log_signals"),
+}
+#: The systems inside the controller's Diagram (the fused loop has none).
+CONTROLLER_SYSTEMS = {
+    "reference": {"fixed_time_controller", "auxiliary_system", "adaptive_laws"},
+    "compiled": {"fixed_time_controller", "controller_state_split"},
 }
 #: The named ports every implementation of the paper's controller exports (issue 10).
 PAPER_PORTS = ("plant_state", "desired_state", "commanded_torque", "applied_torque",
@@ -40,6 +46,9 @@ def test_every_system_is_named_and_wired(paper_config, implementation):
     loop = make_closed_loop(with_implementation(paper_config, implementation))
     names = {s.get_name() for s in loop.diagram.GetSystems()}
     assert set(EXPECTED_SYSTEMS[implementation]) <= names
+    if implementation in CONTROLLER_SYSTEMS:
+        inner = {sub.get_name() for sub in loop.systems["controller"].GetSystems()}
+        assert inner == CONTROLLER_SYSTEMS[implementation]
     assert loop.implementation == implementation
     # One interface: the same named ports, one logger whose layout names them.
     exported = tuple(loop.diagram.get_output_port(i).get_name()
@@ -57,8 +66,8 @@ def test_short_run_completes_inside_the_envelope(short_run):
     res = short_run
     assert res.status == "complete" and res.t_end == pytest.approx(1.0)
     sg = res.signals
-    c = res.config.controller
-    lo, hi = envelope_bounds(sg["sigma_joints"], c.k1, c.k2)
+    env = res.config.scenario.envelope
+    lo, hi = envelope_bounds(sg["sigma_joints"], env.k1, env.k2)
     assert np.all(sg["z1"] > lo) and np.all(sg["z1"] < hi)
     np.testing.assert_allclose(sg["z1"], sg["q"] - sg["q_des"], atol=1e-12)
 
@@ -164,7 +173,9 @@ def _state_parts(loop, implementation):
         return [(sy["closed_loop"], 8)]
     if implementation == "compiled":
         return [(sy["plant"], 4), (sy["controller"], 4)]
-    return [(sy["plant"], 4), (sy["auxiliary_system"], 2), (sy["adaptive_laws"], 2)]
+    inner = sy["controller"]  # the reference controller's Diagram: one system per law
+    return [(sy["plant"], 4), (inner.GetSubsystemByName("auxiliary_system"), 2),
+            (inner.GetSubsystemByName("adaptive_laws"), 2)]
 
 
 @pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
@@ -188,7 +199,7 @@ def test_diagram_derivatives_equal_the_numpy_closed_loop(paper_config, rng, impl
         ctx.SetTime(t)
         k = 0
         for system, size in parts:
-            sub = loop.diagram.GetMutableSubsystemContext(system, ctx)
+            sub = system.GetMyMutableContextFromRoot(ctx)
             sub.SetContinuousState(x[k:k + size])
             k += size
         full = ctx.get_continuous_state_vector().CopyToVector()

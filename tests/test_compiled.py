@@ -24,6 +24,8 @@ from drake_fxt.compiled import (
     pack_params,
     pack_plant,
 )
+from drake_fxt.config import with_kind
+from drake_fxt.controllers.paper import control_params
 from drake_fxt.math.adaptation import tau_hat_dot, theta_hat_dot
 from drake_fxt.math.auxiliary import hbar_dot
 from drake_fxt.math.control import controller_signals
@@ -45,7 +47,7 @@ def _traj(cfg):
 def _variants(cfg):
     """The paper's constants, each ablation, and smoothed signs with U > 0."""
     c = cfg.controller
-    base = c.params()
+    base = control_params(c.params)
     yield "paper", base
     yield "no_prescribed_performance", dataclasses.replace(base, prescribed_performance=False)
     yield "linear_surface", dataclasses.replace(base, m2=1, n2=1, p2=1, q2=1)
@@ -169,7 +171,7 @@ def test_chain_and_derivatives_agree_with_the_numpy_math(paper_config, rng, vari
 def test_more_joints_agree(paper_config, rng):
     """The chain is written for n joints: three joints, parameters drawn at random."""
     n = 3
-    P = _params_for(paper_config.controller.params(), n, rng)
+    P = _params_for(control_params(paper_config.controller.params), n, rng)
     traj = Trajectory(rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n),
                       rng.uniform(0.5, 2, n))
     params = pack_params(P, traj)
@@ -185,7 +187,7 @@ def test_more_joints_agree(paper_config, rng):
 @pytest.mark.parametrize("n", [2, 3, 7])
 def test_chain_with_a_desired_state_agrees_with_the_numpy_math(paper_config, rng, n):
     """Any trajectory: q_d, q_d_dot, q_d_ddot passed in, drawn at random, n = 2, 3, 7."""
-    P0 = paper_config.controller.params()
+    P0 = control_params(paper_config.controller.params)
     P = P0 if n == 2 else _params_for(P0, n, rng)
     params = pack_params(P)  # no built-in trajectory: its blocks are NaN
     u_max = rng.uniform(20.0, 80.0, n)
@@ -224,7 +226,7 @@ def test_desired_equal_to_the_sinusoid_is_the_built_in_path_bit_for_bit(paper_co
 
 
 def test_ablation_flags_freeze_their_states(paper_config, rng):
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     traj = _traj(paper_config)
     t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
     x, xc, u = np.r_[q, qdot], np.r_[hbar, theta, tau], rng.uniform(-50, 50, 2)
@@ -243,7 +245,7 @@ def test_ablation_flags_freeze_their_states(paper_config, rng):
 
 
 def test_bad_states_are_reported(paper_config):
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     traj = _traj(paper_config)
     params = pack_params(P, traj)
     t = 1.0
@@ -342,10 +344,10 @@ def test_whole_loop_agrees_with_the_numpy_closed_loop(paper_config, rng, ablatio
 
     cfg = paper_config
     if ablation is not None:
-        cfg = dataclasses.replace(cfg, controller=dataclasses.replace(
-            cfg.controller, ablation=dataclasses.replace(cfg.controller.ablation,
-                                                         **{ablation: False})))
-    P = cfg.controller.params()
+        p = cfg.controller.params
+        cfg = with_kind(cfg, "paper", dataclasses.replace(
+            p, ablation=dataclasses.replace(p.ablation, **{ablation: False})))
+    P = control_params(cfg.controller.params)
     traj = _traj(cfg)
     f = closed_loop_rhs(cfg)
     params = pack_params(P, traj)
@@ -368,7 +370,7 @@ def test_whole_loop_agrees_with_the_numpy_closed_loop(paper_config, rng, ablatio
 
 
 def test_bad_arguments_name_the_field(paper_config):
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     traj = _traj(paper_config)
     params = pack_params(P, traj)
     with pytest.raises(ValueError, match="xc: expected 4 values, got 3"):
@@ -409,7 +411,7 @@ def test_compiled_controller_system_with_fixed_inputs(paper_config, rng):
     from drake_fxt.systems.compiled import CompiledFixedTimeController
 
     n = 3
-    P = _params_for(paper_config.controller.params(), n, rng)
+    P = _params_for(control_params(paper_config.controller.params), n, rng)
     sys = CompiledFixedTimeController(P)
     assert [sys.get_input_port(i).get_name() for i in range(sys.num_input_ports())] == [
         "plant_state", "desired_state", "applied_torque"]
@@ -444,7 +446,7 @@ def test_non_finite_desired_state_is_an_error_naming_the_input(paper_config, rng
     from drake_fxt.compiled import DESIRED_NONFINITE
     from drake_fxt.systems.compiled import CompiledFixedTimeController, DesiredStateError
 
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
     d[4] = np.nan  # q_d_dot of joint 1
     c = evaluate(pack_params(P), t, np.r_[q, qdot], np.r_[hbar, theta, tau], desired=d)
@@ -527,7 +529,7 @@ def test_deprecated_trajectory_argument(paper_config, rng):
     """CompiledFixedTimeController(P, trajectory): the built-in sinusoid while unconnected."""
     from drake_fxt.systems.compiled import CompiledFixedTimeController
 
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     traj = _traj(paper_config)
     sys = CompiledFixedTimeController(P, traj)
     ctx = sys.CreateDefaultContext()
@@ -570,7 +572,8 @@ def test_a_bad_accepted_state_stops_the_run_with_nothing_logged(paper_config):
     from drake_fxt.systems.compiled import StateDivergedError
 
     # no envelope (16): a far-off state is then evaluated without EnvelopeViolationError
-    P = dataclasses.replace(paper_config.controller.params(), prescribed_performance=False)
+    P = dataclasses.replace(control_params(paper_config.controller.params),
+                            prescribed_performance=False)
     d, x = np.zeros(6), np.r_[0.1, -0.1, 0.0, 0.0]
     for plant_state, xc0 in ((np.r_[x[:2], 2e6, 0.0], None), (x, [0.0, 0.0, -2e6, 0.0])):
         sim, _ = _controller_diagram(P, d, plant_state, xc0)
@@ -603,7 +606,7 @@ def test_controller_fed_by_a_trajectory_source(paper_config):
     from drake_fxt.plant.arm import add_arm
     from drake_fxt.systems.compiled import CompiledFixedTimeController
 
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     u_max = paper_config.u_max()
     pp = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
         [0.0, 1.0, 2.0], np.array([[1.4, 0.9, 0.5], [0.8, 1.2, 0.6]]), np.zeros(2),
@@ -645,7 +648,7 @@ def test_fused_loop_system_outputs(paper_config, rng):
     sys = loop.systems["closed_loop"]
     assert sys.num_input_ports() == 0
     ctx = sys.CreateDefaultContext()
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     traj = _traj(paper_config)
     t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
     ctx.SetTime(t)
@@ -676,7 +679,7 @@ def test_fused_loop_system_outputs(paper_config, rng):
 def test_fused_loop_needs_the_two_link_arm(paper_config):
     from drake_fxt.systems.compiled import CompiledClosedLoop
 
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     P3 = dataclasses.replace(P, M0=np.ones(3))
     with pytest.raises(ValueError, match="fused loop's arm has 2 joints, got 3"):
         CompiledClosedLoop(P3, _traj(paper_config), pack_plant(PAPER_P, PAPER_G, 0.0, [50.0]))
@@ -716,8 +719,9 @@ def test_implementations_give_the_same_run(runs_by_implementation, implementatio
 
 def test_nan_torque_stays_nan_through_the_saturation(paper_config):
     """sat(NaN) is NaN in Drake's Saturation and in np.clip: the compiled law agrees."""
-    P = dataclasses.replace(paper_config.controller.params(), prescribed_performance=False,
-                            m2=17, n2=23)  # |S1|^((m2-n2)/n2) at S1 = 0 is inf, times 0
+    # m2 < n2: |S1|^((m2-n2)/n2) at S1 = 0 is inf, times 0
+    P = dataclasses.replace(control_params(paper_config.controller.params),
+                            prescribed_performance=False, m2=17, n2=23)
     traj = _traj(paper_config)
     t = 0.3
     qd, qd_dot, _ = sinusoidal_reference(t, traj.offset, traj.cos_amplitude,
@@ -735,7 +739,7 @@ def test_kernel_binds_once_and_checks_its_arguments(paper_config):
     from drake_fxt.compiled import out_size, require_extension
 
     ext = require_extension()
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     params = pack_params(P, _traj(paper_config))
     out, xdot = np.zeros(out_size(2)), np.zeros(8)
     plant = pack_plant(PAPER_P, PAPER_G, 0.3, [50.0])
@@ -770,7 +774,7 @@ def test_kernel_evaluate_arguments_and_check(paper_config, rng):
     from drake_fxt.compiled import out_size, require_extension
 
     ext = require_extension()
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     out = np.zeros(out_size(2))
     t, d, q, qdot, hbar, theta, tau = _random_desired(P, rng)
     x, xc, umax = np.r_[q, qdot], np.r_[hbar, theta, tau], np.full(2, 50.0)
@@ -825,7 +829,7 @@ def test_outputs_follow_time_and_state(paper_config, rng):
     from drake_fxt.closed_loop import make_closed_loop
     from drake_fxt.systems.compiled import CompiledFixedTimeController
 
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     traj = _traj(paper_config)
     t, q, qdot, hbar, theta, tau = _random_state(P, traj, rng)
     ctrl = CompiledFixedTimeController(P, traj)
@@ -889,7 +893,7 @@ def test_fused_and_multibody_diagrams_agree_with_a_mismatched_arm(paper_config, 
 
     cfg = with_mismatch(paper_config)
     (fused, fctx), (mbp, mctx) = _fused_and_compiled(cfg)
-    P = cfg.controller.params()
+    P = control_params(cfg.controller.params)
     traj = _traj(cfg)
     for _ in range(30):
         _set_both(fused, fctx, mbp, mctx, *_random_state(P, traj, rng))
@@ -909,7 +913,7 @@ def test_fused_named_outputs_are_the_other_implementations_ports(paper_config, r
     (fused, fctx), (mbp, mctx) = _fused_and_compiled(paper_config)
     assert tuple(fused.systems["closed_loop"].named_outputs()) == FUSED_NAMED_OUTPUTS
     assert fused.signal_names == mbp.signal_names
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     for _ in range(10):
         _set_both(fused, fctx, mbp, mctx, *_random_state(P, _traj(paper_config), rng))
         for name in fused.signal_names:
@@ -934,7 +938,7 @@ def test_rbf_forms_agree_with_the_numpy_math(paper_config, rng, n, form):
 
     n = 2 with the paper form is the default config's own ControlParams.
     """
-    P0 = paper_config.controller.params()
+    P0 = control_params(paper_config.controller.params)
     P = P0 if n == 2 else _params_for(P0, n, rng)
     if form == "scaled":
         P = _scaled(P, rng)
