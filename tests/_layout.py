@@ -37,8 +37,8 @@ def optional_signals(cfg) -> set[str]:
     """The optional npz keys a controller has (README, the trajectory.npz row)."""
     c = cfg.controller
     if c.kind == "paper":
-        return ({"S1", "s"} | ({"hbar"} if c.ablation.auxiliary else set())
-                | ({"theta_hat", "tau_hat"} if c.ablation.adaptation else set()))
+        return ({"S1", "s"} | ({"hbar"} if c.params.ablation.auxiliary else set())
+                | ({"theta_hat", "tau_hat"} if c.params.ablation.adaptation else set()))
     return {"smc_boundary_layer": {"s"}, "rbf_smc": {"s", "theta_hat"}}.get(c.kind, set())
 
 
@@ -78,7 +78,7 @@ def run_layout_problems(run_dir: str | Path) -> list[str]:
     cfg = load_config(run / "config.yaml")
     c = cfg.controller
     figs = sorted(p.name for p in run.glob("fig*.png"))
-    full = c.kind == "paper" and all(getattr(c.ablation, k) for k in
+    full = c.kind == "paper" and all(getattr(c.params.ablation, k) for k in
                                      ("auxiliary", "prescribed_performance", "adaptation",
                                       "fixed_time_surface"))
     if full and figs != list(FIGURES):
