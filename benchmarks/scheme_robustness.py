@@ -19,7 +19,8 @@ import argparse
 from _common import paper, run_once, scheme_config, write_rows
 from bench_simulate import accuracy, meets_bar
 
-from drake_fxt.compare import ABLATIONS, variant, with_mismatch
+from drake_fxt.compare import variant, with_mismatch
+from drake_fxt.controllers import get
 
 #: (label, scheme, max step, error control, accuracy)
 CANDIDATES = [
@@ -40,7 +41,7 @@ def main() -> None:
     args = ap.parse_args()
     base = paper()
     variants = {"paper": variant(base, "paper"),
-                **{name: variant(base, name) for name in ABLATIONS},
+                **{name: variant(base, name) for name in get(base.controller.kind).variants},
                 "paper_mismatch": with_mismatch(base)}
     rows = []
     print(f"{'variant':34s} {'scheme':38s} {'max|z1| change':>15s} {'settling change':>16s} "

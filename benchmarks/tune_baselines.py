@@ -19,6 +19,7 @@ import numpy as np
 from _common import paper, write_rows
 
 from drake_fxt.compare import comparison_row, variant
+from drake_fxt.config import with_kind
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.run import simulate
 
@@ -54,9 +55,7 @@ def main() -> None:
         best = None
         for gains in grid:
             cfg = variant(base, kind)
-            block = dataclasses.replace(getattr(cfg.controller, kind), **gains)
-            cfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller,
-                                                                          **{kind: block}))
+            cfg = with_kind(cfg, kind, dataclasses.replace(cfg.controller.params, **gains))
             res = simulate(cfg)
             row = comparison_row(kind, res, compute_metrics(res))
             sc = score(row)

@@ -79,7 +79,8 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import EventStatus
 
 from drake_fxt.closed_loop import make_closed_loop
-from drake_fxt.config import Config, config_from_yaml_text, rbf_start_gain
+from drake_fxt.config import Config, config_from_yaml_text
+from drake_fxt.controllers.paper.prepare import rbf_start_gain
 from drake_fxt.metrics import compute_metrics
 from drake_fxt.names import configs_dir
 from drake_fxt.plant.dynamics import ArmDynamics, model_plant
@@ -144,7 +145,8 @@ def home_inertia_diagonal(raw: dict) -> np.ndarray:
 def start_kN(raw: dict) -> float:
     """The scaled form's kN with the paper's start gain, 2.2e3 / max_i phi_i^T phi_i(Z0)."""
     cfg = load(raw)
-    return float(f"{PAPER_START_GAIN * cfg.controller.kN / rbf_start_gain(cfg):.3g}")
+    p, sc = cfg.controller.params, cfg.scenario
+    return float(f"{PAPER_START_GAIN * p.kN / rbf_start_gain(p, sc.q0, sc.qdot0):.3g}")
 
 
 def variant(raw: dict, *, t_final: float | None = None, m0_diag: np.ndarray | None = None,

@@ -143,7 +143,7 @@ def evaluate(raw: dict, cand: dict, m0_diag: np.ndarray, t_final: float,
     max_qdot = np.abs(qdot).max(axis=0)
     vel_ratio = float(np.max(max_qdot / np.asarray(arm.velocity_upper)))
     in_position = bool(np.all((q >= arm.position_lower) & (q <= arm.position_upper)))
-    return {"candidate": dict(cand), "M0": cfg.controller.M0, "t_final": t_final,
+    return {"candidate": dict(cand), "M0": cfg.controller.params.M0, "t_final": t_final,
             "window": list(window), "status": res.status, "t_end": res.t_end,
             "envelope_held": m["envelope_held"], "max_abs_z1": max_z1,
             "evals": evals, "steps": m["integrator"].get("num_steps_taken"),

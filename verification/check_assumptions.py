@@ -12,14 +12,14 @@ import json
 import sys
 
 from drake_fxt.outputs import read_run
-from drake_fxt.verification.applicability import THEOREM3, why_not
+from drake_fxt.verification.applicability import THEOREM3, law_of, why_not
 from drake_fxt.verification.assumptions import estimate_constants, saturation_defect, why_no_fit
 from drake_fxt.verification.plant import model_dynamics
 from drake_fxt.verification.trajectory import LOOP_SIGNALS, derivatives
 
 if __name__ == "__main__":
     res = read_run(sys.argv[1])
-    P = res.config.controller.params()
+    P = law_of(res.config)
     na = why_not(res.config, set(res.signals), LOOP_SIGNALS, ablations=THEOREM3,
                  paper_run=True) or why_no_fit(P)
     dyn = None

@@ -9,12 +9,13 @@ import sys
 import numpy as np
 
 from drake_fxt.config import load_config
+from drake_fxt.verification.applicability import law_of
 from drake_fxt.verification.bounds import aux_rates
 from drake_fxt.verification.sampled import aux_pointwise, fit_rates, sample_hbar
 
 if __name__ == "__main__":
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 100_000
-    P = load_config().controller.params()
+    P = law_of(load_config())
     c = aux_pointwise(P, sample_hbar(np.random.default_rng(0), n, P.n, 10.0))
     r = aux_rates(P)
     print(json.dumps({"V1": c.summary(),
