@@ -425,15 +425,20 @@ def _integer(x: Any, where: str, minimum: int) -> int:
 
 
 def _check_disjoint(sections: dict[str, Iterable[str]]) -> None:
-    """No key may be set twice, or be a prefix of another, across the spec's sections."""
-    seen: dict[str, str] = {}
+    """No key may be set twice, or be a prefix of another, across the spec's sections.
+
+    Keys are compared in their current form (:func:`normalize_key`), so
+    ``controller.kN`` and ``controller.paper.kN`` are one key.
+    """
+    seen: dict[str, tuple[str, str]] = {}  # current form -> (section, the key as written)
     for section, keys in sections.items():
         for key in keys:
-            for other, where in seen.items():
-                if key == other or key.startswith(other + ".") or other.startswith(key + "."):
-                    raise SpecError(f"{section}.{key}: also set by {where}.{other}; set each "
+            new = normalize_key(key)
+            for other, (where, written) in seen.items():
+                if new == other or new.startswith(other + ".") or other.startswith(new + "."):
+                    raise SpecError(f"{section}.{key}: also set by {where}.{written}; set each "
                                     f"config key in one place only")
-            seen[key] = section
+            seen[new] = (section, key)
 
 
 def _check_keys(raw: Any, keys: tuple[str, ...], *, not_mapping: str, where: str,
@@ -645,8 +650,8 @@ def _draw_cases(spec: SweepSpec) -> Iterable[tuple[dict[str, Any], list[tuple[Co
             index, values, e = error
             field = field_of(str(e))
             owner = next((key for key, d in params.items() if d.kind == "normal"
-                          and field is not None
-                          and (field == key or field.startswith(key + "."))), None)
+                          and field is not None and (field == (new := normalize_key(key))
+                                                     or field.startswith(new + "."))), None)
             if owner is None:
                 raise SpecError(f"case {index} ({_describe(values)}): {e}") from None
             if redraw == MAX_REDRAWS:
