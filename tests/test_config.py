@@ -10,11 +10,15 @@ def test_shipped_paper_config_equals_the_defaults(paper_config):
 
 
 def test_paper_values(paper_config):
-    c, s = paper_config.controller, paper_config.scenario
+    c, s = paper_config.controller.params, paper_config.scenario
+    env = s.envelope
+    assert paper_config.controller.kind == "paper" and c is paper_config.controller.blocks["paper"]
     assert (c.m1, c.n1, c.p1, c.q1, c.m2, c.n2, c.p2, c.q2, c.m3, c.n3, c.p3, c.q3) == (
         21, 17, 11, 17, 23, 17, 17, 23, 37, 29, 31, 33)
     assert c.M0 == [2.0, 4.0] and c.Lambda1 == [5.0, 3.0] and c.Lambda2 == [5.0, 4.0]
-    assert c.k1 == [1.0, 0.8] and c.k2 == [0.8, 1.0] and c.eta == [3.0, 5.0]
+    assert env.k1 == [1.0, 0.8] and env.k2 == [0.8, 1.0] and c.eta == [3.0, 5.0]
+    assert env.sigma0 == [1.5, 1.5] and env.sigma_inf == [0.02, 0.02] and env.varpi == [1.0, 1.0]
+    assert c.envelope == env  # the paper's block reads scenario.envelope
     assert (c.mu, c.kN, c.kd, c.r1, c.r2, c.r3, c.r4, c.U) == (0.1, 5, 15, 3, 3, 0.9, 0.9, 0)
     assert s.t_final == 20.0 and s.q0 == [1.4, 0.8] and s.u_max == [50.0]
     assert paper_config.output.log_period == 0.001
@@ -28,7 +32,7 @@ def test_round_trip(paper_config):
 
 def test_partial_config_takes_defaults_and_scalar_or_list_u_max():
     cfg = config_from_yaml_text("scenario:\n  t_final: 2.0\n  u_max: 30\n")
-    assert cfg.scenario.t_final == 2.0 and cfg.controller.kN == 5.0
+    assert cfg.scenario.t_final == 2.0 and cfg.controller.params.kN == 5.0
     np.testing.assert_array_equal(cfg.u_max(), [30.0, 30.0])
     cfg = config_from_yaml_text("scenario:\n  u_max: [30, 60]\n")
     np.testing.assert_array_equal(cfg.u_max(), [30.0, 60.0])
@@ -46,12 +50,12 @@ def test_simulator_section_is_drakes_simulator_config():
     ("bogus: 1\n", "bogus", "valid keys"),
     ("scenario:\n  q_desired:\n    offst: [1]\n", "scenario.q_desired.offst", "offset"),
     ("simulator:\n  acuracy: 1\n", "simulator.acuracy", "accuracy"),
-    ("controller:\n  mu: fast\n", "controller.mu", "expected a number"),
-    ("controller:\n  mu: null\n", "controller.mu", "expected a number"),
-    ("controller:\n  m1: 21.5\n", "controller.m1", "expected an integer"),
+    ("controller:\n  paper:\n    mu: fast\n", "controller.paper.mu", "expected a number"),
+    ("controller:\n  paper:\n    mu: null\n", "controller.paper.mu", "expected a number"),
+    ("controller:\n  paper:\n    m1: 21.5\n", "controller.paper.m1", "expected an integer"),
     ("controller:\n  kind: 3\n", "controller.kind", "expected a string"),
-    ("controller:\n  ablation:\n    adaptation: 3\n", "controller.ablation.adaptation",
-     "true or false"),
+    ("controller:\n  paper:\n    ablation:\n      adaptation: 3\n",
+     "controller.paper.ablation.adaptation", "true or false"),
     ("simulator:\n  use_error_control: 3\n", "simulator.use_error_control", "true or false"),
     ("simulator:\n  accuracy: fine\n", "simulator.accuracy", "expected a number"),
     ("scenario:\n  q0: [1.4, x]\n", "scenario.q0[1]", "expected a number"),
@@ -64,25 +68,27 @@ def test_simulator_section_is_drakes_simulator_config():
     ("scenario:\n  q0: '14'\n", "scenario.q0", "a number or a list of numbers"),
     ("scenario:\n  q_desired:\n    offset: x\n", "scenario.q_desired.offset",
      "a number or a list of numbers"),
-    ("controller:\n  K1: {a: 1}\n", "controller.K1", "a list of numbers"),
+    ("controller:\n  paper:\n    K1: {a: 1}\n", "controller.paper.K1", "a list of numbers"),
     ("scenario:\n  u_max: x\n", "scenario.u_max", "a number or a list of numbers"),
     ("scenario:\n  u_max: [30, x]\n", "scenario.u_max[1]", "expected a number"),
     ("scenario:\n  q0: []\n", "scenario.q0", "0 values, but model two_link_arm.sdf has 2"),
     # the field that is wrong is named, with the model's n (issue 10)
     ("scenario:\n  q0: [1.4, 0.8, 0.1]\n", "scenario.q0",
      "3 values, but model two_link_arm.sdf has 2 controlled joints"),
-    ("controller:\n  K1: [8, 8, 8]\n", "controller.K1", "give 2 values"),
+    ("controller:\n  paper:\n    K1: [8, 8, 8]\n", "controller.paper.K1", "give 2 values"),
     ("scenario:\n  u_max: model\n", "scenario.u_max", "no effort limit for joint(s) joint1"),
-    ("controller:\n  K1: [8, 0]\n", "controller.K1", "> 0"),
-    ("controller:\n  kd: -1\n", "controller.kd", "> 0"),
+    ("controller:\n  paper:\n    K1: [8, 0]\n", "controller.paper.K1", "> 0"),
+    ("controller:\n  paper:\n    kd: -1\n", "controller.paper.kd", "> 0"),
     ("scenario:\n  u_max: 0\n", "scenario.u_max", "> 0"),
     ("scenario:\n  t_final: 0\n", "scenario.t_final", "> 0"),
     ("output:\n  log_period: 0\n", "output.log_period", "> 0"),
-    ("controller:\n  U: -1\n", "controller.U", ">= 0"),
-    ("controller:\n  m1: 20\n", "controller.m1", "odd"),
-    ("controller:\n  m2: 15\n", "controller.m2", "m > n"),
-    ("controller:\n  p3: 35\n", "controller.p3", "p < q"),
-    ("controller:\n  sigma_inf: [2, 0.02]\n", "controller.sigma0", "sigma_inf"),
+    ("controller:\n  paper:\n    U: -1\n", "controller.paper.U", ">= 0"),
+    ("controller:\n  paper:\n    m1: 20\n", "controller.paper.m1", "odd"),
+    ("controller:\n  paper:\n    m2: 15\n", "controller.paper.m2", "m > n"),
+    ("controller:\n  paper:\n    p3: 35\n", "controller.paper.p3", "p < q"),
+    ("scenario:\n  envelope:\n    sigma_inf: [2, 0.02]\n", "scenario.envelope.sigma0",
+     "sigma_inf"),
+    ("scenario:\n  envelope:\n    k1: [1.0, 0.0]\n", "scenario.envelope.k1", "> 0"),
     ("scenario:\n  q0: [2.5, 0.8]\n", "scenario.q0[0]", "envelope"),
     ("scenario:\n  q0: [1.4, -1.0]\n", "scenario.q0[1]", "envelope"),
     ("simulator:\n  integration_scheme: rk4\n", "simulator.integration_scheme", "runge_kutta3"),
@@ -90,8 +96,9 @@ def test_simulator_section_is_drakes_simulator_config():
     ("simulator:\n  integration_scheme: cenic\ncontroller:\n  implementation: fused\n",
      "controller.implementation", "cenic needs the diagram's MultibodyPlant"),
     # fields that once skipped the finiteness check
-    ("controller:\n  smc_boundary_layer:\n    boundary_layer: .inf\n",
-     "controller.smc_boundary_layer.boundary_layer", "finite number > 0"),
+    ("controller:\n  kind: smc_boundary_layer\n  smc_boundary_layer:\n"
+     "    boundary_layer: .inf\n", "controller.smc_boundary_layer.boundary_layer",
+     "finite number > 0"),
     ("simulator:\n  max_step_size: .nan\n", "simulator.max_step_size", "finite number > 0"),
     ("simulator:\n  accuracy: .inf\n", "simulator.accuracy", "finite number > 0"),
     ("simulator:\n  target_realtime_rate: -1\n", "simulator.target_realtime_rate",
@@ -101,7 +108,10 @@ def test_simulator_section_is_drakes_simulator_config():
     ("scenario:\n  disturbance_amplitude: .nan\n", "scenario.disturbance_amplitude", "finite"),
     ("scenario: [1, 2]\n", "scenario", "mapping with the keys model, t_final"),
     ("scenario:\n", "scenario", "mapping"),
-    ("controller:\n  ablation: 3\n", "controller.ablation", "mapping with the keys auxiliary"),
+    ("controller:\n  paper:\n    ablation: 3\n", "controller.paper.ablation",
+     "mapping with the keys auxiliary"),
+    ("controller:\n  paper: 3\n", "controller.paper", "mapping with the keys M0, H1"),
+    ("scenario:\n  envelope: [1]\n", "scenario.envelope", "mapping with the keys k1, k2"),
     ("42\n", "config", "mapping with the keys scenario"),
     ("scenario: {q0: [1, 2}\n", "config text, line 1, column 21", "not valid YAML"),
 ])
@@ -182,7 +192,7 @@ def _refusal(text: str) -> tuple[str, float]:
     return str(e.value), time.perf_counter() - start
 
 
-@pytest.mark.parametrize("key", ["controller.rbf_centers", "scenario.q0", "controller.kind",
+@pytest.mark.parametrize("key", ["controller.paper.rbf_centers", "scenario.q0", "controller.kind",
                                  "scenario.model.gravity", "simulator.accuracy"])
 def test_an_alias_bomb_is_refused_fast_with_a_short_message(key):
     section, name = key.rsplit(".", 1)
@@ -223,7 +233,8 @@ def _longest(data: object) -> int:
 
 
 LONG_LISTS = [
-    (f"controller:\n  rbf_centers: {_list(101)}\n", "controller.rbf_centers", 101, 100),
+    (f"controller:\n  paper:\n    rbf_centers: {_list(101)}\n", "controller.paper.rbf_centers",
+     101, 100),
     (f"scenario:\n  q0: {_list(5000)}\n", "scenario.q0", 5000, 100),
     (f"controller:\n  computed_torque: {{kp: {_list(101)}}}\n", "controller.computed_torque.kp",
      101, 100),
@@ -254,8 +265,8 @@ def test_a_list_longer_than_its_key_allows_is_refused_before_any_dump(monkeypatc
 
 
 def test_a_list_at_its_cap_loads():
-    cfg = config_from_yaml_text(f"controller:\n  rbf_centers: {_list(100)}\n")
-    assert len(cfg.controller.rbf_centers) == 100
+    cfg = config_from_yaml_text(f"controller:\n  paper:\n    rbf_centers: {_list(100)}\n")
+    assert len(cfg.controller.params.rbf_centers) == 100
 
 
 @pytest.mark.parametrize("text, key, first, second", [
@@ -278,7 +289,7 @@ def test_a_merge_key_may_still_be_overridden():
     cfg = config_from_yaml_text("scenario:\n  q_desired: &qd {offset: [0.6, 0.3]}\n"
                                 "  plant_mismatch: {payload_mass: 0.0}\n"
                                 "controller:\n  pd_gravity: {<<: {kp: [1, 1]}, kp: [2, 2]}\n")
-    assert cfg.controller.pd_gravity.kp == [2.0, 2.0]
+    assert cfg.controller.blocks["pd_gravity"].kp == [2.0, 2.0]
 
 
 def test_a_binary_config_file_is_one_line_naming_it(tmp_path):
