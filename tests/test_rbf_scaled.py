@@ -1,4 +1,4 @@
-"""The scaled RBF regressor (``controller.rbf.form: scaled``): math, config keys, warning.
+"""The scaled RBF regressor (``controller.paper.rbf.form: scaled``): math, config keys, warning.
 
 docs/paper-notes.md ("The RBF term for n joints") derives the form; these tests
 check what that derivation relies on: the scaled phi^T phi is the paper's
@@ -14,7 +14,8 @@ import pytest
 from _helpers import fresh_log_once, three_link_yaml
 
 from drake_fxt.config import ConfigError, config_from_yaml_text, dump_config
-from drake_fxt.controllers.paper import prepare as paper_prepare
+from drake_fxt.controllers.paper import control_params
+from drake_fxt.controllers.paper.prepare import rbf_start_gain as start_gain
 from drake_fxt.math.control import controller_signals
 from drake_fxt.math.rbf import (
     FALLBACK_HALF_RANGE,
@@ -27,6 +28,8 @@ from drake_fxt.math.rbf import (
 )
 
 CENTRES = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+#: The logger of the paper block's load-time messages.
+LOGGER = start_gain.__module__
 
 THREE = three_link_yaml(t_final="0.05", controller="kN: KN, rbf: RBF")
 
@@ -38,7 +41,7 @@ def _three(kn: float = 0.2, rbf: str = "{}"):
 @pytest.fixture(autouse=True)
 def _fresh_log(monkeypatch):
     """Each test sees the once-per-process messages afresh."""
-    fresh_log_once(monkeypatch, "drake_fxt.config")
+    fresh_log_once(monkeypatch, LOGGER)
 
 
 # ---------------------------------------------------------------------------
@@ -126,47 +129,51 @@ def test_infinite_limits_take_the_stated_fallback():
 
 
 def test_paper_form_is_the_default_with_the_identity_map(paper_config):
-    r = paper_config.controller.rbf
+    r = paper_config.controller.params.rbf
     assert r.form == "paper" and not r.position_lower and not r.velocity_max
-    assert not paper_config.controller.params().rbf_scaled
-    assert "    position_lower: model\n" in dump_config(paper_config)
+    assert not control_params(paper_config.controller.params).rbf_scaled
+    assert "\n    rbf:\n      form: paper\n      position_lower: model\n" in dump_config(
+        paper_config)
 
 
 def test_scaled_form_reads_the_models_joint_limits():
     cfg = _three(rbf="{form: scaled}")
-    arm, r = cfg.arm, cfg.controller.rbf
+    arm, r = cfg.arm, cfg.controller.params.rbf
     assert r.position_lower == list(arm.position_lower)
     assert r.position_upper == list(arm.position_upper)
     assert r.velocity_max == list(arm.velocity_upper)
     assert np.all(np.isfinite(r.velocity_max))
-    P = cfg.controller.params()
+    P = control_params(cfg.controller.params)
     assert P.rbf_scaled
     np.testing.assert_array_equal(P.rbf_half_range[3:], arm.velocity_upper)
     np.testing.assert_array_equal(P.rbf_factor_max, rbf_factor_max(CENTRES, [3.0] * 3))
     again = config_from_yaml_text(dump_config(cfg))  # a written config holds the numbers
-    assert again.controller.rbf == r
+    assert again.controller.params.rbf == r
 
 
 def test_scaled_form_ranges_given_in_the_config():
     cfg = _three(rbf="{form: scaled, position_lower: -1.0, position_upper: [1.0, 2.0, 3.0], "
                      "velocity_max: model}")
-    r = cfg.controller.rbf
+    r = cfg.controller.params.rbf
     assert r.position_lower == [-1.0] * 3 and r.position_upper == [1.0, 2.0, 3.0]
     assert r.velocity_max == list(cfg.arm.velocity_upper)
-    np.testing.assert_allclose(cfg.controller.params().rbf_offset[:3], [0.0, 0.5, 1.0])
+    np.testing.assert_allclose(control_params(cfg.controller.params).rbf_offset[:3],
+                               [0.0, 0.5, 1.0])
 
 
 @pytest.mark.parametrize(("rbf", "match"), [
-    ("{form: exact}", r"controller\.rbf\.form: must be one of paper, scaled; got 'exact'"),
+    ("{form: exact}", r"controller\.paper\.rbf\.form: must be one of paper, scaled; got 'exact'"),
     ("{form: scaled, position_lower: [0.0, 0.0]}",
-     r"controller\.rbf\.position_lower: 2 values, but model three_link_arm\.urdf has 3"),
+     r"controller\.paper\.rbf\.position_lower: 2 values, but model three_link_arm\.urdf has 3"),
     ("{form: scaled, position_lower: 0.5, position_upper: 0.5}",
-     r"controller\.rbf\.position_upper: must exceed position_lower"),
+     r"controller\.paper\.rbf\.position_upper: must exceed position_lower"),
     ("{form: scaled, velocity_max: 0.0}",
-     r"controller\.rbf\.velocity_max: every value must be > 0"),
-    ("{form: scaled, velocity_max: limits}", r"controller\.rbf\.velocity_max: expected a number"),
-    ("{form: scaled, velocity_max: .nan}", r"controller\.rbf\.velocity_max: values must be finite"),
-    ("{shape: scaled}", r"controller\.rbf\.shape: unknown key; valid keys here are form, "),
+     r"controller\.paper\.rbf\.velocity_max: every value must be > 0"),
+    ("{form: scaled, velocity_max: limits}",
+     r"controller\.paper\.rbf\.velocity_max: expected a number"),
+    ("{form: scaled, velocity_max: .nan}",
+     r"controller\.paper\.rbf\.velocity_max: values must be finite"),
+    ("{shape: scaled}", r"controller\.paper\.rbf\.shape: unknown key; valid keys here are form, "),
 ])
 def test_bad_rbf_values_are_named(rbf, match):
     with pytest.raises(ConfigError, match=match):
@@ -176,20 +183,21 @@ def test_bad_rbf_values_are_named(rbf, match):
 def test_scaled_form_changed_in_python_needs_numbers(paper_config):
     import dataclasses
 
-    c = paper_config.controller
-    changed = dataclasses.replace(c, rbf=dataclasses.replace(c.rbf, form="scaled"))
-    with pytest.raises(ConfigError, match=r"controller\.rbf\.position_lower: the scaled form"):
-        changed.params()
+    p = paper_config.controller.params
+    changed = dataclasses.replace(p, rbf=dataclasses.replace(p.rbf, form="scaled"))
+    with pytest.raises(ConfigError,
+                       match=r"controller\.paper\.rbf\.position_lower: the scaled form"):
+        control_params(changed)
 
 
 def test_a_model_without_limits_takes_the_fallback_and_says_so(caplog):
-    with caplog.at_level(logging.WARNING, logger="drake_fxt.config"):
-        cfg = config_from_yaml_text("controller: {rbf: {form: scaled}}")
-    r = cfg.controller.rbf
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
+        cfg = config_from_yaml_text("controller: {paper: {rbf: {form: scaled}}}")
+    r = cfg.controller.params.rbf
     assert r.position_lower == [-1.0, -1.0] and r.velocity_max == [1.0, 1.0]
-    msgs = [m.getMessage() for m in caplog.records if m.name == "drake_fxt.config"]
+    msgs = [m.getMessage() for m in caplog.records if m.name == LOGGER]
     assert len(msgs) == 1 and "no finite limit for joint1 position" in msgs[0]
-    assert "controller.rbf.position_lower" in msgs[0]
+    assert "controller.paper.rbf.position_lower" in msgs[0]
 
 
 # ---------------------------------------------------------------------------
@@ -198,17 +206,16 @@ def test_a_model_without_limits_takes_the_fallback_and_says_so(caplog):
 
 def rbf_start_gain(cfg):
     """kN phi^T phi at the config's start, in its form (41)-(42)."""
-    return paper_prepare.rbf_start_gain(cfg.controller.params, cfg.scenario.q0,
-                                        cfg.scenario.qdot0)
+    return start_gain(cfg.controller.params, cfg.scenario.q0, cfg.scenario.qdot0)
 
 
 def _warnings(caplog):
     return [m.getMessage() for m in caplog.records
-            if m.name == "drake_fxt.config" and m.levelno == logging.WARNING]
+            if m.name == LOGGER and m.levelno == logging.WARNING]
 
 
 def test_no_warning_for_the_paper_case(caplog, paper_config):
-    with caplog.at_level(logging.WARNING, logger="drake_fxt.config"):
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
         config_from_yaml_text("scenario: {t_final: 1.0}")
     assert _warnings(caplog) == []
     assert rbf_start_gain(paper_config) == pytest.approx(
@@ -217,19 +224,19 @@ def test_no_warning_for_the_paper_case(caplog, paper_config):
 
 def test_the_paper_form_on_three_joints_at_the_papers_kn_warns_once(caplog):
     paper = rbf_start_gain(config_from_yaml_text("scenario: {t_final: 1.0}"))
-    with caplog.at_level(logging.WARNING, logger="drake_fxt.config"):
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
         quiet = _three(kn=0.2)  # below ten times the paper's start
         assert _warnings(caplog) == [] and rbf_start_gain(quiet) < 10 * paper
         stiff = _three(kn=5.0)
         assert rbf_start_gain(stiff) > 10 * paper
         _three(kn=5.0)  # the same config again: not repeated
     (msg,) = _warnings(caplog)
-    assert "controller.rbf.form: scaled" in msg and "three_link_arm.urdf" in msg
+    assert "controller.paper.rbf.form: scaled" in msg and "three_link_arm.urdf" in msg
     assert f"{rbf_start_gain(stiff) / paper:.3g} times the paper's" in msg
 
 
 def test_no_warning_with_the_scaled_form_or_without_adaptation(caplog):
-    with caplog.at_level(logging.WARNING, logger="drake_fxt.config"):
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
         _three(kn=5.0, rbf="{form: scaled}")
         config_from_yaml_text(THREE.replace("KN", "5.0").replace("rbf: RBF", "ablation: "
                                                                    "{adaptation: false}"))
@@ -262,15 +269,17 @@ scenario:
   u_max: model
   q0: 0.1
   q_desired: {{offset: 0.1, cos_amplitude: 0.0, sin_amplitude: 0.0, frequency: 1.0}}
-controller: {{M0: 0.5, Lambda1: 5.0, Lambda2: 5.0, k1: 1.0, k2: 1.0, eta: 3.0, kN: 5.0}}
+  envelope: {{k1: 1.0, k2: 1.0}}
+controller:
+  paper: {{M0: 0.5, Lambda1: 5.0, Lambda2: 5.0, eta: 3.0, kN: 5.0}}
 """
-    with caplog.at_level(logging.WARNING, logger="drake_fxt.config"):
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
         cfg = config_from_yaml_text(text)
     assert cfg.n == 7
     (msg,) = _warnings(caplog)
-    assert "(7 joints)" in msg and "controller.rbf.form: scaled" in msg
+    assert "(7 joints)" in msg and "controller.paper.rbf.form: scaled" in msg
     caplog.clear()
-    with caplog.at_level(logging.WARNING, logger="drake_fxt.config"):
+    with caplog.at_level(logging.WARNING, logger=LOGGER):
         scaled = config_from_yaml_text(text.replace("kN: 5.0", "kN: 5.0, rbf: {form: scaled}"))
     assert _warnings(caplog) == []
     assert rbf_start_gain(scaled) <= 5.0  # phi^T phi <= 1 for any n
@@ -285,14 +294,14 @@ def test_scaled_form_without_limits_is_the_paper_run_with_kn_times_the_constant(
     scaled regressor is phi^T phi / S_max^(2n): kN S_max^(2n) reproduces the paper's run."""
     from drake_fxt.run import simulate
 
-    base = "scenario: {t_final: 0.3}\ncontroller: {eta: 4.0, kN: KN, rbf: RBF}\n"
+    base = "scenario: {t_final: 0.3}\ncontroller: {paper: {eta: 4.0, kN: KN, rbf: RBF}}\n"
     paper = config_from_yaml_text(base.replace("KN", "5.0").replace("RBF", "{form: paper}"))
     kappa = float(rbf_factor_max(CENTRES, 4.0)[0]) ** 4
     scaled = config_from_yaml_text(base.replace("KN", repr(5.0 * kappa))
                                    .replace("RBF", "{form: scaled}"))
     # the vector field: the same torque (41) and drive of (42) at random states, to rounding
     rng = np.random.default_rng(7)
-    Pa, Pb = paper.controller.params(), scaled.controller.params()
+    Pa, Pb = control_params(paper.controller.params), control_params(scaled.controller.params)
     for _ in range(50):
         t = rng.uniform(0.0, 1.0)
         qd, qd_dot, qd_ddot = (rng.uniform(-1.0, 1.0, 2) for _ in range(3))
@@ -316,14 +325,14 @@ def test_scaled_form_without_limits_is_the_paper_run_with_kn_times_the_constant(
 
 
 def test_scaled_form_runs_alike_in_the_compiled_and_reference_implementations():
-    """The compiled chain and the NumPy systems read the same controller.rbf block."""
+    """The compiled chain and the NumPy systems read the same controller.paper.rbf block."""
     from drake_fxt.run import simulate
 
     runs = {}
     for impl in ("compiled", "reference"):
         cfg = config_from_yaml_text(THREE.replace("KN", "300.0").replace(
             "RBF", f"{{form: scaled}}, implementation: {impl}"))
-        assert cfg.controller.params().rbf_scaled
+        assert control_params(cfg.controller.params).rbf_scaled
         runs[impl] = simulate(cfg, dense_start=0.0)
     a, b = runs["compiled"], runs["reference"]
     assert a.status == b.status == "complete"
