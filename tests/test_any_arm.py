@@ -22,7 +22,7 @@ def three():
 
 def test_n_comes_from_the_model_and_lists_are_broadcast(three):
     assert three.n == 3 and three.arm.joint_names == ("joint1", "joint2", "joint3")
-    c = three.controller
+    c = three.controller.params
     assert c.Lambda1 == [5.0] * 3 and c.H1 == [10.0] * 3  # given once / the paper's equal values
     assert three.scenario.qdot0 == [0.0] * 3 and three.scenario.plant_mismatch.link_mass_scale \
         == [1.0] * 3
@@ -32,7 +32,8 @@ def test_n_comes_from_the_model_and_lists_are_broadcast(three):
 @pytest.mark.parametrize("change, field, words", [
     ("scenario:\n  q0: [0.5, 0.3]\n", "scenario.q0", "2 values, but model three_link_arm.urdf "
                                                      "has 3 controlled joints"),
-    ("controller:\n  M0: null\n", "controller.M0", "not given, and the paper's default"),
+    ("controller:\n  M0: null\n", "controller.paper.M0", "not given, and the default [2.0, 4.0] "
+                                                          "is for the paper's 2-joint arm"),
     ("scenario:\n  q_desired: {offset: null}\n", "scenario.q_desired.offset", "not given"),
     ("controller:\n  implementation: fused\n", "controller.implementation",
      "the closed-form arm needs 2 joints"),
@@ -175,12 +176,18 @@ def test_sweep_feasibility_uses_the_models_gravity():
     np.testing.assert_allclose(m.per_joint, [80.0, 40.0, 15.0] - hand, rtol=1e-9)
 
 
-def test_compare_leaves_out_what_cannot_run_at_this_n_and_says_why(three, tmp_path):
+def test_compare_leaves_out_what_cannot_run_at_this_n_and_says_why(tmp_path):
     from drake_fxt.compare import compare, left_out, variant
 
+    # rbf_smc's own RBF keys: its widths differ per joint by default, so they are given
+    three = config_from_yaml_text(three_link_yaml(t_final="0.3",
+                                                  controller="kN: 0.2, rbf_smc: {eta: 3.0}"))
     assert left_out(variant(three, "rbf_smc")) is None  # 5^6 nodes: at the cap
-    six = dataclasses.replace(three, controller=dataclasses.replace(
-        three.controller, rbf_centers=[-1.0, -0.6, -0.2, 0.2, 0.6, 1.0]))
+    blocks = dict(three.controller.blocks)
+    blocks["rbf_smc"] = dataclasses.replace(blocks["rbf_smc"],
+                                            rbf_centers=[-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])
+    six = dataclasses.replace(three, controller=dataclasses.replace(three.controller,
+                                                                    blocks=blocks))
     why = left_out(variant(six, "rbf_smc"))
     assert "46656" in why and "n = 3" in why
     assert left_out(variant(six, "pd_gravity")) is None
