@@ -67,12 +67,11 @@ def test_panda_has_seven_joints_and_the_urdf_effort_limits(cfg, limits):
     np.testing.assert_array_equal(cfg.u_max(), [limits[j]["effort"] for j in JOINTS])
     np.testing.assert_array_equal(cfg.u_max(), [87, 87, 87, 87, 12, 12, 12])
     assert cfg.scenario.t_final == 10.0
-    assert cfg.controller.kind == "paper" and cfg.controller.rbf.form == "scaled"
+    rbf = cfg.controller.params.rbf
+    assert cfg.controller.kind == "paper" and rbf.form == "scaled"
     # the scaled form's ranges are the URDF's joint limits, stored as numbers
-    np.testing.assert_array_equal(cfg.controller.rbf.position_lower,
-                                  [limits[j]["lower"] for j in JOINTS])
-    np.testing.assert_array_equal(cfg.controller.rbf.velocity_max,
-                                  [limits[j]["velocity"] for j in JOINTS])
+    np.testing.assert_array_equal(rbf.position_lower, [limits[j]["lower"] for j in JOINTS])
+    np.testing.assert_array_equal(rbf.velocity_max, [limits[j]["velocity"] for j in JOINTS])
 
 
 @needs_models
@@ -85,7 +84,7 @@ def test_panda_gains_are_the_choice_of_the_search_record(cfg):
     """
     record = json.loads((REPO / "docs" / "records" / "panda_search.json").read_text())
     chosen, m0 = record["chosen"], np.asarray(record["m0_diag"])
-    c = cfg.controller
+    c = cfg.controller.params
     assert (c.kN, c.kd) == (chosen["kN"], chosen["kd"])
     for gain in (c.Lambda1, c.Lambda2):
         np.testing.assert_array_equal(gain, chosen["Lambda"])
