@@ -363,10 +363,16 @@ def _load_block(kind: str, raw: object) -> typing.Any:
     schema = REGISTRY.get(kind).params
     where = f"controller.{kind}"
     hints = typing.get_type_hints(schema)
-    bad = [k for k in (raw if isinstance(raw, dict) else ()) if hints.get(k) is Envelope]
+    given = raw if isinstance(raw, dict) else {}
+    bad = [k for k in given if hints.get(k) is Envelope]
     if bad:
         raise ConfigError(f"{where}.{bad[0]}: not a key of this block; the envelope is "
                           f"scenario.envelope (it judges every controller)")
+    valid = [f.name for f in dc.fields(schema) if hints[f.name] is not Envelope]
+    unknown = [k for k in given if k not in hints]
+    if unknown:
+        raise ConfigError(f"{_where(where, unknown[0])}: unknown key; valid keys here are "
+                          f"{', '.join(valid)}")
     return _load_mapping({} if raw is None else raw, schema, schema(), where)
 
 

@@ -239,6 +239,14 @@ def test_an_envelope_in_the_papers_block_is_refused_naming_scenario_envelope():
                                    "envelope is scenario.envelope"), str(e.value)
 
 
+def test_an_unknown_key_of_the_papers_block_lists_its_keys_without_the_envelope():
+    with pytest.raises(ConfigError) as e:
+        config_from_yaml_text("controller:\n  paper:\n    bogus: 1\n")
+    msg = str(e.value)
+    assert msg.startswith("controller.paper.bogus: unknown key; valid keys here are M0, "), msg
+    assert "ablation" in msg and "envelope" not in msg
+
+
 def test_an_unknown_key_under_controller_lists_kind_implementation_and_the_kinds():
     with pytest.raises(ConfigError) as e:
         config_from_yaml_text("controller:\n  bogus: 1\n")
