@@ -5,7 +5,7 @@ Needs the ``models`` extra (``python -m pip install -e ".[models]"``).
 **Search** (``search``).  Every candidate runs the scenario of ``panda.yaml`` for its
 full 10 s (the 7-joint Panda, its effort limits through the Saturation block,
 tau_d = 0.3 sin t, the config's waypoints and q0) with the paper's controller,
-exact sign, the scaled RBF term (``controller.rbf.form: scaled``), the config's
+exact sign, the scaled RBF term (``controller.paper.rbf.form: scaled``), the config's
 integrator settings (RK3, accuracy 1e-4), and only the searched gains replaced.
 Short runs were tried first and misled: the cost per simulated second of the first
 3 s did not predict that of the 10 s run (17.5 k against 25.4 k evaluations per

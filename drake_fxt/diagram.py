@@ -82,7 +82,7 @@ def block_diagram_dot(config: Config) -> str:
     the 2-link arm (1).  Between trajectory and saturation: the paper's
     controller (41) with its transform (20), surface (29), auxiliary system
     (24), RBF network (14) and adaptive laws (42)-(43), less what
-    ``controller.ablation`` switches off, or the baseline's own blocks.  The
+    ``controller.paper.ablation`` switches off, or the baseline's own blocks.  The
     node names are stable (``auxiliary``, ``adaptive``, ``surface``, ...).
     """
     label = controller_label(config) or config.controller.kind

@@ -112,7 +112,7 @@ def pack_params(P: ControlParams, trajectory: Trajectory | None = None, *,
     ext = require_extension()
     n = P.n
     if n > ext.MAX_JOINTS:
-        raise ValueError(f"controller.M0: the compiled path supports at most "
+        raise ValueError(f"controller.paper.M0: the compiled path supports at most "
                          f"{ext.MAX_JOINTS} joints, got {n}")
     centres = np.asarray(P.rbf_centers, float).ravel()
     traj: dict[str, ArrayLike] = {

@@ -134,8 +134,8 @@ def rbf_smc_feature_count(n: int, num_centres: int) -> int:
             f"{num_centres}^(2*{n}) = {p} features per joint for n = {n} joints, i.e. "
             f"{n * p} adaptive weights, each a continuous state evaluated at every step; "
             f"at most {RBF_SMC_MAX_FEATURES} features per joint are supported (n <= 3 with "
-            f"5 controller.rbf_centers). Give fewer controller.rbf_centers or choose another "
-            f"controller.kind (issue 11 revisits the grid)")
+            f"5 controller.rbf_smc.rbf_centers). Give fewer controller.rbf_smc.rbf_centers or "
+            f"choose another controller.kind")
     return p
 
 

@@ -29,7 +29,7 @@ class ControlParams:
     ``sign_width`` > 0 replaces sign(x) by tanh(x / sign_width).
     ``rbf_offset``, ``rbf_half_range`` (2n each) and ``rbf_factor_max`` (n) are
     the scaled form of the regressor (:func:`~drake_fxt.math.rbf.rbf_sq_norm`,
-    ``controller.rbf.form: scaled``); their defaults 0, 1, 1 are the paper's (14).
+    ``controller.paper.rbf.form: scaled``); their defaults 0, 1, 1 are the paper's (14).
     ``prescribed_performance = False`` (an ablation) drops the transform (20):
     S1 = z1, h = 1 and Psi = Psi_dot = 0.
     """
@@ -122,7 +122,7 @@ def control_law(
 
     with ``phi_dot(S1) = phi'(S1) H S2`` from (23) and ``phi^T phi`` taken per
     joint (``rbf_sq``, one value per joint; the scaled form's ``phi_bar^T phi_bar``
-    when ``controller.rbf.form`` is scaled, :func:`regressor_sq_norm`).
+    when ``controller.paper.rbf.form`` is scaled, :func:`regressor_sq_norm`).
     """
     s = np.asarray(s, float)
     S1 = np.asarray(S1, float)

@@ -3,7 +3,7 @@
 Only ``phi(Z)^T phi(Z)`` enters the controller (41) and the adaptive law (42);
 on a tensor grid of centres it factorises into a product over the inputs.
 :func:`rbf_sq_norm` computes the paper's form and the scaled form
-(``controller.rbf.form: scaled``), whose value is in (0, 1] for any n.
+(``controller.paper.rbf.form: scaled``), whose value is in (0, 1] for any n.
 """
 
 from __future__ import annotations
@@ -79,9 +79,9 @@ def rbf_factor_max(centers_1d: ArrayLike, eta: ArrayLike) -> Array:
     Parameters
     ----------
     centers_1d : array_like, shape (c,)
-        The 1-D centres (``controller.rbf_centers``).
+        The 1-D centres (``controller.paper.rbf_centers``).
     eta : float or array_like, shape (n,)
-        Gaussian widths (``controller.eta``), in the units of the centres.
+        Gaussian widths (``controller.paper.eta``), in the units of the centres.
 
     Returns
     -------

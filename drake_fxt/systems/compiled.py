@@ -113,7 +113,7 @@ class CompiledFixedTimeController(LeafSystem):
         sinusoid (Section 4), and a connected one is an error.  Leave it out.
     auxiliary, adaptation : bool
         ``auxiliary = False`` keeps hbar at 0 and ``adaptation = False`` keeps
-        theta_hat and tau_hat at 0 (the ablations of ``controller.ablation``).
+        theta_hat and tau_hat at 0 (the ablations of ``controller.paper.ablation``).
     check_every_step : bool
         Declare a per-step publish event (at initialisation and at the end of
         every integrator step, i.e. on every accepted state) that raises
@@ -262,7 +262,7 @@ class CompiledClosedLoop(LeafSystem):
         super().__init__()
         self._ext = require_extension()
         if P.n != 2:
-            raise ValueError(f"controller.M0: the fused loop's arm has 2 joints, got {P.n}")
+            raise ValueError(f"controller.paper.M0: the fused loop's arm has 2 joints, got {P.n}")
         self.P = P
         self.n = n = P.n
         self.params = pack_params(P, trajectory, auxiliary=auxiliary, adaptation=adaptation)

@@ -83,7 +83,7 @@ class AdaptiveLaws(LeafSystem):
     """The adaptive laws (42)-(43), with continuous state ``[theta_hat, tau_hat]``.
 
     Inputs ``sliding_surface`` (s) and ``regressor_sq_norm`` (phi_i(Z)^T phi_i(Z)
-    per joint, in the form of ``controller.rbf``, from the controller, which
+    per joint, in the form of ``controller.paper.rbf``, from the controller, which
     computes it for (41) anyway).
     Outputs ``theta_hat`` and ``tau_hat`` depend on state only.
     """

@@ -35,7 +35,7 @@ def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterab
     signals : iterable of str
         The signals the check reads.
     ablations : iterable of str
-        The ``controller.ablation`` switches that must be on.
+        The ``controller.paper.ablation`` switches that must be on.
     paper_run : bool
         The run must be of the paper controller (``controller.kind`` paper).
 

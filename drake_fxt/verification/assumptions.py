@@ -77,7 +77,7 @@ def regressor_basis(Z: np.ndarray, P: ControlParams, i: int,
     """The controller's regressor of joint i as a vector: phi_i(Z) of (14), or phi_bar_i(Z).
 
     The paper's form is ``exp(-||Z - xi_j||^2 / eta_i^2)`` over the grid; the
-    scaled form (``controller.rbf.form: scaled``, docs/paper-notes.md) is the
+    scaled form (``controller.paper.rbf.form: scaled``, docs/paper-notes.md) is the
     same network at ``Zhat = (Z - offset) / half_range`` divided by
     ``sqrt(kappa_i) = S_max(eta_i)^n``.  Its squared norm is the controller's
     :func:`drake_fxt.math.control.regressor_sq_norm` (tested), so the fit's
