@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from .checks import ConfigError, number, require, vector
-from .controllers import PER_JOINT, REGISTRY, Envelope, Setting, check_envelope, per_joint
+from .controllers import REGISTRY, Envelope, Setting, check_envelope, per_joint
 from .describe import UnreadableTextError, quote, read_text_file
 from .math.envelope import inside_envelope, performance_function
 from .math.trajectory import sinusoidal_reference
@@ -33,7 +33,8 @@ from .names import (  # noqa: F401  (re-exported)
 from .plant.arm import ArmInfo, arm_info, register_python_arm
 from .plant.model import PAPER_MODEL_FILE, PYTHON_SCHEME, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
-from .yamlio import SAFE_DUMPER, SAFE_LOADER, load_yaml
+from .typed_yaml import PER_JOINT, dotted, given_paths, load_mapping, yaml_data
+from .yamlio import SAFE_DUMPER, SAFE_LOADER
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
@@ -175,12 +176,6 @@ class Config:
 # ----------------------------------------------------------------------------
 # Loading and dumping
 
-#: Errors ``yaml_load_typed`` raises for data that does not fit the schema.
-_DRAKE_ERRORS = (RuntimeError, ValueError, TypeError)
-#: The most entries a list or mapping of the config may have when it is read
-#: (before the model gives n, which a per-joint list must then match), unless
-#: :data:`LIST_CAPS` gives its key another cap.  A row of waypoint positions too.
-MAX_ENTRIES = 100
 #: The caps of the lists whose length is free (README, Configuration).
 LIST_CAPS = {
     "scenario.q_desired.waypoints.times": 1000,
@@ -188,150 +183,6 @@ LIST_CAPS = {
 }
 #: The envelope's keys, which configs before ``scenario.envelope`` gave under ``controller``.
 ENVELOPE_KEYS = tuple(f.name for f in dc.fields(Envelope))
-
-
-def _per_joint_kind(schema: type, key: str) -> str | None:
-    """``numbers`` or ``model`` for a :func:`~drake_fxt.controllers.per_joint` field, else None."""
-    if not dc.is_dataclass(schema):
-        return None
-    for f in dc.fields(schema):
-        if f.name == key:
-            return f.metadata.get(PER_JOINT)
-    return None
-
-
-def _fields_of(schema: type) -> dict[str, type]:
-    """Field name -> type of a dataclass or of a Drake ``__fields__`` struct, in order."""
-    if dc.is_dataclass(schema):
-        hints = typing.get_type_hints(schema)
-        return {f.name: hints[f.name] for f in dc.fields(schema)}
-    return {f.name: f.type for f in schema.__fields__}
-
-
-def _is_struct(tp: object) -> bool:
-    return isinstance(tp, type) and (dc.is_dataclass(tp) or hasattr(tp, "__fields__"))
-
-
-def _is_list(tp: object) -> bool:
-    return typing.get_origin(tp) is list
-
-
-def _type_name(tp: type) -> str:
-    if typing.get_origin(tp) is dict:
-        return "a mapping"
-    if _is_list(tp):
-        return f"a list of {_type_name(typing.get_args(tp)[0])[2:]}s"
-    return {float: "a number", int: "an integer", str: "a string",
-            bool: "true or false"}.get(tp, getattr(tp, "__name__", str(tp)))
-
-
-def _dump(data: dict) -> str:
-    """Plain YAML data as text, for ``yaml_load_typed``."""
-    return yaml.dump(data, Dumper=SAFE_DUMPER)
-
-
-def _drake_rejects(schema: type, defaults: object, key: str, value: object) -> bool:
-    """Whether ``yaml_load_typed`` rejects ``{key: value}`` for ``schema``."""
-    try:
-        yaml_load_typed(schema=schema, data=_dump({key: value}), defaults=defaults)
-    except _DRAKE_ERRORS:
-        return True
-    return False
-
-
-def _where(path: str, key: object) -> str:
-    """The dotted name of ``key`` under ``path`` (a key too long to name is quoted, cut)."""
-    name = key if isinstance(key, str) and len(key) <= 100 else quote(key, 100)
-    return f"{path}.{name}" if path else str(name)
-
-
-def _check_size(val: object, tp: object, where: str, cap: int, per_joint: bool = False) -> None:
-    """Refuse a value longer or more deeply nested than its field allows, before any dump.
-
-    A list or mapping of type ``tp`` has at most ``cap`` entries, each checked
-    against the entry type (with the cap :data:`MAX_ENTRIES`); a scalar gets no
-    list or mapping.  Only the entries up to the first refused one are read, so
-    a YAML alias bomb costs no more than its first path.  A value of another
-    container type is left to the caller's type check.
-    """
-    origin = typing.get_origin(tp)
-    if origin in (list, dict):
-        if not isinstance(val, origin):
-            return
-        if len(val) > cap:
-            hint = (" (a per-joint list has n values, n the model's number of controlled "
-                    "joints, or one)" if per_joint else "")
-            raise ConfigError(f"{where}: {len(val)} entries, more than the {cap} this key "
-                              f"allows{hint}")
-        entry = typing.get_args(tp)[-1]
-        for k, x in (val.items() if origin is dict else enumerate(val)):
-            _check_size(x, entry, _where(where, k) if origin is dict else f"{where}[{k}]",
-                        MAX_ENTRIES)
-    elif isinstance(val, (list, dict)):
-        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {quote(val)}")
-
-
-def _load_mapping(raw: object, schema: type, defaults: object, path: str) -> object:
-    """``yaml_load_typed`` of one mapping, its errors named by the dotted field.
-
-    Drake's loader converts the types and rejects unknown keys, but its
-    messages do not say where the value is.  This layer loads the nested
-    sections one by one; when a load fails, it finds the key (and list
-    entry) that Drake rejects by loading it alone.  It adds rules Drake
-    lacks: a list field must get a YAML list (Drake would split a string),
-    and a value longer or deeper than its field allows is refused before
-    anything is dumped (:func:`_check_size`, :data:`LIST_CAPS`).
-    """
-    fields = _fields_of(schema)
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{path or 'config'}: expected a mapping with the keys "
-                          f"{', '.join(fields)}; got {quote(raw)}")
-    leaves, wrapped = {}, set()
-    for key, val in raw.items():
-        where = _where(path, key)
-        if key not in fields:
-            raise ConfigError(f"{where}: unknown key; valid keys here are {', '.join(fields)}")
-        tp = fields[key]
-        if _is_struct(tp):
-            continue
-        per_joint = _per_joint_kind(schema, key) is not None
-        if per_joint and not isinstance(val, (list, dict)):
-            if isinstance(val, (str, bool)) or val is None:
-                raise ConfigError(f"{where}: expected a number or a list of numbers (one per "
-                                  f"joint), got {quote(val)}")
-            val = [val]
-            wrapped.add(key)
-        if _is_list(tp) and not isinstance(val, list):
-            what = "a number or " if per_joint else ""
-            raise ConfigError(f"{where}: expected {what}{_type_name(tp)} (one per joint), "
-                              f"got {quote(val)}")
-        _check_size(val, tp, where, LIST_CAPS.get(where, MAX_ENTRIES), per_joint)
-        leaves[key] = val
-    try:
-        result = yaml_load_typed(schema=schema, data=_dump(leaves), defaults=defaults)
-    except _DRAKE_ERRORS as e:
-        for key, val in leaves.items():
-            tp, where = fields[key], _where(path, key)
-            if key in wrapped:
-                if _drake_rejects(schema, defaults, key, val):
-                    raise ConfigError(f"{where}: expected a number or a list of numbers "
-                                      f"(one per joint), got {quote(val[0])}") from None
-            elif _is_list(tp):
-                for i, x in enumerate(val):
-                    if _drake_rejects(schema, defaults, key, [x]):
-                        raise ConfigError(f"{where}[{i}]: expected "
-                                          f"{_type_name(typing.get_args(tp)[0])}, got {quote(x)}"
-                                          ) from None
-            elif _drake_rejects(schema, defaults, key, val):
-                raise ConfigError(f"{where}: expected {_type_name(tp)}, got {quote(val)}") from None
-        raise ConfigError(f"{path or 'config'}: {e}") from None  # not traced to one key
-    for key, val in raw.items():
-        if fields[key] is ControllerConfig:
-            result.controller = _load_controller(val)
-        elif _is_struct(fields[key]):
-            where = _where(path, key)
-            setattr(result, key, _load_mapping(val, fields[key], getattr(defaults, key), where))
-    return result
 
 
 def _load_controller(raw: object) -> ControllerConfig:
@@ -347,10 +198,10 @@ def _load_controller(raw: object) -> ControllerConfig:
     top = {k: v for k, v in raw.items() if k in ("kind", "implementation")}
     for key in raw:
         if key not in top and key not in kinds:
-            raise ConfigError(f"{_where('controller', key)}: unknown key; valid keys here are "
+            raise ConfigError(f"{dotted('controller', key)}: unknown key; valid keys here are "
                               f"kind, implementation and the registered kinds' blocks "
                               f"({', '.join(kinds)})")
-    c = _load_mapping(top, ControllerConfig, ControllerConfig(blocks={}), "controller")
+    c = load_mapping(top, ControllerConfig, ControllerConfig(blocks={}), "controller")
     c.blocks = _builtin_blocks()
     for key, val in raw.items():
         if key not in top:
@@ -371,43 +222,9 @@ def _load_block(kind: str, raw: object) -> typing.Any:
     valid = [f.name for f in dc.fields(schema) if hints[f.name] is not Envelope]
     unknown = [k for k in given if k not in hints]
     if unknown:
-        raise ConfigError(f"{_where(where, unknown[0])}: unknown key; valid keys here are "
+        raise ConfigError(f"{dotted(where, unknown[0])}: unknown key; valid keys here are "
                           f"{', '.join(valid)}")
-    return _load_mapping({} if raw is None else raw, schema, schema(), where)
-
-
-def _yaml_data(text: str, source: str) -> object:
-    """The data of YAML ``text`` (:func:`drake_fxt.yamlio.load_yaml`); errors as ConfigError."""
-    try:
-        return load_yaml(text)
-    except yaml.YAMLError as e:
-        raise ConfigError(_yaml_error_message(e, source)) from None
-
-
-def _yaml_error_message(e: yaml.YAMLError, source: str) -> str:
-    """A YAML syntax error as ``<source>, line L, column C: ...`` (1-based)."""
-    if isinstance(e, yaml.reader.ReaderError):
-        return (f"{source}, character {e.position + 1}: not valid YAML: {e.reason} "
-                f"(#x{ord(e.character) if isinstance(e.character, str) else e.character:04x})")
-    mark = getattr(e, "problem_mark", None)
-    if mark is None:
-        return f"{source}: not valid YAML: {e}"
-    msg = f"{source}, line {mark.line + 1}, column {mark.column + 1}: not valid YAML: {e.problem}"
-    ctx = getattr(e, "context_mark", None)
-    if e.context and ctx is not None:
-        msg += f" ({e.context} at line {ctx.line + 1}, column {ctx.column + 1})"
-    return msg
-
-
-def _given_paths(raw: object, path: str = "") -> set[str]:
-    """The dotted paths of every key the YAML data gives (mappings descended)."""
-    out: set[str] = set()
-    if isinstance(raw, dict):
-        for key, val in raw.items():
-            where = f"{path}.{key}" if path else str(key)
-            out.add(where)
-            out |= _given_paths(val, where)
-    return out
+    return load_mapping({} if raw is None else raw, schema, schema(), where)
 
 
 def _flat_owner(key: object) -> str | None:
@@ -474,7 +291,7 @@ def _model_words(raw: object, schema: type, path: str) -> None:
     for f in dc.fields(schema):
         if f.name not in raw:
             continue
-        where = _where(path, f.name)
+        where = dotted(path, f.name)
         tp = hints[f.name]
         if f.metadata.get(PER_JOINT) == "model":
             val = raw[f.name]
@@ -649,14 +466,15 @@ def config_from_yaml_text(text: str, source: str = "config text",
     working directory).  The keys of older configs (``controller.kN``,
     ``controller.k1``, ...) load as their current ones (:func:`normalize_key`).
     """
-    raw = _yaml_data(text, source)
+    raw = yaml_data(text, source)
     if raw is None:
         raise ConfigError(f"{source} is empty; give at least one key, or omit --config for "
                           f"the defaults")
     if isinstance(raw, dict):
         _prepare_raw(raw)
-    cfg = _load_mapping(raw, Config, Config(), "")
-    given = _given_paths(raw)  # after the load, which refuses values too big to walk
+    cfg = load_mapping(raw, Config, Config(), "", caps=LIST_CAPS,
+                       special={ControllerConfig: _load_controller})
+    given = given_paths(raw)  # after the load, which refuses values too big to walk
     c = cfg.controller
     REGISTRY.get(c.kind)  # an unknown kind is named before the model loads
     if c.kind not in c.blocks:
@@ -680,7 +498,7 @@ def config_for_plant(plant: typing.Any, text: str = "", *, name: str = "my_arm")
         register_python_arm(name, plant)
     except ValueError as e:
         raise ConfigError(f"scenario.model: {e}") from None
-    raw = _yaml_data(text, "config_for_plant text") if text.strip() else {}
+    raw = yaml_data(text, "config_for_plant text") if text.strip() else {}
     if not isinstance(raw, dict):
         raise ConfigError(f"config_for_plant text: expected a mapping, got {quote(raw)}")
     scen = raw.setdefault("scenario", {})

@@ -253,7 +253,7 @@ LONG_LISTS = [
 @pytest.mark.parametrize("text, field, count, cap", LONG_LISTS, ids=[c[1] for c in LONG_LISTS])
 def test_a_list_longer_than_its_key_allows_is_refused_before_any_dump(monkeypatch, text, field,
                                                                       count, cap):
-    import drake_fxt.config as config_module
+    import drake_fxt.typed_yaml as config_module
 
     dumped = []
     real_dump = config_module._dump

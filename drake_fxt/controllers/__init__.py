@@ -20,6 +20,7 @@ import numpy as np
 
 from ..checks import ConfigError, require, vector
 from ..describe import quote
+from ..typed_yaml import PER_JOINT
 
 #: The entry-point group through which installed packages provide controllers.
 ENTRY_POINT_GROUP = "drake_fxt.controllers"
@@ -31,8 +32,6 @@ BUILTIN = "built-in"
 APPLIED_TORQUE = "applied_torque"
 
 
-#: The field metadata key of :func:`per_joint` (its value: whether ``model`` is allowed).
-PER_JOINT = "drake_fxt.per_joint"
 
 
 def per_joint(*values: float, model: bool = False) -> Any:
