@@ -269,12 +269,12 @@ def overlay_z1_figure(results: dict[str, RunResult]) -> Figure:
     """z1 of every controller in the paper's envelope (16), one row per joint (symlog)."""
     any_res = next(iter(results.values()))
     n = any_res.signals["q"].shape[1]
-    c = any_res.config.controller
+    env = any_res.config.scenario.envelope
     fig, axes = _overlay_figure(n)
     for i, ax in enumerate(axes[:, 0]):
         for k, (name, res) in enumerate(results.items()):
             _draw(ax, res.t, res.signals["z1"][:, i], k, name)
-        lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], c.k1[i], c.k2[i])
+        lo, hi = envelope_bounds(any_res.signals["sigma_joints"][:, i], env.k1[i], env.k2[i])
         ax.plot(*minmax_decimate(any_res.t, hi), "k--", lw=0.8, label="envelope (16)")
         ax.plot(*minmax_decimate(any_res.t, lo), "k--", lw=0.8)
         ax.set_yscale("symlog", linthresh=1e-2)
