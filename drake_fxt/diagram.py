@@ -27,8 +27,8 @@ class GraphvizMissingError(RuntimeError):
     """Graphviz's ``dot`` is not on PATH."""
 
 
-def diagram_dot(diagram: Diagram, max_depth: int = 1) -> str:
-    """The Graphviz source of ``diagram``."""
+def diagram_dot(diagram: Diagram, max_depth: int = 2) -> str:
+    """The Graphviz source of ``diagram``, the controller's Diagram expanded (depth 2)."""
     return diagram.GetGraphvizString(max_depth=max_depth)
 
 
