@@ -23,9 +23,12 @@ FIGURES = ("fig01_q1.png", "fig02_q2.png", "fig03_z1_1.png", "fig04_z1_2.png",
 ALWAYS_PER_JOINT = ("q", "qdot", "q_des", "qdot_des", "qddot_des", "z1", "v", "u",
                     "sigma_joints")
 ALWAYS_SCALAR = ("sigma",)
-#: npz keys only some controllers have (absent otherwise, never zeros).
+#: npz keys only some controllers have (absent otherwise, never zeros), under the README's names.
 OPTIONAL_PER_JOINT = ("S1", "s", "hbar")
 OPTIONAL_SCALAR = ("theta_hat", "tau_hat")
+#: A controller's other signal outputs, stored under their port names as (N, port size):
+#: kind -> {port name: size}.
+PORT_SIGNALS = {"rbf_smc": {"weight_norm": 1}}
 #: metrics.json keys (README, the metrics.json row).
 METRICS = ("max_abs_z1_window", "rms_z1_window", "settling_time", "envelope_held",
            "envelope_first_exit_time", "saturated_fraction", "max_abs_v", "max_abs_u",
@@ -34,12 +37,14 @@ STATUSES = ("complete", "incomplete", "failed")
 
 
 def optional_signals(cfg) -> set[str]:
-    """The optional npz keys a controller has (README, the trajectory.npz row)."""
+    """The optional npz keys a controller has (README, the trajectory.npz row; port names)."""
     c = cfg.controller
     if c.kind == "paper":
-        return ({"S1", "s"} | ({"hbar"} if c.ablation.auxiliary else set())
-                | ({"theta_hat", "tau_hat"} if c.ablation.adaptation else set()))
-    return {"smc_boundary_layer": {"s"}, "rbf_smc": {"s", "theta_hat"}}.get(c.kind, set())
+        ab = c.params.ablation
+        return ({"S1", "s"} | ({"hbar"} if ab.auxiliary else set())
+                | ({"theta_hat", "tau_hat"} if ab.adaptation else set()))
+    readme = {"smc_boundary_layer": {"s"}, "rbf_smc": {"s", "theta_hat"}}.get(c.kind, set())
+    return readme | set(PORT_SIGNALS.get(c.kind, {}))
 
 
 def _npz_problems(d, n_t: int, n: int, cfg) -> list[str]:
@@ -48,7 +53,9 @@ def _npz_problems(d, n_t: int, n: int, cfg) -> list[str]:
     problems = [f"npz lacks {k}" for k in sorted(signals - keys)]
     problems += [f"npz has {k}, which this controller does not have"
                  for k in sorted((set(OPTIONAL_PER_JOINT) | set(OPTIONAL_SCALAR)) & keys - signals)]
-    known = {"t", *ALWAYS_PER_JOINT, *ALWAYS_SCALAR, *OPTIONAL_PER_JOINT, *OPTIONAL_SCALAR}
+    ports = PORT_SIGNALS.get(cfg.controller.kind, {})
+    known = {"t", *ALWAYS_PER_JOINT, *ALWAYS_SCALAR, *OPTIONAL_PER_JOINT, *OPTIONAL_SCALAR,
+             *ports}
     known |= {f"{k}_start" for k in known}
     problems += [f"npz has unknown key {k}" for k in sorted(keys - known)]
     if "t_start" in keys:  # the dense start: every signal again, at the integrator's steps
@@ -64,6 +71,10 @@ def _npz_problems(d, n_t: int, n: int, cfg) -> list[str]:
         for k in ALWAYS_SCALAR + OPTIONAL_SCALAR:
             if k + suffix in keys and d[k + suffix].shape != (rows,):
                 problems.append(f"{k}{suffix} has shape {d[k + suffix].shape}, expected {(rows,)}")
+        for k, size in ports.items():
+            if k + suffix in keys and d[k + suffix].shape != (rows, size):
+                problems.append(f"{k}{suffix} has shape {d[k + suffix].shape}, "
+                                f"expected {(rows, size)}")
     return problems
 
 
@@ -78,7 +89,7 @@ def run_layout_problems(run_dir: str | Path) -> list[str]:
     cfg = load_config(run / "config.yaml")
     c = cfg.controller
     figs = sorted(p.name for p in run.glob("fig*.png"))
-    full = c.kind == "paper" and all(getattr(c.ablation, k) for k in
+    full = c.kind == "paper" and all(getattr(c.params.ablation, k) for k in
                                      ("auxiliary", "prescribed_performance", "adaptation",
                                       "fixed_time_surface"))
     if full and figs != list(FIGURES):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from drake_fxt.config import Config, load_config
+from drake_fxt.controllers.paper import control_params
 from drake_fxt.math.control import ControlParams
 
 
@@ -14,7 +15,7 @@ def paper_config() -> Config:
 
 @pytest.fixture()
 def P(paper_config: Config) -> ControlParams:
-    return paper_config.controller.params()
+    return control_params(paper_config.controller.params)
 
 
 @pytest.fixture()

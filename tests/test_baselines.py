@@ -7,6 +7,7 @@ from pydrake.systems.controllers import InverseDynamicsController, PidController
 from drake_fxt.closed_loop import make_closed_loop
 from drake_fxt.compare import compare, controller_names, variant, with_mismatch
 from drake_fxt.config import ConfigError, config_from_yaml_text
+from drake_fxt.controllers.paper import control_params
 from drake_fxt.math.baselines import (
     RBF_SMC_MAX_FEATURES,
     closed_form_dynamics,
@@ -113,7 +114,7 @@ def test_boundary_layer_saturates_the_switching_term():
 
 
 def test_rbf_smc_controller_matches_math(paper_config, rng):
-    c = paper_config.controller
+    c = paper_config.controller.blocks["rbf_smc"]
     sys = RbfSmcController([5.0, 5.0], [20.0, 10.0], 20.0, 0.01, c.rbf_centers, c.eta)
     ctx = sys.CreateDefaultContext()
     assert sys.num_continuous_states() == 625 * 2
@@ -285,7 +286,7 @@ def _fix(system, ctx, q, qdot, qd, qd_dot, qd_ddot):
 
 
 def test_sliding_mode_controller_on_three_links(three_link_cfg, rng):
-    b = three_link_cfg.controller.smc_boundary_layer
+    b = three_link_cfg.controller.blocks["smc_boundary_layer"]
     model, mctx = model_plant(three_link_cfg, 1.0)
     sys = SlidingModeController(b.Lambda, b.K, b.KD, b.boundary_layer, model, mctx)
     ctx = sys.CreateDefaultContext()
@@ -342,7 +343,7 @@ def test_computed_torque_and_pd_gravity_on_three_links(three_link_cfg, rng):
 
 
 def test_rbf_smc_controller_on_three_links(paper_config, rng):
-    c = paper_config.controller
+    c = paper_config.controller.blocks["rbf_smc"]
     sys = RbfSmcController([5.0] * 3, [20.0, 10.0, 5.0], 20.0, 0.01, c.rbf_centers,
                            [3.0, 4.0, 5.0])
     p = len(c.rbf_centers) ** 6
@@ -362,7 +363,7 @@ def test_rbf_smc_controller_on_three_links(paper_config, rng):
 
 
 def test_rbf_smc_refuses_a_grid_above_the_cap(paper_config):
-    c = paper_config.controller
+    c = paper_config.controller.blocks["rbf_smc"]
     assert rbf_smc_feature_count(3, 5) == 5 ** 6 == RBF_SMC_MAX_FEATURES
     assert rbf_smc_feature_count(4, 3) == 3 ** 8  # the cap is on features, not on n
     with pytest.raises(ValueError, match=r"controller.kind rbf_smc: .* 5\^\(2\*4\) = 390625 "
@@ -382,8 +383,8 @@ def _signals(P, hbar=HBAR):
 
 
 def test_prescribed_performance_switch(paper_config):
-    on = paper_config.controller.params()
-    off = variant(paper_config, "paper_no_prescribed_performance").controller.params()
+    on = control_params(paper_config.controller.params)
+    off = control_params(variant(paper_config, "paper_no_prescribed_performance").controller.params)
     a, b = _signals(on), _signals(off)
     np.testing.assert_array_equal(b.S1, b.z1)
     np.testing.assert_array_equal(b.h, [1.0, 1.0])
@@ -391,16 +392,16 @@ def test_prescribed_performance_switch(paper_config):
 
 
 def test_linear_surface_switch(paper_config):
-    P = variant(paper_config, "paper_linear_surface").controller.params()
+    P = control_params(variant(paper_config, "paper_linear_surface").controller.params)
     assert (P.m2, P.n2, P.p2, P.q2) == (1, 1, 1, 1)
     sg = _signals(P)
     np.testing.assert_allclose(sg.s, sg.S2 + (P.Lambda1 + P.Lambda2) * sg.S1
                                - np.array([0.3, -0.2]), rtol=1e-12)
-    assert not np.allclose(sg.v, _signals(paper_config.controller.params()).v)
+    assert not np.allclose(sg.v, _signals(control_params(paper_config.controller.params)).v)
 
 
 def test_auxiliary_terms_leave_v_when_hbar_is_zero(paper_config):
-    P = paper_config.controller.params()
+    P = control_params(paper_config.controller.params)
     assert not np.allclose(_signals(P).v, _signals(P, hbar=np.zeros(2)).v)
 
 
@@ -413,14 +414,14 @@ def test_ablated_reference_diagram_drops_its_systems(short_cfg):
     cfg = variant(short_cfg, "paper_no_auxiliary")
     cfg.controller.implementation = "reference"
     loop = make_closed_loop(cfg)
-    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    names = {s.get_name() for s in loop.systems["controller"].GetSystems()}
     assert "auxiliary_system" not in names and "hbar_zero" in names
-    assert "auxiliary_system" not in loop.systems and "hbar" not in loop.layout
+    assert "hbar" not in loop.layout and not loop.diagram.HasOutputPort("hbar")
 
 
 def _v_from_the_math(res, rows, *, hbar=None, theta_hat=None, tau_hat=None):
     """v (41) at the logged ``rows``, from the logged state and the given (or logged) internals."""
-    sg, P = res.signals, res.config.controller.params()
+    sg, P = res.signals, control_params(res.config.controller.params)
     out = []
     for k in rows:
         hb = sg["hbar"][k] if hbar is None else hbar
@@ -475,7 +476,11 @@ def test_bad_controller_kind_in_config():
     with pytest.raises(ConfigError, match="controller.kind"):
         config_from_yaml_text("controller:\n  kind: lqr\n")
     with pytest.raises(ConfigError, match="controller.pd_gravity.kp"):
-        config_from_yaml_text("controller:\n  pd_gravity: {kp: [1, -1]}\n")
+        config_from_yaml_text("controller:\n  kind: pd_gravity\n  pd_gravity: {kp: [1, -1]}\n")
+    # a block of a kind that does not run is checked when a run switches to it
+    cfg = config_from_yaml_text("controller:\n  pd_gravity: {kp: [1, -1]}\n")
+    with pytest.raises(ConfigError, match="controller.pd_gravity.kp"):
+        variant(cfg, "pd_gravity")
     with pytest.raises(ConfigError, match="payload_mass"):
         config_from_yaml_text("scenario:\n  plant_mismatch: {payload_mass: -1}\n")
 
@@ -495,10 +500,13 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
     # link 2 horizontal: its gravity torque scales, the payload adds m g (1 m lever)
     assert g_true[1] == pytest.approx(scale * g_model[1] + payload * 9.8 * 1.0)
     assert scale != 1.0 and payload > 0
-    # the controller's model is still the nominal arm
-    model = loop.systems["model"]
-    mctx = model.CreateDefaultContext()
-    np.testing.assert_allclose(-model.CalcGravityGeneralizedForces(mctx), g_model)
+    # the controller's model is still the nominal arm: at rest on q_d = 0 it commands G_model
+    controller = loop.systems["controller"]
+    cctx = controller.CreateDefaultContext()
+    controller.GetInputPort("plant_state").FixValue(cctx, np.zeros(4))
+    controller.GetInputPort("desired_state").FixValue(cctx, np.zeros(6))
+    np.testing.assert_allclose(controller.GetOutputPort("commanded_torque").Eval(cctx), g_model,
+                               rtol=1e-12)
 
 
 def test_short_comparison_has_a_row_per_controller(tmp_path, short_cfg):

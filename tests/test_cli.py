@@ -112,13 +112,31 @@ def test_layout_check_finds_each_departure(short_run_dir, tmp_path):
         f"sigma has shape {d['sigma_joints'].shape}, expected {(len(d['t']),)}"]
 
 
+def test_a_baseline_run_folder_has_the_readme_layout(tmp_path):
+    """rbf_smc: s and theta_hat under the README's names, weight_norm under its port name."""
+    from _layout import run_layout_problems
+
+    cfg = tmp_path / "rbf_smc.yaml"
+    cfg.write_text("scenario:\n  t_final: 0.1\ncontroller:\n  kind: rbf_smc\n")
+    out = tmp_path / "run"
+    assert main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet"]) == EXIT_OK
+    assert run_layout_problems(out) == []
+    with np.load(out / "trajectory.npz") as z:
+        d = dict(z)
+    assert d["weight_norm"].shape == (len(d["t"]), 1) and "hbar" not in d
+    d["weight_norm"] = d["weight_norm"][:, 0]
+    np.savez(out / "trajectory.npz", **d)
+    assert run_layout_problems(out) == [
+        f"weight_norm has shape {d['weight_norm'].shape}, expected {(len(d['t']), 1)}"]
+
+
 def test_bad_config_exits_nonzero_naming_the_field(tmp_path, capsys):
     cfg = tmp_path / "bad.yaml"
     cfg.write_text("controller:\n  K1: [8, -1]\n")
     rc = main(["simulate", "--config", str(cfg), "--out", str(tmp_path / "r"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == EXIT_USAGE
-    assert "controller.K1" in err and "> 0" in err
+    assert "controller.paper.K1" in err and "> 0" in err  # the old flat key, named at its place
     assert "Traceback" not in err
     assert not (tmp_path / "r").exists()
 
@@ -129,7 +147,7 @@ HOSTILE_CONFIGS = {
     "duplicate": (b"scenario:\n  t_final: 1.0\n  t_final: 2.0\n",
                   "duplicate key 't_final' (lines 2 and 3)"),
     "bomb": (f"controller:\n  rbf_centers: {alias_bomb(7)}\n".encode(),
-             "controller.rbf_centers[0]: expected a number"),
+             "controller.paper.rbf_centers[0]: expected a number"),
     "escape": (b"scenario:\n  model: {file: 'package://drake_fxt/../../../../../../../../../"
                b"etc/passwd'}\n", "leads out of package 'drake_fxt'"),
 }
