@@ -84,7 +84,7 @@ def three_link_yaml(t_final: str, controller: str) -> str:
 
 
 def bare_run_folder(folder, config_text: str, arrays: dict, *, status: str,
-                    reason: str | None, t_end: float):
+                    reason: str | None, t_end: float, model: dict | None = None):
     """A run folder with only what replay and verify read: config.yaml, trajectory.npz, manifest.
 
     Parameters
@@ -97,6 +97,9 @@ def bare_run_folder(folder, config_text: str, arrays: dict, *, status: str,
         The arrays of ``trajectory.npz`` (e.g. ``RunResult.arrays()``).
     status, reason, t_end :
         The manifest's.
+    model : dict, optional
+        The manifest's ``model`` entry (``drake_fxt.outputs.model_entry``), e.g. of a
+        plant built in Python (``rebuildable: false``).
 
     Returns
     -------
@@ -109,7 +112,8 @@ def bare_run_folder(folder, config_text: str, arrays: dict, *, status: str,
     write_text(folder / "config.yaml", config_text)
     write_npz(folder / "trajectory.npz", arrays)
     write_manifest(folder, status=status, reason=reason, config_text=config_text,
-                   files=["config.yaml", "trajectory.npz"], extra={"t_end": t_end})
+                   files=["config.yaml", "trajectory.npz"],
+                   extra={"t_end": t_end, **({} if model is None else {"model": model})})
     return folder
 
 

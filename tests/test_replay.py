@@ -23,7 +23,7 @@ from pydrake.systems.framework import DiagramBuilder
 import drake_fxt
 from drake_fxt import replay
 from drake_fxt.cli import EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, main
-from drake_fxt.config import config_for_plant, config_from_yaml_text, dump_config, load_config
+from drake_fxt.config import config_from_yaml_text, dump_config, load_config
 from drake_fxt.io import read_manifest
 from drake_fxt.outputs import read_run
 from drake_fxt.plant.model import ModelConfig, load_model, paper_model
@@ -223,16 +223,22 @@ def test_model_of_a_config_without_a_model_block_is_the_paper_arm(paper_config):
 # --- your own plant ------------------------------------------------------------------
 
 def test_your_own_plant_replays_a_run_the_config_cannot_rebuild(tmp_path):
-    """A 3-link run folder of a plant built in Python (synthetic q(t))."""
+    """A 3-link run folder of a plant built in Python (synthetic q(t)).
+
+    Earlier releases wrote such folders (``scenario.model.file: python://<name>``, the
+    manifest's model not rebuildable); they still load, and replay needs your plant.
+    """
     diagram, arm = _display(THREE_LINK)
     motion = _motion(3, 0.5, np.array([0.6, 0.3, 0.2]))
     text = three_link_yaml("0.5", "kN: 0.2").replace(
-        "  model: {file: package://drake_fxt/three_link_arm.urdf}\n", "").replace(
+        "  model: {file: package://drake_fxt/three_link_arm.urdf}\n",
+        "  model: {file: 'python://replay_arm'}\n").replace(
         "u_max: model", "u_max: [80, 40, 15]")
-    cfg = config_for_plant(arm.plant, text, name="replay_arm")
-    run = bare_run_folder(tmp_path / "run", dump_config(cfg),
+    model = {"file": "python://replay_arm", "n": 3, "joint_names": list(arm.joint_names),
+             "effort_limits": [80.0, 40.0, 15.0], "tip_frame": "", "rebuildable": False}
+    run = bare_run_folder(tmp_path / "run", text,
                           {"t": motion.t, "q": motion.q, "q_des": motion.q_des},
-                          status="complete", reason=None, t_end=0.5)
+                          status="complete", reason=None, t_end=0.5, model=model)
     with pytest.raises(ReplayError, match=r"python://replay_arm.*write_replay\(run_dir, "
                                           r"diagram=\.\.\., plant=\.\.\.\)"):
         write_replay(run)

@@ -274,7 +274,8 @@ def test_case_id_is_the_hash_of_the_canonical_complete_config():
     mapping = yaml.safe_load(text)
     assert case_id(text) == hashlib.sha256(canonical_json(mapping).encode()).hexdigest()
     canon = json.loads(canonical_json(mapping))
-    assert canon["controller"]["m1"] == 21.0 and isinstance(canon["controller"]["m1"], float)
+    m1 = canon["controller"]["paper"]["m1"]
+    assert m1 == 21.0 and isinstance(m1, float)
     assert list(canon) == sorted(canon)
     as_int = text.replace("u_max: 50.0", "u_max: 50")
     assert as_int != text and case_id(as_int) == case_id(text)
