@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from drake_fxt.config import config_from_yaml_text
+from drake_fxt.controllers.paper import control_params
 from drake_fxt.math.lyapunov import v1_decrease, v3_decrease
 from drake_fxt.run import RunResult, simulate
 from drake_fxt.verification.applicability import THEOREM1, THEOREM2, THEOREM3, why_not
@@ -446,16 +447,16 @@ def test_verify_reports_absent_signals_as_not_applicable(short):
     rep = verify(_without(res, "hbar", "theta_hat", "tau_hat"), n_samples=200, sweep_points=1)
     v = {x["check"]: x for x in rep["verdicts"]}
     assert v["V1 (28) along the run"]["status"] == "not applicable"
-    assert v["V1 (28) along the run"]["key"] == "hbar absent"
+    assert v["V1 (28) along the run"]["key"] == "the controller has no hbar output"
     for check in ("V3 (52) along the run", "T3 (55)", "RBF fit: θ*, ε* (14)"):
         assert v[check]["status"] == "not applicable"
-        assert v[check]["key"] == "hbar, theta_hat, tau_hat absent"
+        assert v[check]["key"] == "the controller has no hbar, theta_hat, tau_hat output"
     # V2 reads no hbar except as a cause of violations, which then is not listed
     assert v["V2 (37) along the run"]["status"] == "pass"
     assert "hbar != 0" not in rep["decrease_trajectory"][1]["attribution"]
     assert "T1_hbar_below_1e-6_after_last_saturation" not in rep["measured"]
     md = render_markdown(rep)
-    assert "not applicable: hbar absent" in md
+    assert "not applicable: the controller has no hbar output" in md
     assert unquoted_verdict_numbers(md) == {}
 
 
@@ -521,10 +522,11 @@ def test_verify_runs_on_a_baseline(tmp_path, capsys):
     assert std.err == "" and std.out.strip() == f"verification: {out}/verification.md"
     rep = json.loads((out / "verification.json").read_text())
     v = {x["check"]: x for x in rep["verdicts"]}
-    expected = {"V1 (28) along the run": "hbar absent", "V2 (37) along the run": "S1, s absent",
-                "V3 (52) along the run": "hbar, theta_hat, tau_hat absent",
-                "T3 (55)": "hbar, theta_hat, tau_hat absent",
-                "RBF fit: θ*, ε* (14)": "hbar, theta_hat, tau_hat absent"}
+    loop = "the controller has no hbar, theta_hat, tau_hat output"
+    expected = {"V1 (28) along the run": "the controller has no hbar output",
+                "V2 (37) along the run":
+                    "the controller has no transformed-error (S1), sliding_surface output",
+                "V3 (52) along the run": loop, "T3 (55)": loop, "RBF fit: θ*, ε* (14)": loop}
     for check, reason in expected.items():
         assert v[check]["status"] == "not applicable" and v[check]["key"] == reason, check
     # the checks of the paper controller's gains, which read no run, still apply
@@ -533,19 +535,19 @@ def test_verify_runs_on_a_baseline(tmp_path, capsys):
         assert v[check]["status"] in ("pass", "fail"), check
     md = (out / "verification.md").read_text()
     assert md.count("**Verdict") == len(RULES)
-    assert "not applicable: hbar absent" in md
+    assert "not applicable: the controller has no hbar output" in md
     assert unquoted_verdict_numbers(md) == {}
     assert [f for f in rep["figures"] if f.startswith("fig_decrease")] == []
 
 
 @pytest.mark.parametrize("text, kwargs, reason", [
     ("controller:\n  ablation: {adaptation: false}\n", {"ablations": THEOREM3},
-     "controller.ablation.adaptation off"),
+     "controller.paper.ablation.adaptation off"),
     ("controller:\n  ablation: {fixed_time_surface: false}\n", {"ablations": THEOREM2},
-     "controller.ablation.fixed_time_surface off"),
+     "controller.paper.ablation.fixed_time_surface off"),
     ("controller:\n  ablation: {fixed_time_surface: false}\n", {"ablations": THEOREM1}, None),
     ("controller:\n  kind: pd_gravity\n", {"paper_run": True},
-     "controller.kind is 'pd_gravity', not the paper controller"),
+     "controller.kind is 'pd_gravity', which does not implement the paper's law (41)-(43)"),
     # the loop's checks use the simulated (mismatched) MultibodyPlant, so a mismatch
     # no longer rules them out
     ("scenario:\n  plant_mismatch: {payload_mass: 0.1}\n",
@@ -556,7 +558,7 @@ def test_why_a_check_does_not_apply(text, kwargs, reason):
     assert why_not(cfg, **kwargs) == reason
     # absent signals come first
     assert why_not(cfg, {"u", "v"}, ("hbar", "u", "theta_hat"), **kwargs) == (
-        "hbar, theta_hat absent")
+        "the controller has no hbar, theta_hat output")
 
 
 def test_importing_the_report_leaves_matplotlib_alone():
@@ -605,7 +607,7 @@ def test_loop_derivatives_on_the_paper_arm_equal_the_closed_form(short):
 
     res, d = short
     cfg = res.config
-    P = cfg.controller.params()
+    P = control_params(cfg.controller.params)
     n = P.n
     f = closed_loop_rhs(cfg)
     with np.errstate(all="ignore"):
@@ -784,7 +786,7 @@ def _synthetic_run(cfg, t):
     from drake_fxt.math.trajectory import sinusoidal_reference
     from drake_fxt.run import RunResult
 
-    P = cfg.controller.params()
+    P = control_params(cfg.controller.params)
     n = P.n
     qd = cfg.scenario.q_desired
     ref = [sinusoidal_reference(tk, qd.offset, qd.cos_amplitude, qd.sin_amplitude,
@@ -888,7 +890,7 @@ def test_the_fit_regresses_on_the_controllers_own_regressor(form, rng):
     from drake_fxt.verification.assumptions import regressor_basis
 
     cfg = config_from_yaml_text(THREE_LINK + f"  rbf: {{form: {form}}}\n")
-    P = cfg.controller.params()
+    P = control_params(cfg.controller.params)
     assert P.rbf_scaled == (form == "scaled")
     grid = rbf_grid(P.rbf_centers, 6)
     for _ in range(3):

@@ -50,9 +50,12 @@ def why_no_fit(P: ControlParams) -> str | None:
             f"{MAX_RBF_FEATURES} (MAX_RBF_FEATURES)")
 
 
-def saturation_defect(res: RunResult) -> dict[str, Any]:
-    """``max |u - v|`` per joint and the samples with ``||u - v|| > U`` (count, fraction)."""
-    P = law_params(res.config.controller.kind, res.config.controller.params)
+def saturation_defect(res: RunResult, P: ControlParams) -> dict[str, Any]:
+    """``max |u - v|`` per joint and the samples with ``||u - v|| > U`` (count, fraction).
+
+    ``P`` holds the bound U of (2): the paper law's constants, also for a run of
+    a controller without that law (:func:`.applicability.law_config`).
+    """
     du = res.signals["u"] - res.signals["v"]
     norm = np.linalg.norm(du, axis=1)
     over = norm > P.U + 1e-12

@@ -663,7 +663,7 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
                                             "S1_magnitudes": [1e-6, 5.0],
                                             "t": [0.0, cfg.scenario.t_final]}},
         "lp": lp,
-        "assumptions": {"saturation": saturation_defect(res),
+        "assumptions": {"saturation": saturation_defect(res, P),
                         "rbf_fit": est if est is not None else {_NA: na_fit}},
         "sweep": sw,
     }
