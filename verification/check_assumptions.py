@@ -27,4 +27,4 @@ if __name__ == "__main__":
         dyn, na = model_dynamics(res.config, P.n)
     fit = (estimate_constants(res, derivatives(res, dyn)) if dyn is not None
            else {"not_applicable": na})
-    print(json.dumps({"saturation": saturation_defect(res), "rbf_fit": fit}, indent=2))
+    print(json.dumps({"saturation": saturation_defect(res, P), "rbf_fit": fit}, indent=2))
