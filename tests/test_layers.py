@@ -15,7 +15,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "drake_fxt"
 #: Layer of each top-level module or subpackage of drake_fxt, bottom up.
 LAYERS = {
     0: {"math", "checks", "describe", "log_once", "names", "yamlio", "compiled", "lifeline",
-        "io", "trajectories"},
+        "io", "trajectories", "typed_yaml"},
     1: {"plant", "systems"},
     2: {"controllers"},
     3: {"config"},
