@@ -30,8 +30,8 @@ from .names import (  # noqa: F401  (re-exported)
     find_config,
     paper_config_path,
 )
-from .plant.arm import ArmInfo, arm_info, register_python_arm
-from .plant.model import PAPER_MODEL_FILE, PYTHON_SCHEME, ModelConfig, ModelError, paper_model
+from .plant.arm import ArmInfo, arm_info
+from .plant.model import PAPER_MODEL_FILE, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
 from .typed_yaml import PER_JOINT, dotted, given_paths, load_mapping, yaml_data
 from .yamlio import SAFE_DUMPER, SAFE_LOADER
@@ -483,31 +483,6 @@ def config_from_yaml_text(text: str, source: str = "config text",
     _fit_joints(cfg, given)
     validate(cfg)
     return cfg
-
-
-def config_for_plant(plant: typing.Any, text: str = "", *, name: str = "my_arm") -> Config:
-    """A config for a user's own finalized MultibodyPlant (``scenario.model.file: python://name``).
-
-    n is the plant's number of actuated joints; ``text`` (YAML, optional) gives
-    the keys to change, with the n-joint rule of :func:`config_from_yaml_text`:
-    per-joint lists whose paper values differ per joint (q0, q_desired, M0,
-    Lambda1, Lambda2, k1, k2, eta, ...) must be given.  A ``scenario.model``
-    block in ``text`` is an error (the plant is the model).
-    """
-    try:
-        register_python_arm(name, plant)
-    except ValueError as e:
-        raise ConfigError(f"scenario.model: {e}") from None
-    raw = yaml_data(text, "config_for_plant text") if text.strip() else {}
-    if not isinstance(raw, dict):
-        raise ConfigError(f"config_for_plant text: expected a mapping, got {quote(raw)}")
-    scen = raw.setdefault("scenario", {})
-    if not isinstance(scen, dict):
-        raise ConfigError(f"scenario: expected a mapping, got {quote(scen)}")
-    if "model" in scen:
-        raise ConfigError("scenario.model: not with config_for_plant (the plant is the model)")
-    scen["model"] = {"file": f"{PYTHON_SCHEME}{name}"}
-    return config_from_yaml_text(yaml.safe_dump(raw), source="config_for_plant text")
 
 
 def load_config(path: str | Path | None = None) -> Config:

@@ -160,8 +160,8 @@ def run_and_write(config: Config | ClosedLoop, out_dir: Path, *, progress: bool 
     Parameters
     ----------
     config : Config or ClosedLoop
-        A validated configuration, or a loop already built for one (e.g. by
-        :func:`drake_fxt.closed_loop.add_closed_loop` around your own plant).
+        A validated configuration, or a loop already built for one
+        (:func:`drake_fxt.closed_loop.MakeClosedLoop`).
     out_dir : Path
         The run folder, under the folder rule of :func:`drake_fxt.io.prepare_folder`.
     progress : bool

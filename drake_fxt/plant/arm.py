@@ -270,7 +270,8 @@ class PythonArms:
         if info is None:
             raise ModelError("scenario.model.file", f"{file} names a plant built in "
                              f"Python in another process; it cannot be rebuilt from a file "
-                             f"(build the loop again with add_closed_loop)")
+                             f"(pass your plant where the command takes one, e.g. "
+                             f"verify(res, plant=...))")
         return info
 
     def forget(self, name: str) -> None:
@@ -280,49 +281,6 @@ class PythonArms:
 
 #: This process's :class:`PythonArms`.
 PYTHON_ARMS = PythonArms()
-
-
-def register_python_arm(name: str, plant: MultibodyPlant) -> ArmInfo:
-    """Describe a user's finalized plant so that a config can refer to it as ``python://name``.
-
-    Every position must be a controlled revolute joint with one actuator, in
-    joint order (the plant's actuation input is then tau itself).
-    """
-    if not plant.is_finalized():
-        raise ValueError("register_python_arm: finalize the plant first")
-    n = plant.num_actuators()
-    if n == 0 or plant.num_positions() != n or plant.num_velocities() != n:
-        raise ValueError(f"register_python_arm: the plant must have one actuator per joint and "
-                         f"no other degree of freedom; it has {plant.num_positions()} "
-                         f"positions, {plant.num_velocities()} velocities and {n} actuators")
-    joints, limits = [], []
-    for k in range(n):
-        act = plant.get_joint_actuator(plant.GetJointActuatorIndices()[k])
-        joint = act.joint()
-        if joint.type_name() != "revolute" or joint.position_start() != k:
-            raise ValueError(f"register_python_arm: actuator {act.name()} must drive revolute "
-                             f"joint {k} (in position order); it drives {joint.name()} "
-                             f"({joint.type_name()}, position {joint.position_start()})")
-        joints.append(joint.name())
-        limits.append(float(act.effort_limit()))
-    pos_lo = plant.GetPositionLowerLimits()
-    pos_hi = plant.GetPositionUpperLimits()
-    vel_hi = plant.GetVelocityUpperLimits()
-    try:
-        lumped_parameters(plant, plant.CreateDefaultContext())
-        closed, why = True, ""
-    except ValueError as e:
-        closed, why = False, str(e)
-
-    info = ArmInfo(n=n, joint_names=tuple(joints), effort_limits=tuple(limits),
-                   position_lower=tuple(map(float, pos_lo)),
-                   position_upper=tuple(map(float, pos_hi)),
-                   velocity_upper=tuple(map(float, vel_hi)), label=f"{PYTHON_SCHEME}{name}",
-                   file=f"{PYTHON_SCHEME}{name}", sha256="", tip_frame="",
-                   closed_form=closed, closed_form_reason=why, paper_arm=False,
-                   resolved=ModelConfig(file=f"{PYTHON_SCHEME}{name}", gravity=[]))
-    PYTHON_ARMS.add(info)
-    return info
 
 
 def register_arm_info(info: ArmInfo) -> None:
