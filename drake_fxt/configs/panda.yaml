@@ -41,7 +41,7 @@ scenario:
                                 # every joint, so z1(0) = q0 - q_d(0) = -0.1 rad (the paper starts
                                 # with an error too, (0.3, 0.5)); then two excursions of up to
                                 # 0.45 rad and back to the home pose.  Every row, and q_d between
-                                # them, stays inside the joint limits (tests/test_panda.py), and
+                                # them, stays inside the joint limits (tests/plant/test_panda.py), and
                                 # the torque q_d needs (gravity and inertia) stays under 60 % of the
                                 # effort limits.
         - [0.1, -0.685, 0.1, -2.256, 0.1, 1.671, 0.885]

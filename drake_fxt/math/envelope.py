@@ -101,7 +101,7 @@ def transform_gain_from_S1(S1: ArrayLike, sigma: ArrayLike, k1: ArrayLike,
 
     With z1 = sigma T(S1) from (18)-(19), ``(k1 + r)(k2 - r) = (k1+k2)^2 / (4 cosh^2 S1)``.
     This form stays finite for large |S1|, where z1/sigma rounds to a bound;
-    ``tests/test_math_envelope.py`` checks that it equals :func:`transform_gain`.
+    ``tests/math/test_math_envelope.py`` checks that it equals :func:`transform_gain`.
     It also shows ``h_i >= 2 / (sigma_i (k1_i + k2_i))``, with equality at S1 = 0.
     """
     c = np.cosh(np.asarray(S1, float))

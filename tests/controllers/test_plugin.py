@@ -22,8 +22,8 @@ import pytest
 from drake_fxt import controllers
 from drake_fxt.config import ConfigError, config_from_yaml_text
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_pd"
-ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "my_pd"
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = "scenario: {t_final: 0.3}\ncontroller:\n  kind: my_pd\n  my_pd: {kp: 900.0, kd: 60.0}\n"
 
 

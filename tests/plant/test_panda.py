@@ -29,7 +29,7 @@ from drake_fxt.run import simulate
 from drake_fxt.trajectories import waypoint_trajectory
 
 CONFIG_FILE = configs_dir() / "panda.yaml"
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 SHORT_T = 0.3
 

@@ -33,7 +33,7 @@ from drake_fxt.sweep.spec import (
     parse_spec,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 #: Wall time and real-time ratio differ from run to run; every other metric must not.
 TIMING = ("wall_time_s", "realtime_ratio")
 
