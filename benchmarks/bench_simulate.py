@@ -24,9 +24,10 @@ factor (simulated s per wall s).
         [--scipy-rtol 1e-4] [--json docs/records/bench_simulate.json] [--markdown FILE]
         [--before DIR] [--only-versions]
 
-``--before DIR`` adds, in the same invocation, the default paper run of an
-earlier checkout (its C extension built in place) against this one, each run
-as a fresh ``python -c`` process with ``PYTHONPATH`` set, alternating run by
+``--before DIR`` adds, in the same invocation, the default paper run and the
+compiled Panda run (10 s) of an earlier checkout (its C extension built in
+place) against this one, each run as a fresh ``python -c`` process with
+``PYTHONPATH`` set, alternating run by
 run (medians of ``--repeats``), and rows per joint count: wall time,
 derivative evaluations and microseconds per evaluation of the paper
 controller at n = 2 (fused and compiled), n = 3 (the shipped 3-link config)
@@ -180,16 +181,20 @@ def _python(code: str, args: list[str], path: Path) -> dict:
 def versions(before: str | None, repeats: int, t_final: float) -> tuple[list[dict], str]:
     """The before/after default run and the per-n rows (see the module docstring)."""
     here = Path(__file__).resolve().parents[1]
-    cases = [("paper default", "-", "-", str(t_final))]
+    cases = [("paper default, 20 s", ["-", "-", str(t_final)])]
+    panda = here / "drake_fxt" / "configs" / "panda.yaml"
+    if panda.exists():
+        cases.append(("panda compiled, 10 s", [str(panda), "-", "10.0"]))
     rows = []
-    walls: dict[str, list[dict]] = {}
+    walls: dict[tuple[str, str], list[dict]] = {}
     trees = [("this commit", here)] + ([("before", Path(before).resolve())] if before else [])
     for _ in range(repeats):
-        for tag, tree in trees:
-            walls.setdefault(tag, []).append(_python(_RUN, list(cases[0][1:]), tree))
-    for tag, runs in walls.items():
+        for case, args in cases:
+            for tag, tree in trees:
+                walls.setdefault((case, tag), []).append(_python(_RUN, args, tree))
+    for (case, tag), runs in walls.items():
         med = statistics.median(r["wall"] for r in runs)
-        rows.append(dict(label=f"{tag}: paper default, 20 s", wall_median=med,
+        rows.append(dict(label=f"{tag}: {case}", case=case, tree=tag, wall_median=med,
                          walls=[r["wall"] for r in runs], evals=runs[0]["evals"],
                          us_per_eval=1e6 * med / runs[0]["evals"]))
     per_n = [("n = 2, fused (paper)", "-", "fused", "5.0", None),
@@ -197,7 +202,6 @@ def versions(before: str | None, repeats: int, t_final: float) -> tuple[list[dic
     three = here / "drake_fxt" / "configs" / "three_link.yaml"
     if three.exists():
         per_n.append(("n = 3, compiled (three_link)", str(three), "-", "2.0", str(three)))
-    panda = here / "drake_fxt" / "configs" / "panda.yaml"
     if panda.exists():
         per_n.append(("n = 7, compiled (panda, 10 s)", str(panda), "-", "10.0", str(panda)))
     for label, cfg, impl, tf, floor_cfg in per_n:
@@ -221,9 +225,12 @@ def versions(before: str | None, repeats: int, t_final: float) -> tuple[list[dic
                      f"| {r['label']} | {t_final:g} | {r['wall_median']:.3f} | {r['evals']} "
                      f"| {r['us_per_eval']:.1f} | |")
     if before:
-        ratio = rows[0]["wall_median"] / rows[1]["wall_median"]
-        lines += ["", f"this commit / before, default run: {ratio:.3f}x (medians of {repeats}, "
-                      f"alternating)"]
+        med = {(r["case"], r["tree"]): r["wall_median"] for r in rows if "case" in r}
+        lines.append("")
+        for case, _ in cases:
+            ratio = med[(case, "this commit")] / med[(case, "before")]
+            lines.append(f"this commit / before, {case}: {ratio:.3f}x (medians of {repeats}, "
+                         f"alternating)")
     return rows, "\n".join(lines) + "\n"
 
 

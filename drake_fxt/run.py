@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -331,19 +332,19 @@ def _advance(sim: Simulator, monitor: Any, t_final: float, bar: Any,
     """
     ctx = sim.get_context()
     ok = EventStatus.Succeeded()
+    going = (EventStatus.Severity.kDidNothing, EventStatus.Severity.kSucceeded)
+    until = start.until if start is not None else -1.0
     shown = [0.0]
-    step = t_final / 200.0  # the bar moves in 200 steps at most
+    step = t_final / 200.0 if bar is not None else math.inf  # the bar moves 200 times at most
 
     def on_step(root_context: Context) -> EventStatus:
+        t = root_context.get_time()
         status = installed(root_context) if installed is not None else ok
-        if start is not None and status.severity() in (EventStatus.Severity.kDidNothing,
-                                                        EventStatus.Severity.kSucceeded):
+        if t <= until and (status is ok or status.severity() in going):
             start.record(root_context)
-        if bar is not None:
-            t = root_context.get_time()
-            if t - shown[0] >= step:
-                bar.update(t - shown[0])
-                shown[0] = t
+        if t - shown[0] >= step:
+            bar.update(t - shown[0])
+            shown[0] = t
         return status
 
     if installed is not None or start is not None or bar is not None:
