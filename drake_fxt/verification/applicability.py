@@ -48,8 +48,11 @@ def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterab
     if present is not None:
         missing = [k for k in signals if k not in present]
         if missing:
-            ports = ", ".join(_PORT_OF.get(k, k) for k in missing)
-            return f"the controller has no {ports} output"
+            outputs = [_PORT_OF.get(k, k) for k in missing if k not in DERIVED]
+            derived = [k for k in missing if k in DERIVED]
+            parts = ([f"no {', '.join(outputs)} output"] if outputs else []) + \
+                [f"no {DERIVED[k]}" for k in derived]
+            return "the controller has " + " and ".join(parts)
     c = cfg.controller
     if paper_run and REGISTRY.get(c.kind).law is None:
         return (f"controller.kind is {c.kind!r}, which does not implement the paper's law "
@@ -61,8 +64,10 @@ def why_not(cfg: Config, present: Collection[str] | None = None, signals: Iterab
     return None
 
 
-#: The controller output behind each run signal the checks read.
-_PORT_OF = {"s": "sliding_surface", "S1": "transformed-error (S1)"}
+#: The controller output behind each run signal the checks read (where the names differ).
+_PORT_OF = {"s": "sliding_surface"}
+#: Run signals that a controller derives (:attr:`Controller.derive`) rather than outputs.
+DERIVED = {"S1": "transformed error S1 (20)"}
 
 
 def law_config(cfg: Config) -> Config:

@@ -84,8 +84,8 @@ def test_replay_and_verify_work_on_the_plugin_run(site, plugin_run):
              "--sweep-points", "1", "--quiet")
     assert r.returncode == 0, r.stderr
     report = (plugin_run / "run" / "verification" / "verification.md").read_text()
-    assert re.search(r"V2: \(37\) \| not applicable: the controller has no [^|]*sliding_surface "
-                     r"output", report)
+    assert "V2: (37) | not applicable: the controller has no sliding_surface output and no " \
+           "transformed error S1 (20)" in report
 
 
 def test_compare_takes_the_plugin_kind(site, tmp_path):

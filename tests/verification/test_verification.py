@@ -525,7 +525,7 @@ def test_verify_runs_on_a_baseline(tmp_path, capsys):
     loop = "the controller has no hbar, theta_hat, tau_hat output"
     expected = {"V1 (28) along the run": "the controller has no hbar output",
                 "V2 (37) along the run":
-                    "the controller has no transformed-error (S1), sliding_surface output",
+                    "the controller has no sliding_surface output and no transformed error S1 (20)",
                 "V3 (52) along the run": loop, "T3 (55)": loop, "RBF fit: θ*, ε* (14)": loop}
     for check, reason in expected.items():
         assert v[check]["status"] == "not applicable" and v[check]["key"] == reason, check
