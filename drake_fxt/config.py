@@ -6,6 +6,7 @@ with :func:`load_config`; every problem is reported as one
 would be valid.  Integrator settings are Drake's own ``SimulatorConfig``.
 """
 
+import copy
 import dataclasses as dc
 import math
 import os
@@ -227,18 +228,17 @@ def _load_block(kind: str, raw: object) -> typing.Any:
     return load_mapping({} if raw is None else raw, schema, schema(), where)
 
 
-def _flat_owner(key: object) -> str | None:
-    """The new place of a key that older configs gave directly under ``controller``.
+def _flat_owners(key: object) -> list[str]:
+    """The new places of a key that older configs gave directly under ``controller``.
 
-    ``scenario.envelope`` for the envelope's keys, ``controller.<kind>`` for a
-    key a registered kind claims (:attr:`Controller.flat_keys`), else None.
+    ``scenario.envelope`` for the envelope's keys, else ``controller.<kind>``
+    of every registered kind that claims the key (:attr:`Controller.flat_keys`),
+    in registry order: the paper's ``eta`` and ``rbf_centers`` were rbf_smc's too.
     """
     if key in ENVELOPE_KEYS:
-        return "scenario.envelope"
-    for kind in REGISTRY.kinds():
-        if key in REGISTRY.get(kind).flat_keys:
-            return f"controller.{kind}"
-    return None
+        return ["scenario.envelope"]
+    return [f"controller.{kind}" for kind in REGISTRY.kinds()
+            if key in REGISTRY.get(kind).flat_keys]
 
 
 def normalize_key(path: str) -> str:
@@ -248,36 +248,40 @@ def normalize_key(path: str) -> str:
     """
     parts = path.split(".")
     if len(parts) >= 2 and parts[0] == "controller":
-        owner = _flat_owner(parts[1])
-        if owner is not None:
-            return ".".join([owner, *parts[1:]])
+        owners = _flat_owners(parts[1])
+        if owners:
+            return ".".join([owners[0], *parts[1:]])
     return path
 
 
 def normalize_mapping(raw: dict) -> None:
     """Move the keys older configs gave flat under ``controller`` to their current places.
 
-    Giving a key in both forms is a :class:`ConfigError` naming both.
+    Giving a key in both forms is a :class:`ConfigError` naming both; a key that
+    several kinds claim goes to each of them, and only the first one's block
+    may not give it too (another's own value is kept).
     """
     c = raw.get("controller")
     if not isinstance(c, dict):
         return
     for key in list(c):
-        owner = _flat_owner(key)
-        if owner is None:
+        owners = _flat_owners(key)
+        if not owners:
             continue
-        section, name = owner.split(".")
-        parent = raw.setdefault(section, {})
-        if not isinstance(parent, dict):
-            return  # the loader names the section that is not a mapping
-        target = parent.setdefault(name, {})
-        if not isinstance(target, dict):
-            raise ConfigError(f"{owner}: expected a mapping, got {quote(target)}")
-        if key in target:
-            raise ConfigError(f"controller.{key} and {owner}.{key} are both given: they are "
-                              f"one key (controller.{key} is its old name); give only "
-                              f"{owner}.{key}")
-        target[key] = c.pop(key)
+        value = c.pop(key)
+        for i, owner in enumerate(owners):
+            section, name = owner.split(".")
+            parent = raw.setdefault(section, {})
+            if not isinstance(parent, dict):
+                return  # the loader names the section that is not a mapping
+            target = parent.setdefault(name, {})
+            if not isinstance(target, dict):
+                raise ConfigError(f"{owner}: expected a mapping, got {quote(target)}")
+            if key in target and i == 0:
+                raise ConfigError(f"controller.{key} and {owner}.{key} are both given: they "
+                                  f"are one key (controller.{key} is its old name); give only "
+                                  f"{owner}.{key}")
+            target.setdefault(key, copy.deepcopy(value))
 
 
 def _model_words(raw: object, schema: type, path: str) -> None:

@@ -344,3 +344,18 @@ def test_a_wrong_type_in_a_block_names_the_entry(text, field):
         config_from_yaml_text(text)
     assert str(e.value).startswith(f"{field}: expected a number, got "), str(e.value)
 
+
+
+def test_the_flat_rbf_keys_also_give_rbf_smcs_as_they_did():
+    """Before the blocks, rbf_smc used the paper's eta and rbf_centers: an old config still does."""
+    cfg = config_from_yaml_text("controller:\n  eta: [2.0, 4.0]\n  rbf_centers: [-1.0, 1.0]\n")
+    for kind in ("paper", "rbf_smc"):
+        block = cfg.controller.blocks[kind]
+        assert block.eta == [2.0, 4.0] and block.rbf_centers == [-1.0, 1.0], kind
+    own = config_from_yaml_text("controller:\n  eta: [2.0, 4.0]\n  rbf_smc: {eta: [7.0, 7.0]}\n")
+    assert own.controller.blocks["rbf_smc"].eta == [7.0, 7.0]  # its own value is kept
+    assert own.controller.blocks["paper"].eta == [2.0, 4.0]
+    new = config_from_yaml_text("controller:\n  paper: {eta: [2.0, 4.0]}\n")
+    assert new.controller.blocks["rbf_smc"].eta == [3.0, 5.0]  # the new form shares nothing
+    with pytest.raises(ConfigError, match=r"controller\.eta and controller\.paper\.eta"):
+        config_from_yaml_text("controller:\n  eta: [2.0, 4.0]\n  paper: {eta: [2.0, 4.0]}\n")

@@ -90,8 +90,6 @@ controller:
   sign_width: 0.0               # paper: exact sign()
   # Baselines (drake-fxt compare): their blocks take paper.yaml's gains, one value for
   # every joint, untuned for this arm (docs/baselines.md).
-  rbf_smc:
-    eta: [3.0, 3.0, 3.0]        # the RBF widths of the paper's controller above
 
 simulator:                      # as paper.yaml (docs/paper-notes.md, Integration)
   integration_scheme: runge_kutta3

@@ -86,5 +86,5 @@ def blocks(params: RbfSmcParams) -> tuple[str, list[str]]:
 
 CONTROLLERS = {"rbf_smc": Controller(
     params=RbfSmcParams, make=make, prepare=prepare, blocks=blocks, derive=_derive,
-    surface_label=surface_label, left_out=left_out,
+    surface_label=surface_label, left_out=left_out, flat_keys=("eta", "rbf_centers"),
     description="adaptive RBF sliding mode with full weights")}
