@@ -24,6 +24,14 @@ def test_readme_example_is_the_shipped_file_and_short():
     assert len(code.splitlines()) < 30  # the issue's bound
 
 
+def test_readme_shows_the_plugin_example_as_shipped():
+    """The section "Your own controller" shows examples/my_pd/my_pd.py as it is."""
+    text = README.read_text()
+    section = text[text.index("## Your own controller"):]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert blocks and blocks[0] == (ROOT / "examples" / "my_pd" / "my_pd.py").read_text()
+
+
 def test_readme_example_equals_drake_fxt_simulate_bit_for_bit(tmp_path, monkeypatch):
     """The user's own diagram with MakeFixedTimeController gives simulate's run exactly."""
     import dataclasses as dc
