@@ -57,6 +57,30 @@ def _add_config(p: argparse.ArgumentParser, text: str) -> None:
                    help=f"{text} (default: the shipped paper config)")
 
 
+def _add_set(p: argparse.ArgumentParser) -> None:
+    """Add ``--set KEY=VALUE`` (repeatable): a dotted key of the config and a YAML value."""
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="set",
+                   help="set a config key over the file's, e.g. --set scenario.t_final=2 "
+                        "(a dotted key as in sweep specs, a YAML value; repeatable)")
+
+
+def _add_wall_budget(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--wall-budget", type=float, default=None, metavar="SECONDS",
+                   help=f"stop {what} after this much wall time; it is then incomplete, with "
+                        f"the simulated time it reached (default: none)")
+
+
+def _load(args: argparse.Namespace) -> Config:
+    """The config of ``--config`` with every ``--set`` applied; ConfigError naming the problem."""
+    # lazy: keeps --help fast
+    from .config import ConfigError, load_config, parse_override
+
+    budget = getattr(args, "wall_budget", None)
+    if budget is not None and not (math.isfinite(budget) and budget > 0):
+        raise ConfigError(f"--wall-budget: must be a positive number of seconds, got {budget:g}")
+    return load_config(args.config, [parse_override(x) for x in args.set])
+
+
 def _add_out(p: argparse.ArgumentParser, text: str, metavar: str = "DIR") -> None:
     """Add ``--out``: a path, None if not given.
 
@@ -95,6 +119,8 @@ def _parser() -> argparse.ArgumentParser:
                                    "block_diagram.svg to the output folder.",
                        epilog=FOLDER_RULE)
     _add_config(s, "YAML config; absent keys take the paper's defaults")
+    _add_set(s)
+    _add_wall_budget(s, "the run")
     _add_out(s, "output folder (default: a new folder runs/<config name>, or "
                 "runs/<config name>-2, -3, ... if that exists)")
     _add_force(s, "--out")
@@ -117,6 +143,7 @@ def _parser() -> argparse.ArgumentParser:
     src.add_argument("--config", metavar="FILE", type=Path, default=None,
                      help="simulate this config first (default: the paper config) into a "
                           "new folder runs/<config name>[-k], then check it")
+    _add_set(v)
     _add_out(v, "report folder (default: <run folder>/verification/, which is "
                 "added to the run's manifest)")
     _add_force(v, "the report folder")
@@ -135,6 +162,7 @@ def _parser() -> argparse.ArgumentParser:
                                    "run folder <out>/<controller>/ each.",
                        epilog=FOLDER_RULE)
     _add_config(c, "YAML config")
+    _add_set(c)
     c.add_argument("--controllers", metavar="LIST", default=None,
                    help="comma-separated controller kinds or variants, plug-ins included "
                         "(default: paper, its four ablations paper_no_auxiliary, "
@@ -148,9 +176,7 @@ def _parser() -> argparse.ArgumentParser:
                 "runs/compare-<config name>[-mismatch], then -2, -3, ...)")
     _add_force(c, "--out")
     c.add_argument("--quiet", action="store_true", help="no progress output")
-    c.add_argument("--wall-budget", type=float, default=None, metavar="SECONDS",
-                   help="stop each controller's run after this much wall time; its row is "
-                        "then incomplete, with the simulated time it reached (default: none)")
+    _add_wall_budget(c, "each controller's run")
 
     w = sub.add_parser("sweep", help="run a grid or Monte Carlo study on Dask (resumable)",
                        description="Run every case of a sweep spec (YAML: base, overrides, "
@@ -247,7 +273,8 @@ def _target(out: Path | None, default: Path) -> Path:
 
 
 def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
-                   opt: str | None = None) -> tuple[RunResult, dict[str, Any] | None] | int:
+                   opt: str | None = None, wall_budget: float | None = None
+                   ) -> tuple[RunResult, dict[str, Any] | None] | int:
     """Simulate ``cfg`` into the run folder ``out`` (:func:`~drake_fxt.outputs.run_and_write`).
 
     Parameters
@@ -265,6 +292,8 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
         a refused folder or a failed write.  None for a folder the command
         created itself: a refusal is then not caught, and a failed write says
         ``cannot write the run folder <out>``.
+    wall_budget : float or None, optional
+        Stop the run after this much wall time (``--wall-budget``).
 
     Returns
     -------
@@ -277,7 +306,7 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
     from .outputs import BuildError, run_and_write
 
     try:
-        return run_and_write(cfg, out, progress=not quiet, force=force)
+        return run_and_write(cfg, out, progress=not quiet, force=force, wall_budget=wall_budget)
     except FolderError as e:
         if opt is None:
             raise
@@ -297,19 +326,20 @@ def _simulate_into(cfg: Config, out: Path, *, quiet: bool, force: bool = False,
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``drake-fxt simulate``."""
     # lazy: keeps --help fast
-    from .config import ConfigError, load_config
+    from .config import ConfigError
     from .io import read_manifest
     from .metrics import summary_lines
 
     try:
-        cfg = load_config(args.config)
+        cfg = _load(args)
     except ConfigError as e:
         return _error(str(e))
     try:
         out = _target(args.out, RUNS / config_name(args.config))
     except OSError as e:
         return _error(f"cannot create a run folder under {RUNS}: {e}")
-    done = _simulate_into(cfg, out, quiet=args.quiet, force=args.force, opt="--out")
+    done = _simulate_into(cfg, out, quiet=args.quiet, force=args.force, opt="--out",
+                          wall_budget=args.wall_budget)
     if isinstance(done, int):
         return done
     res, metrics = done
@@ -364,7 +394,7 @@ def _inside(a: Path, b: Path) -> bool:
 def cmd_verify(args: argparse.Namespace) -> int:
     """``drake-fxt verify``."""
     # lazy: keeps --help fast
-    from .config import ConfigError, load_config
+    from .config import ConfigError
     from .io import FolderError, WriteError, check_folder, new_folder
     from .outputs import read_run
     from .verification.report import RUN_SIGNALS
@@ -374,6 +404,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.sweep_points < 1:
         return _error(f"--sweep-points: must be at least 1, got {args.sweep_points}")
     opt = "--out" if args.out is not None else "the report folder"
+    if args.run is not None and args.set:
+        return _error("--set: applies with --config (a run folder's config is the one it ran)")
     if args.run is not None:
         try:
             res = read_run(args.run, needs=RUN_SIGNALS, command="verify")
@@ -391,7 +423,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             return _error(f"{opt}: {e}" + ("" if args.out else " with --out"))
     else:
         try:
-            cfg = load_config(args.config)
+            cfg = _load(args)
         except (ConfigError, ValueError) as e:
             return _error(str(e))
         if args.out is not None:
@@ -478,19 +510,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """``drake-fxt compare``."""
     # lazy: keeps --help fast
     from .compare import compare, controller_names, variant, with_mismatch
-    from .config import ConfigError, load_config
+    from .config import ConfigError
     from .io import FolderError, WriteError
 
     try:
-        cfg = load_config(args.config)
+        cfg = _load(args)
         names = ([x.strip() for x in args.controllers.split(",") if x.strip()]
                  if args.controllers else controller_names())
         if not names:
             raise ConfigError("--controllers: the list is empty")
-        budget = args.wall_budget
-        if budget is not None and not (math.isfinite(budget) and budget > 0):
-            raise ConfigError(f"--wall-budget: must be a positive number of seconds, "
-                              f"got {budget:g}")
         for name in names:
             variant(cfg, name)
     except ConfigError as e:

@@ -35,7 +35,7 @@ from .plant.arm import ArmInfo, arm_info
 from .plant.model import PAPER_MODEL_FILE, ModelConfig, ModelError, paper_model
 from .trajectories import WaypointError, WaypointsConfig, validate_waypoints
 from .typed_yaml import PER_JOINT, dotted, given_paths, load_mapping, yaml_data
-from .yamlio import SAFE_DUMPER, SAFE_LOADER
+from .yamlio import SAFE_DUMPER, SAFE_LOADER, load_yaml
 
 # NOTE: no ``from __future__ import annotations`` here: pydrake's YAML loader
 # reads the real types from the dataclass fields.
@@ -254,6 +254,38 @@ def normalize_key(path: str) -> str:
     return path
 
 
+def set_key(raw: dict, key: str, value: object, where: str) -> None:
+    """Set ``raw[a][b][c] = value`` for ``key = "a.b.c"`` in its current form, making mappings.
+
+    A key of an older config form (``controller.kN``) is set at its current
+    place (:func:`normalize_key`).  A prefix that holds something other than a
+    mapping is a :class:`ConfigError` naming ``where``.
+    """
+    parts = normalize_key(key).split(".")
+    node = raw
+    for i, part in enumerate(parts[:-1]):
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"{where}: {'.'.join(parts[:i + 1])} is {quote(child)}, not a "
+                              f"mapping, so {key} cannot be set")
+        node = child
+    node[parts[-1]] = copy.deepcopy(value)
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--set``: a dotted key and a YAML value (``2``, ``[1, 2]``, ``scaled``)."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part.isidentifier() for part in key.split(".")):
+        raise ConfigError(f"--set: expected KEY=VALUE with a dotted KEY such as "
+                          f"scenario.t_final=2, got {quote(text)}")
+    try:
+        return key, load_yaml(value) if value.strip() else None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"--set {key}: the value {quote(value)} is not YAML: "
+                          f"{getattr(e, 'problem', e)}") from None
+
+
 def normalize_mapping(raw: dict) -> None:
     """Move the keys older configs gave flat under ``controller`` to their current places.
 
@@ -463,18 +495,24 @@ def _fit_joints_of(cfg: "Config", kind: str) -> None:
 
 
 def config_from_yaml_text(text: str, source: str = "config text",
-                          base_dir: str | Path | None = None) -> Config:
+                          base_dir: str | Path | None = None,
+                          overrides: typing.Sequence[tuple[str, object]] = ()) -> Config:
     """Load a config from YAML text (keys absent from the text keep their defaults).
 
     Relative model paths are resolved against ``base_dir`` (default: the
     working directory).  The keys of older configs (``controller.kN``,
     ``controller.k1``, ...) load as their current ones (:func:`normalize_key`).
+    ``overrides`` are ``(dotted key, value)`` pairs set over the text's keys
+    (``--set``, :func:`parse_override`).
     """
     raw = yaml_data(text, source)
     if raw is None:
         raise ConfigError(f"{source} is empty; give at least one key, or omit --config for "
                           f"the defaults")
     if isinstance(raw, dict):
+        normalize_mapping(raw)
+        for key, value in overrides:
+            set_key(raw, key, value, f"--set {key}")
         _prepare_raw(raw)
     cfg = load_mapping(raw, Config, Config(), "", caps=LIST_CAPS,
                        special={ControllerConfig: _load_controller})
@@ -489,11 +527,13 @@ def config_from_yaml_text(text: str, source: str = "config text",
     return cfg
 
 
-def load_config(path: str | Path | None = None) -> Config:
+def load_config(path: str | Path | None = None,
+                overrides: typing.Sequence[tuple[str, object]] = ()) -> Config:
     """Load a config file (default: the shipped paper config) and validate it.
 
     ``path`` may also name a shipped config (``three_link``); a file wins when
-    both exist (:func:`drake_fxt.names.find_config`).
+    both exist (:func:`drake_fxt.names.find_config`).  ``overrides``: as in
+    :func:`config_from_yaml_text`.
     """
     try:
         p = find_config(path)
@@ -504,7 +544,8 @@ def load_config(path: str | Path | None = None) -> Config:
         text = read_text_file(p, source)
     except UnreadableTextError as e:
         raise ConfigError(str(e)) from None
-    return config_from_yaml_text(text, source=source, base_dir=p.resolve().parent)
+    return config_from_yaml_text(text, source=source, base_dir=p.resolve().parent,
+                                 overrides=overrides)
 
 
 def _data(obj: object) -> object:

@@ -318,3 +318,45 @@ def test_the_force_rule_reads_the_same_in_the_readme_and_every_help(capsys):
         with pytest.raises(SystemExit):
             main([sub, "--help"])
         assert rule in norm(capsys.readouterr().out), sub
+
+
+def test_set_overrides_config_keys_in_either_form(tmp_path):
+    out = tmp_path / "run"
+    assert main(["simulate", "--set", "scenario.t_final=0.2", "--set", "controller.kN=4",
+                 "--set", "scenario.envelope.k1=[1.0, 0.9]", "--out", str(out),
+                 "--quiet"]) == EXIT_OK
+    from drake_fxt.config import load_config
+
+    cfg = load_config(out / "config.yaml")
+    assert cfg.scenario.t_final == 0.2 and cfg.controller.params.kN == 4.0
+    assert cfg.scenario.envelope.k1 == [1.0, 0.9]
+    assert cfg.controller.blocks["rbf_smc"].kN == 5.0  # the flat kN is the paper's only
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("scenario.t_finl=2", "scenario.t_finl: unknown key; valid keys here are model, t_final"),
+    ("oops", "--set: expected KEY=VALUE with a dotted KEY"),
+    ("scenario.t_final=[1", "--set scenario.t_final: the value '[1' is not YAML"),
+    ("scenario.t_final.x=1", "--set scenario.t_final.x: scenario.t_final is 20.0, not a mapping"),
+    ("scenario.t_final=-1", "scenario.t_final: must be a finite number > 0, got -1"),
+])
+def test_a_bad_set_is_exit_2_naming_it(tmp_path, capsys, setting, message):
+    assert main(["simulate", "--set", setting, "--out", str(tmp_path / "r")]) == EXIT_USAGE
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_verify_of_a_run_folder_refuses_set(short_run_dir, capsys):
+    assert main(["verify", "--run", str(short_run_dir), "--set",
+                 "scenario.t_final=1"]) == EXIT_USAGE
+    assert "--set: applies with --config" in capsys.readouterr().err
+
+
+def test_simulate_wall_budget_stops_the_run_as_incomplete(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["simulate", "--set", "scenario.t_final=5", "--wall-budget", "0.05",
+                 "--out", str(out), "--quiet"]) == EXIT_INCOMPLETE
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "incomplete" and "wall-time budget of 0.05 s" in man["reason"]
+    assert main(["simulate", "--wall-budget", "0", "--out", str(tmp_path / "x")]) == EXIT_USAGE
+    assert "--wall-budget: must be a positive number of seconds" in capsys.readouterr().err

@@ -28,6 +28,7 @@ from ..config import (
     dump_config,
     normalize_key,
     normalize_mapping,
+    set_key,
 )
 from ..describe import UnreadableTextError, quote, read_text_file
 from ..names import paper_config_path
@@ -74,22 +75,11 @@ class SpecError(ValueError):
 
 
 def set_dotted(mapping: dict[str, Any], key: str, value: Any, where: str) -> None:
-    """Set ``mapping[a][b][c] = value`` for ``key = "a.b.c"``, creating missing mappings.
-
-    ``where`` names the spec entry in the error raised when a prefix of the key
-    holds something other than a mapping.  A key of an older config form
-    (``controller.kN``) is set at its current place (``controller.paper.kN``).
-    """
-    key = normalize_key(key)
-    parts = key.split(".")
-    node = mapping
-    for i, part in enumerate(parts[:-1]):
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise SpecError(f"{where}: {'.'.join(parts[:i + 1])} is {quote(child)}, not a mapping, "
-                            f"so {key} cannot be set")
-        node = child
-    node[parts[-1]] = copy.deepcopy(value)
+    """:func:`drake_fxt.config.set_key`, its error a :class:`SpecError` naming ``where``."""
+    try:
+        set_key(mapping, key, value, where)
+    except ConfigError as e:
+        raise SpecError(str(e)) from None
 
 
 def _resolve_path(value: Any, folder: Path) -> Any:
