@@ -343,7 +343,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if isinstance(done, int):
         return done
     res, metrics = done
-    for warning in (read_manifest(out) or {}).get("warnings", []):
+    for warning in (read_manifest(out) or {}).get("warnings", []) + \
+            (metrics or {}).get("limit_warnings", []):
         print(f"drake-fxt: warning: {warning}", file=sys.stderr)
     if not args.quiet and metrics is not None:
         print("\n".join(summary_lines(metrics)))

@@ -42,6 +42,53 @@ def _final(signals: dict[str, np.ndarray], key: str) -> float | None:
     return None if x is None or len(x) == 0 else float(x[-1])
 
 
+def _first_time(t: np.ndarray, bad: np.ndarray) -> float | None:
+    """The first sample time where ``bad`` holds, or None."""
+    idx = np.flatnonzero(bad)
+    return float(t[idx[0]]) if idx.size else None
+
+
+def limit_checks(res: RunResult) -> dict[str, Any]:
+    """The run against the model's joint limits and u_max, per joint, with warnings.
+
+    The continuous plant enforces no joint limit, so this is where a run that
+    breaks one is told.  ``velocity_limit_ratio`` is max |qdot| over the
+    velocity limit (None where the model gives none); ``position_limits_held``
+    says whether q stayed in [lower, upper]; ``max_abs_v_over_u_max`` is
+    max |v| over the saturation bound (2).  ``limit_warnings`` has one line per
+    broken limit, naming the joint, the first time and the factor.
+    """
+    arm, t, sg = res.config.arm, res.t, res.signals
+    q, qdot, v = sg["q"], sg["qdot"], sg["v"]
+    vel = np.asarray(arm.velocity_upper, float)
+    lo, hi = np.asarray(arm.position_lower, float), np.asarray(arm.position_upper, float)
+    u_max = res.config.u_max()
+    empty = len(t) == 0
+    max_qdot = np.zeros(len(vel)) if empty else np.abs(qdot).max(axis=0)
+    ratio = [float(m / lim) if np.isfinite(lim) else None for m, lim in zip(max_qdot, vel,
+                                                                                strict=True)]
+    held = [bool(empty or np.all((q[:, i] >= lo[i]) & (q[:, i] <= hi[i]))) for i in range(len(lo))]
+    warnings = []
+    for i, name in enumerate(arm.joint_names):
+        if ratio[i] is not None and ratio[i] > 1.0:
+            when = _first_time(t, np.abs(qdot[:, i]) > vel[i])
+            warnings.append(f"joint {name}: |qdot| reached {ratio[i]:.3g}x its velocity limit "
+                            f"{vel[i]:g} rad/s (first over at t = {when:.4g} s)")
+        if not held[i]:
+            when = _first_time(t, (q[:, i] < lo[i]) | (q[:, i] > hi[i]))
+            warnings.append(f"joint {name}: q left its position limits [{lo[i]:g}, {hi[i]:g}] "
+                            f"rad at t = {when:.4g} s")
+    return {
+        "max_abs_qdot": max_qdot.tolist(),
+        "velocity_limit_ratio": ratio,
+        "position_limits_held": held,
+        "max_abs_v_over_u_max": (np.zeros(len(u_max)) if empty
+                                 else np.abs(v).max(axis=0) / u_max).tolist(),
+        "limits_held": not warnings,
+        "limit_warnings": warnings,
+    }
+
+
 def compute_metrics(res: RunResult) -> dict[str, Any]:
     """Metrics of ``metrics.json`` (see the README for each key).
 
@@ -81,6 +128,7 @@ def compute_metrics(res: RunResult) -> dict[str, Any]:
         "saturated_fraction": np.mean(np.abs(sg["v"]) >= u_max, axis=0).tolist(),
         "max_abs_v": np.abs(sg["v"]).max(axis=0).tolist(),
         "max_abs_u": np.abs(sg["u"]).max(axis=0).tolist(),
+        **limit_checks(res),
         # None for a controller without the signal (run.OPTIONAL), never a zero.
         "theta_hat_final": _final(sg, "theta_hat"),
         "tau_hat_final": _final(sg, "tau_hat"),

@@ -42,8 +42,9 @@ CSV = "sweep.csv"
 SPEC_COPY = "spec.yaml"
 #: Statuses of a row: a simulation's, or ``pending`` (not run yet).
 PENDING = "pending"
-#: Flattened metric keys left out of ``sweep.csv``: the simulator settings are config.
-SKIPPED_METRICS = ("integrator.simulator_config",)
+#: Flattened metric keys left out of ``sweep.csv``: the simulator settings are config, and
+#: the limit warnings are text (``limits_held`` and the per-joint columns say it in numbers).
+SKIPPED_METRICS = ("integrator.simulator_config", "limit_warnings")
 
 _TEMP = re.compile(r"\.[0-9a-f]{64}\..*\.tmp")
 

@@ -138,7 +138,8 @@ def test_three_link_cli_run_writes_three_entries_per_joint(tmp_path):
     assert main(["simulate", "--config", str(path), "--out", str(out), "--quiet"]) == EXIT_OK
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "complete" and m["envelope_held"] and m["t_end"] == SHORT_T
-    per_joint = {k: v for k, v in m.items() if isinstance(v, list) and k != "window"}
+    per_joint = {k: v for k, v in m.items()
+                 if isinstance(v, list) and k not in ("window", "limit_warnings")}
     per_joint.update({f"settling_time.{k}": v for k, v in m["settling_time"].items()})
     assert {"saturated_fraction", "max_abs_v", "max_abs_u", "settling_time.0.05",
             "settling_time.0.02"} <= set(per_joint)
