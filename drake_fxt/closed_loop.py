@@ -9,6 +9,8 @@ and one logger of them.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,6 +115,12 @@ class ClosedLoop:
         ctrl = REGISTRY.get(self.config.controller.kind)
         return ctrl.uses_envelope is not None and bool(
             ctrl.uses_envelope(self.config.controller.params))
+
+    @functools.cached_property
+    def envelope(self) -> dict[str, np.ndarray]:
+        """``scenario.envelope`` (16)-(17) as arrays, made once (the monitor reads it per step)."""
+        e = self.config.scenario.envelope
+        return {f.name: np.asarray(getattr(e, f.name), float) for f in dataclasses.fields(e)}
 
     @property
     def signal_names(self) -> tuple[str, ...]:

@@ -7,7 +7,6 @@ integrator error; either way the samples logged so far are kept.
 
 from __future__ import annotations
 
-import dataclasses
 import gc
 import math
 import time
@@ -102,12 +101,6 @@ def split_arrays(arrays: dict[str, np.ndarray]
 BOUNDARY_FRACTION = 1e-3
 
 
-def _envelope(cfg: Config) -> dict[str, np.ndarray]:
-    """``scenario.envelope`` (16)-(17) as arrays."""
-    e = cfg.scenario.envelope
-    return {f.name: np.asarray(getattr(e, f.name), float) for f in dataclasses.fields(e)}
-
-
 def envelope_margin(loop: ClosedLoop, root_context: Context
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(margin, z1, lower, upper)`` of (16) at the context's time and plant state.
@@ -116,7 +109,7 @@ def envelope_margin(loop: ClosedLoop, root_context: Context
     envelope's width; it is negative outside.  Uses (17) and (16), the same
     functions as the controller.
     """
-    E = _envelope(loop.config)
+    E = loop.envelope
     t = root_context.get_time()
     q = loop.positions(root_context)
     qd = loop.signal("desired_state", root_context)[:loop.n]  # the trajectory connected
@@ -215,7 +208,7 @@ def _derive(loop: ClosedLoop, t: np.ndarray, raw: dict[str, np.ndarray]
     """
     cfg = loop.config
     n = cfg.n
-    E = _envelope(cfg)
+    E = loop.envelope
     m = len(t)
     x, d = raw["plant_state"], raw["desired_state"]
     q, qdot, q_des, qdot_des = x[:, :n], x[:, n:2 * n], d[:, :n], d[:, n:2 * n]

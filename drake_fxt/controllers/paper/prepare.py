@@ -13,7 +13,7 @@ import logging
 
 import numpy as np
 
-from ...checks import ConfigError, finite_values, number, require, vector
+from ...checks import ConfigError, number, require, vector
 from ...describe import quote
 from ...log_once import ONCE, once_filter
 from ...math.rbf import rbf_sq_norm, resolve_input_ranges
@@ -108,12 +108,6 @@ def check(p: PaperParams, n: int, label: str, where: str) -> None:
         number(getattr(p, name), f"{where}.{name}")
     for name in ("U", "sign_width"):
         number(getattr(p, name), f"{where}.{name}", strict=False)
-
-
-def check_values(p: PaperParams, where: str) -> None:
-    """The gains' values, whatever their number (the block of a kind that does not run)."""
-    for name in GAINS:
-        finite_values(p, where, name)
 
 
 def rbf_start_gain(p: PaperParams, q0: np.ndarray, qdot0: np.ndarray) -> float:
