@@ -24,12 +24,11 @@ from matplotlib.figure import Figure
 
 from .config import Config, ConfigError, OutputConfig, dump_config, with_kind
 from .controllers import REGISTRY
-from .figures import figure_files, legend_outside, minmax_decimate, render
+from .figures import legend_outside, minmax_decimate, write_in_formats
 from .io import (
     FolderWriter,
     WriteError,
     prepare_folder,
-    write_bytes,
     write_text,
 )
 from .math.envelope import envelope_bounds
@@ -359,17 +358,10 @@ def overlay_plots(results: dict[str, RunResult], out_dir: Path,
     if not results:
         return []
     output = OutputConfig() if output is None else output
-    figs = {"overlay_z1.png": overlay_z1_figure(results),
-            "overlay_u.png": overlay_u_figure(results),
-            "overlay_s.png": overlay_s_figure(results)}
-    written = []
-    for name, fig in figs.items():
-        if fig is not None:
-            for file in figure_files(name, output):
-                write_bytes(Path(out_dir) / file, render(fig, file.rsplit(".", 1)[1],
-                                                         output.dpi))
-                written.append(file)
-    return written
+    makers = {"overlay_z1.png": overlay_z1_figure, "overlay_u.png": overlay_u_figure,
+              "overlay_s.png": overlay_s_figure}
+    return [file for name, make in makers.items()
+            for file in write_in_formats(lambda m=make: m(results), name, out_dir, output)]
 
 
 def compare(config: Config, names: list[str], out_dir: Path, *, title: str = "Comparison",

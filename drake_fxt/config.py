@@ -180,7 +180,8 @@ class OutputConfig:
 
     ``log_period`` is the sampling period of every logger (s);
     ``figure_formats`` the files each figure is written as (``png``, ``pdf``,
-    ``svg``: vector formats for a paper), ``dpi`` the PNGs' resolution.
+    ``svg``: vector formats for a paper; ``[]`` writes no figures, for runs whose
+    numbers are all that is wanted), ``dpi`` the PNGs' resolution.
     """
 
     log_period: float = 0.001
@@ -927,6 +928,6 @@ def _validate_simulator_and_output(cfg: Config, found: Problems) -> None:
         number(cfg.output.dpi, "output.dpi")
     with found.check():
         f = cfg.output.figure_formats
-        require(bool(f) and len(set(f)) == len(f) and set(f) <= set(FIGURE_FORMATS),
-                "output.figure_formats", f"expected one or more of {', '.join(FIGURE_FORMATS)}, "
-                f"each once; got {quote(f)}")
+        require(len(set(f)) == len(f) and set(f) <= set(FIGURE_FORMATS),
+                "output.figure_formats", f"expected any of {', '.join(FIGURE_FORMATS)}, "
+                f"each once, or [] for no figures; got {quote(f)}")

@@ -435,9 +435,28 @@ def render(fig: Figure, fmt: str, dpi: float = DPI) -> bytes:
 
 
 def figure_files(name: str, output: object) -> list[str]:
-    """The files of the figure ``name`` (``figNN_x.png``) in every ``output.figure_formats``."""
+    """The files of the figure ``name`` (``figNN_x.png``) in every ``output.figure_formats``.
+
+    Empty when ``output.figure_formats`` is: then no figure is written.
+    """
     stem = name.rsplit(".", 1)[0]
     return [f"{stem}.{fmt}" for fmt in output.figure_formats]
+
+
+def write_in_formats(make: Callable[[], Figure | None], name: str, out_dir: Path,
+                     output: object) -> list[str]:
+    """Draw ``make()`` and write it as ``name`` in every ``output.figure_formats``.
+
+    The files written, named by :func:`figure_files`.  With no formats, or when
+    ``make`` returns None, nothing is drawn and nothing written.
+    """
+    files = figure_files(name, output)
+    fig = make() if files else None
+    if fig is None:
+        return []
+    for file in files:
+        write_bytes(Path(out_dir) / file, render(fig, file.rsplit(".", 1)[1], output.dpi))
+    return files
 
 
 def _write_all(res: RunResult, out_dir: Path, names: Sequence[str],
@@ -609,7 +628,7 @@ class FigureWorkers:
         figures are drawn in the calling process.
         """
         workers = min(2, os.cpu_count() or 1) if workers is None else workers
-        if workers < 2 or not _fork_is_safe():
+        if workers < 2 or not config.output.figure_formats or not _fork_is_safe():
             return None
         try:
             return cls(config, workers)
@@ -659,6 +678,8 @@ def write_figures(res: RunResult, out_dir: Path, *, workers: int | FigureWorkers
     this process.  Each file is written atomically; the files are the same
     whichever way they are drawn.
     """
+    if not res.config.output.figure_formats:  # no figures asked for: none drawn
+        return []
     if isinstance(workers, FigureWorkers):
         return workers.submit(res, out_dir).result()
     if workers is not None and workers < 1:

@@ -545,7 +545,7 @@ def test_figure_formats_and_dpi_for_publication(tmp_path, capsys):
         assert (tmp_path / "c" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     capsys.readouterr()
     for bad, word in (("output.figure_formats=[png, jpg]", "output.figure_formats"),
-                      ("output.figure_formats=[]", "output.figure_formats"),
+                      ("output.figure_formats=[png, png]", "output.figure_formats"),
                       ("output.dpi=0", "output.dpi")):
         assert run(tmp_path / "bad", bad) == 2
         assert word in capsys.readouterr().err

@@ -27,9 +27,12 @@ from drake_fxt.io import (
 PAPER_YAML = Path(__file__).resolve().parents[1] / "drake_fxt" / "configs" / "paper.yaml"
 
 
-def _short(tmp_path, t_final=0.1, name="short"):
+def _short(tmp_path, t_final=0.1, name="short", figures=False):
+    """A short paper run's config; without ``figures`` it writes none (the folder rule's tests
+    read the manifest and the files, and the figures cost most of a short run's time)."""
     cfg = tmp_path / f"{name}.yaml"
-    cfg.write_text(f"scenario:\n  t_final: {t_final}\n")
+    cfg.write_text(f"scenario:\n  t_final: {t_final}\n"
+                   + ("" if figures else "output:\n  figure_formats: []\n"))
     return cfg
 
 
@@ -253,6 +256,9 @@ def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
     assert rep["status"] == "complete"
     assert set(rep["files"]) == {p.name for p in (out / "verification").iterdir()}
     assert {"verification.json", "verification.md"} <= set(rep["files"])
+    # output.figure_formats: [] -- neither the run nor its report wrote a figure
+    assert not list(out.rglob("fig*")) and not any("fig" in f for f in _manifest(out)["files"])
+    assert json.loads((out / "verification" / "verification.json").read_text())["figures"] == []
 
 
 @pytest.mark.slow
@@ -728,7 +734,7 @@ def test_a_full_disk_during_simulate_is_one_line_and_a_failed_manifest(tmp_path,
     _disk_full(figures, "write_bytes", monkeypatch,
                fail=lambda path: path.name.startswith("fig03"))
     out = tmp_path / "r"
-    rc = main(["simulate", "--config", str(_short(tmp_path, 0.05)), "--out", str(out),
+    rc = main(["simulate", "--config", str(_short(tmp_path, 0.05, figures=True)), "--out", str(out),
                "--quiet"])
     err = capsys.readouterr().err
     assert rc == EXIT_USAGE and len(err.splitlines()) == 1 and "Traceback" not in err

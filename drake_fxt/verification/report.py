@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..figures import minmax_decimate
-from ..io import write_figure, write_json, write_text
+from ..figures import minmax_decimate, write_in_formats
+from ..io import write_json, write_text
 from ..metrics import settling_time
 from ..run import RunResult
 from .applicability import THEOREM1, THEOREM2, THEOREM3, law_config, law_of, why_not
@@ -723,21 +723,16 @@ def verify(res: RunResult, out_dir: Path | None = None, *, n_samples: int = 100_
     if out_dir is not None:
         with prog.step("figures and report"):
             out = Path(out_dir)
-            files = []
-            for c in (c1, c2, c3):
-                if c is not None:
-                    name = f"fig_decrease_{c.name.split(':')[0]}.png"
-                    write_figure(out / name, decrease_figure(c))
-                    files.append(name)
+            makers = {f"fig_decrease_{c.name.split(':')[0]}.png": lambda c=c: decrease_figure(c)
+                      for c in (c1, c2, c3) if c is not None}
             if _NA not in sw["aux"] or _NA not in sw["surface"]:
-                write_figure(out / "fig_fixed_time_sweep.png", sweep_figure(sw))
-                files.append("fig_fixed_time_sweep.png")
+                makers["fig_fixed_time_sweep.png"] = lambda: sweep_figure(sw)
             if len(T3):
-                write_figure(out / "fig_T3_delta.png",
-                             t3_figure(deltas, T3, bounds["T3"]["infimum_over_delta"],
-                                       cfg.scenario.t_final))
-                files.append("fig_T3_delta.png")
-            report["figures"] = files
+                makers["fig_T3_delta.png"] = lambda: t3_figure(
+                    deltas, T3, bounds["T3"]["infimum_over_delta"], cfg.scenario.t_final)
+            # in the run's output.figure_formats, at its dpi, as the run's own figures
+            report["figures"] = [file for name, make in makers.items()
+                                 for file in write_in_formats(make, name, out, cfg.output)]
             report["durations_s"] = prog.durations
             write_json(out / "verification.json", report)
             write_text(out / "verification.md", render_markdown(report))

@@ -332,9 +332,26 @@ def short_report(short, tmp_path_factory):
     res, _ = short
     out = tmp_path_factory.mktemp("ver")
     err = io.StringIO()
+    cfg = res.config  # the report's figures follow the run's output.figure_formats and dpi
+    svg = dataclasses.replace(cfg, output=dataclasses.replace(
+        cfg.output, figure_formats=["png", "svg"], dpi=60.0))
     with contextlib.redirect_stderr(err):
-        rep = verify(res, out, n_samples=2000, sweep_points=1, progress=True)
+        rep = verify(dataclasses.replace(res, config=svg), out, n_samples=2000, sweep_points=1,
+                     progress=True)
     return res, rep, out, err.getvalue()
+
+
+def test_the_reports_figures_follow_the_runs_formats_and_dpi(short_report):
+    from PIL import Image
+
+    _, rep, out, _ = short_report
+    stems = {f.rsplit(".", 1)[0] for f in rep["figures"]}
+    assert len(stems) == 5 and sorted(rep["figures"]) == sorted(
+        f"{s}.{ext}" for s in stems for ext in ("png", "svg"))
+    assert all(f"`{f}`" in (out / "verification.md").read_text() for f in rep["figures"])
+    assert b"<svg" in (out / "fig_T3_delta.svg").read_bytes()[:400]
+    with Image.open(out / "fig_T3_delta.png") as im:  # 6 x 3.5 in at 60 dpi
+        assert im.size == (360, 210)
 
 
 @pytest.mark.slow
