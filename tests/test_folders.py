@@ -257,7 +257,8 @@ def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
     assert set(rep["files"]) == {p.name for p in (out / "verification").iterdir()}
     assert {"verification.json", "verification.md"} <= set(rep["files"])
     # output.figure_formats: [] -- neither the run nor its report wrote a figure
-    assert not list(out.rglob("fig*")) and not any("fig" in f for f in _manifest(out)["files"])
+    assert not list(out.rglob("fig*"))
+    assert not any(f.startswith("fig") for f in _manifest(out)["files"])
     assert json.loads((out / "verification" / "verification.json").read_text())["figures"] == []
 
 

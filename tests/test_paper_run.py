@@ -91,18 +91,18 @@ def _metrics(implementation: str, t_final: float) -> dict:
         f"scenario:\n  t_final: {t_final}\ncontroller:\n  implementation: {implementation}\n")))
 
 
-#: The horizon per implementation: the whole 20 s run for the compiled controller, 5 s (its
-#: transient and the window [2.5, 5]) for the per-equation reference, whose 20 s run alone
-#: took a fifth of the suite's time; both against the fused loop on the same horizon.
-HORIZON = {"compiled": 20.0, "reference": 5.0}
+#: The horizon of the comparison: 5 s, the transient and the metrics window [2.5, 5].  The
+#: whole 20 s run took 19 s compiled (its MultibodyPlant costs about 80 us an evaluation) and
+#: more per-equation; benchmarks/metrics_before.py compares every implementation's 20 s run.
+HORIZON = 5.0
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("implementation", ["compiled", "reference"])
 def test_every_implementation_gives_the_paper_run(implementation):
     """Issue 5's accuracy bar between the default (fused) and the other implementations."""
-    fused = _metrics("fused", HORIZON[implementation])
-    other = _metrics(implementation, HORIZON[implementation])
+    fused = _metrics("fused", HORIZON)
+    other = _metrics(implementation, HORIZON)
     assert other["status"] == fused["status"] == "complete"
     np.testing.assert_allclose(other["max_abs_z1_window"], fused["max_abs_z1_window"],
                                rtol=0.01)

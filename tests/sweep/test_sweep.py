@@ -803,32 +803,36 @@ def test_cases_per_process_must_be_positive(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_workers_memory_stays_flat_over_50_cases(tmp_path, client):
+def test_a_workers_memory_stays_flat_over_many_cases(tmp_path, client):
     import dask.distributed as dd
 
     from drake_fxt.sweep.caseproc import rss_mb
     from drake_fxt.sweep.engine import _run_tasks
 
+    # 30 cases, 5 to a case process: each of the 2 workers replaces its case process
+    # about twice (the default, CASES_PER_PROCESS = 10, would need 50 cases for as many)
+    count, per = 30, 5
     _, warm = spec_of(tmp_path, DRAWS.format(base="three_link", count=4), "warm.yaml")
-    _, spec = spec_of(tmp_path, DRAWS.format(base="three_link", count=50))
+    _, spec = spec_of(tmp_path, DRAWS.format(base="three_link", count=count))
     outcomes: list = []
 
     def done(case, res, err):
         assert err is None, err
         outcomes.append(res)
 
-    _run_tasks(dd, client, build_cases(warm), False, done)  # imports, first cases
+    _run_tasks(dd, client, build_cases(warm), False, done, per)  # imports, first cases
     before = client.run(rss_mb)
     outcomes.clear()
-    _run_tasks(dd, client, build_cases(spec), False, done)
+    _run_tasks(dd, client, build_cases(spec), False, done, per)
     after = client.run(rss_mb)
-    assert len(outcomes) == 50 and all(o["status"] == "complete" for o in outcomes)
+    assert len(outcomes) == count and all(o["status"] == "complete" for o in outcomes)
     growth = {w: after[w] - before[w] for w in before}
     assert max(growth.values()) <= 10.0, growth  # the workers build no Drake system
     per_process: dict[int, list[float]] = {}
     for o in outcomes:
         per_process.setdefault(o["process"]["pid"], []).append(o["process"]["rss_mb"])
-    assert max(len(v) for v in per_process.values()) <= 10  # CASES_PER_PROCESS
+    assert max(len(v) for v in per_process.values()) <= per
+    assert len(per_process) >= count // per  # the processes were replaced
     assert max(v[-1] - v[0] for v in per_process.values()) <= 20.0, per_process
 
 

@@ -329,22 +329,35 @@ def unquoted_verdict_numbers(md: str) -> dict[str, set[str]]:
 
 @pytest.fixture(scope="module")
 def short_report(short, tmp_path_factory):
+    """``drake-fxt verify`` on a folder of the 1 s run, as a user runs it: the run (the same
+    as ``short``'s), the report as read back from verification.json, the report folder,
+    stderr and stdout.  The run's figures are PNG and SVG at 60 dpi; the report's follow."""
+    from drake_fxt.cli import main
+
     res, _ = short
-    out = tmp_path_factory.mktemp("ver")
-    err = io.StringIO()
-    cfg = res.config  # the report's figures follow the run's output.figure_formats and dpi
-    svg = dataclasses.replace(cfg, output=dataclasses.replace(
-        cfg.output, figure_formats=["png", "svg"], dpi=60.0))
-    with contextlib.redirect_stderr(err):
-        rep = verify(dataclasses.replace(res, config=svg), out, n_samples=2000, sweep_points=1,
-                     progress=True)
-    return res, rep, out, err.getvalue()
+    d = tmp_path_factory.mktemp("ver")
+    cfg = d / "short.yaml"
+    cfg.write_text("scenario:\n  t_final: 1.0\noutput:\n  figure_formats: [png, svg]\n"
+                   "  dpi: 60\n")
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["simulate", "--config", str(cfg), "--out", str(d / "run"), "--quiet"]) == 0
+    out, err, std = d / "rep", io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
+        rc = main(["verify", "--run", str(d / "run"), "--out", str(out), "--samples", "2000",
+                   "--sweep-points", "1"])
+    assert rc == 0, err.getvalue()
+    with np.load(d / "run" / "trajectory.npz") as z:  # the run is short's, bit for bit
+        np.testing.assert_array_equal(z["t"], res.t)
+        np.testing.assert_array_equal(z["q"], res.signals["q"])
+    rep = json.loads((out / "verification.json").read_text())
+    return res, rep, out, err.getvalue(), std.getvalue()
 
 
+@pytest.mark.slow
 def test_the_reports_figures_follow_the_runs_formats_and_dpi(short_report):
     from PIL import Image
 
-    _, rep, out, _ = short_report
+    _, rep, out, _ = short_report[:4]
     stems = {f.rsplit(".", 1)[0] for f in rep["figures"]}
     assert len(stems) == 5 and sorted(rep["figures"]) == sorted(
         f"{s}.{ext}" for s in stems for ext in ("png", "svg"))
@@ -356,7 +369,7 @@ def test_the_reports_figures_follow_the_runs_formats_and_dpi(short_report):
 
 @pytest.mark.slow
 def test_every_number_a_verdict_quotes_is_in_its_sections_table(short_report):
-    _, rep, out, _ = short_report
+    _, rep, out, _ = short_report[:4]
     md = (out / "verification.md").read_text()
     n_verdicts = md.count("**Verdict")
     assert n_verdicts == len(rep["verdicts"]) == len(RULES)
@@ -373,7 +386,7 @@ def test_every_number_a_verdict_quotes_is_in_its_sections_table(short_report):
 
 @pytest.mark.slow
 def test_T3_infimum_is_the_limit_at_delta_one_and_in_the_table(short_report):
-    _, rep, out, _ = short_report
+    _, rep, out, _ = short_report[:4]
     t3 = rep["bounds"]["T3"]
     inf = t3["infimum_over_delta"]
     # T3 is proportional to 1/delta: the infimum over (0, 1) is delta * T3(delta), not attained
@@ -387,8 +400,9 @@ def test_T3_infimum_is_the_limit_at_delta_one_and_in_the_table(short_report):
     assert f"{inf:.4g} s" in verdict and "not attained" in verdict
 
 
+@pytest.mark.slow
 def test_verdicts_follow_their_rules(short_report):
-    res, rep, _, _ = short_report
+    res, rep, _, _ = short_report[:4]
     v = {x["check"]: x for x in rep["verdicts"]}
     assert {x["status"] for x in rep["verdicts"]} <= set(STATUSES)
     # U = 0 and the run saturates: the assumption |u - v| <= U fails
@@ -407,8 +421,9 @@ def test_verdicts_follow_their_rules(short_report):
         "pass" if rep["decrease_trajectory"][2]["violations"] == 0 else "fail")
 
 
+@pytest.mark.slow
 def test_summary_has_one_line_per_check(short_report):
-    _, rep, _, _ = short_report
+    _, rep, _, _ = short_report[:4]
     lines = summary_lines(rep)
     assert len(lines) == 1 + len(rep["verdicts"])
     for st in STATUSES:
@@ -454,13 +469,22 @@ def test_decrease_figures_draw_every_legend_entry_inside_the_frame(short):
         assert "symlog" in fig.axes[1].get_ylabel() and fig.axes[1].get_yscale() == "symlog"
 
 
+@pytest.mark.slow
 def test_verify_progress_lines_on_stderr(short_report):
-    _, rep, _, err = short_report
+    _, rep, _, err = short_report[:4]
     lines = err.strip().splitlines()
-    assert len(lines) == 8 == len(rep["durations_s"])
-    for k, (line, label) in enumerate(zip(lines, rep["durations_s"], strict=True), 1):
+    # verification.json is written in the last step, so it times the 7 before it
+    labels = [*rep["durations_s"], "figures and report"]
+    assert len(lines) == 8 == len(labels)
+    for k, (line, label) in enumerate(zip(lines, labels, strict=True), 1):
         assert line.startswith(f"verify [{k}/8] {label} ... ")
         assert re.search(r"\.\.\. \d+\.\d s$", line), line
+
+
+def _without_figures(res):
+    """``res`` with ``output.figure_formats: []``: its report draws none (tested elsewhere)."""
+    return dataclasses.replace(res, config=dataclasses.replace(
+        res.config, output=dataclasses.replace(res.config.output, figure_formats=[])))
 
 
 def _without(res, *names):
@@ -489,23 +513,13 @@ def test_verify_reports_absent_signals_as_not_applicable(short):
 
 
 @pytest.mark.slow
-def test_verify_cli_on_a_short_run(tmp_path, capsys):
-    from drake_fxt.cli import main
-
-    run = tmp_path / "run"
-    cfg = tmp_path / "short.yaml"
-    cfg.write_text("scenario:\n  t_final: 1.0\n")
-    assert main(["simulate", "--config", str(cfg), "--out", str(run), "--quiet"]) == 0
-    capsys.readouterr()
-    out = tmp_path / "ver"
-    assert main(["verify", "--run", str(run), "--out", str(out), "--samples", "2000",
-                 "--sweep-points", "1"]) == 0
-    std = capsys.readouterr()
-    assert "verify [8/8] figures and report" in std.err
-    assert std.out.startswith(f"verify: {len(RULES)} checks: ")
-    assert all(f"{k}. §{sec} {check}" in std.out
+def test_verify_cli_on_a_short_run(short_report):
+    _, rep, out, err, std = short_report
+    assert "verify [8/8] figures and report" in err
+    assert std.startswith(f"verify: {len(RULES)} checks: ")
+    assert all(f"{k}. §{sec} {check}" in std
                for k, (check, (sec, _)) in enumerate(RULES.items(), 1))
-    rep = json.loads((out / "verification.json").read_text())
+    assert std.rstrip().endswith(f"verification: {out}/verification.md")
     assert set(rep) >= {"bounds", "decrease_trajectory", "decrease_sampled", "lp",
                         "assumptions", "sweep", "measured", "verdicts"}
     assert rep["bounds"]["T1"]["corrected"] == pytest.approx(0.7452, abs=1e-4)
@@ -747,7 +761,7 @@ def test_verify_runs_on_the_three_link_arm(tmp_path):
         tau = np.clip(res.signals["v"][k], -u_max, u_max) + disturbance(res.t[k], 0.3)
         np.testing.assert_allclose(d.xdot[k, 3:6], _drake_qddot(dyn, q, qdot, tau),
                                    rtol=1e-8, atol=1e-10)
-    rep = verify(res, tmp_path / "ver", n_samples=300, sweep_points=1)
+    rep = verify(_without_figures(res), tmp_path / "ver", n_samples=300, sweep_points=1)
     v = {x["check"]: x for x in rep["verdicts"]}
     # 15 625 features: the kernel fit runs, and with it V3 (52) and T3 (55)
     fit = rep["assumptions"]["rbf_fit"]
@@ -819,7 +833,7 @@ controller:
     assert why is None and np.all(dyn.damping == 0.003)
     d = derivatives(res)
     assert d.xdot.shape == (51, 23) and np.all(np.isfinite(d.xdot))
-    rep = verify(res, tmp_path / "ver", n_samples=200, sweep_points=1)
+    rep = verify(_without_figures(res), tmp_path / "ver", n_samples=200, sweep_points=1)
     v = {x["check"]: x for x in rep["verdicts"]}
     assert rep["assumptions"]["rbf_fit"]["features"] == 5 ** 14
     applicable = {c for c, x in v.items() if x["status"] != "not applicable"}
@@ -847,7 +861,7 @@ def test_a_plant_built_in_python_is_passed_to_verify(short, short_report):
     assert v["V1 (28) along the run"]["status"] in set(STATUSES) - {"not applicable"}
     plant = make_arm_plant()
     rep = verify(py, n_samples=2000, sweep_points=1, plant=plant)
-    _, want, _, _ = short_report
+    _, want, _, _ = short_report[:4]
     assert rep["assumptions"]["rbf_fit"]["theta_star"] == pytest.approx(
         want["assumptions"]["rbf_fit"]["theta_star"], rel=1e-6)
     assert rep["decrease_trajectory"][2]["violations"] == want["decrease_trajectory"][2][
