@@ -417,7 +417,7 @@ def test_a_missing_yaml_named_like_a_shipped_config_hints_at_the_name(tmp_path, 
 @pytest.mark.skipif(shutil.which("drake-fxt") is None, reason="console script not installed")
 def test_known_parser_warnings_go_to_the_manifest_and_show_with_verbose(tmp_path):
     base = ["drake-fxt", "simulate", "--config", "panda", "--set", "scenario.t_final=0.02",
-            "--quiet"]
+            "--set", "output.figure_formats=[]", "--quiet"]
     quiet = subprocess.run([*base, "--out", str(tmp_path / "a")], capture_output=True,
                            text=True)
     loud = subprocess.run([*base, "--out", str(tmp_path / "b"), "--verbose"],

@@ -542,19 +542,29 @@ def test_mismatch_changes_the_simulated_plant_only(short_cfg):
 
 @pytest.mark.slow
 def test_short_comparison_has_a_row_per_controller(tmp_path, short_cfg):
+    import dataclasses
+
     names = controller_names()
-    rows = compare(short_cfg, names, tmp_path)
+    # every controller, without figures (output.figure_formats: [], which compare honours)
+    bare = dataclasses.replace(short_cfg, output=dataclasses.replace(short_cfg.output,
+                                                                     figure_formats=[]))
+    rows = compare(bare, names, tmp_path / "all")
     assert [r["controller"] for r in rows] == names
     assert all(r["status"] == "complete" for r in rows)
-    text = (tmp_path / "comparison.csv").read_text().splitlines()
+    text = (tmp_path / "all" / "comparison.csv").read_text().splitlines()
     assert len(text) == 1 + len(names) and text[0].startswith("controller,status")
-    for f in ("comparison.md", "overlay_z1.png", "overlay_u.png", "overlay_s.png"):
-        assert (tmp_path / f).stat().st_size > 0
+    assert (tmp_path / "all" / "comparison.md").stat().st_size > 0
+    assert not list((tmp_path / "all").rglob("*.png"))
     for n in names:
-        assert (tmp_path / n / "manifest.json").exists()
-        d = np.load(tmp_path / n / "trajectory.npz")
+        assert (tmp_path / "all" / n / "manifest.json").exists()
+        d = np.load(tmp_path / "all" / n / "trajectory.npz")
         np.testing.assert_allclose(d["z1"], d["q"] - d["q_des"], atol=1e-12)
         assert np.all(np.abs(d["u"]) <= 50.0)
+    # with figures, the overlays of the controllers chosen
+    compare(short_cfg, ["paper", "computed_torque"], tmp_path / "two")
+    for f in ("overlay_z1.png", "overlay_u.png", "overlay_s.png", "paper/fig01_q1.png",
+              "computed_torque/fig01_q1.png"):
+        assert (tmp_path / "two" / f).stat().st_size > 0
 
 
 @pytest.mark.slow
