@@ -363,7 +363,6 @@ def test_a_bad_set_is_exit_2_naming_it(tmp_path, capsys, setting, message):
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.slow
 def test_verify_of_a_run_folder_refuses_set(short_run_dir, capsys):
     assert main(["verify", "--run", str(short_run_dir), "--set",
                  "scenario.t_final=1"]) == EXIT_USAGE

@@ -56,7 +56,6 @@ def _our_child(folder, files=("report.md",)):
 # --------------------------------------------------------------------------- defaults
 
 
-@pytest.mark.slow
 def test_default_folders_are_numbered_and_printed(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     cfg = _short(tmp_path)
@@ -106,7 +105,6 @@ def test_explicit_out_holding_results_is_refused(old_run, tmp_path, capsys):
     assert (old_run / "verification" / "report.md").exists()
 
 
-@pytest.mark.slow
 def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path, capsys):
     man = _manifest(old_run)
     (old_run / "stale.png").write_text("written by an older version")
@@ -129,7 +127,6 @@ def test_force_deletes_only_listed_files_and_our_children(old_run, tmp_path, cap
     assert any("notes.txt" in w for w in new["warnings"])
 
 
-@pytest.mark.slow
 def test_force_removes_a_registered_report_of_an_earlier_version(tmp_path, capsys):
     """verify reports without a manifest.json are known by their verification.json."""
     out = tmp_path / "run"
@@ -246,7 +243,6 @@ def verified_run(tmp_path_factory):
     return rc, out
 
 
-@pytest.mark.slow
 def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
     rc, out = verified_run
     assert rc == EXIT_OK
@@ -262,7 +258,6 @@ def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
     assert json.loads((out / "verification" / "verification.json").read_text())["figures"] == []
 
 
-@pytest.mark.slow
 def test_verify_into_an_earlier_report_is_refused(verified_run, capsys):
     _, out = verified_run
     rc = main(["verify", "--run", str(out), "--samples", "100", "--quiet"])
@@ -315,7 +310,6 @@ def test_interrupted_verify_lists_what_it_wrote(verified_run, tmp_path, monkeypa
     assert "verification/" in _manifest(run)["files"]
 
 
-@pytest.mark.slow
 def test_verify_config_writes_a_new_run_folder(tmp_path, monkeypatch, capsys):
     import drake_fxt.verification.report as report
 
@@ -332,7 +326,6 @@ def test_verify_config_writes_a_new_run_folder(tmp_path, monkeypatch, capsys):
 # --------------------------------------------------------------------------- compare
 
 
-@pytest.mark.slow
 def test_compare_default_layout_does_not_repeat_names(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["compare", "--config", str(_short(tmp_path, 0.05)), "--controllers", "paper",
@@ -345,7 +338,6 @@ def test_compare_default_layout_does_not_repeat_names(tmp_path, monkeypatch):
     assert set(man["files"]) == {p.name + ("/" if p.is_dir() else "") for p in top.iterdir()}
 
 
-@pytest.mark.slow
 def test_compare_force_leaves_no_stale_controller_folders(tmp_path, capsys):
     cfg, out = _short(tmp_path, 0.05), tmp_path / "cmp"
     assert main(["compare", "--config", str(cfg), "--controllers", "paper,pd_gravity",
@@ -363,7 +355,6 @@ def test_compare_force_leaves_no_stale_controller_folders(tmp_path, capsys):
     assert "pd_gravity/" not in _manifest(out)["files"]
 
 
-@pytest.mark.slow
 def test_compare_force_refuses_a_users_folder_where_a_run_would_go(tmp_path):
     cfg, out = _short(tmp_path, 0.05), tmp_path / "cmp"
     assert main(["compare", "--config", str(cfg), "--controllers", "paper", "--out", str(out),
@@ -456,7 +447,6 @@ def test_a_broken_extension_is_exit_4_with_the_rebuild_hint(tmp_path, capsys,
     assert "undefined symbol" in man["reason"] and "python -m pip install -e ." in man["reason"]
 
 
-@pytest.mark.slow
 def test_a_broken_extension_in_verify_and_compare(tmp_path, monkeypatch, capsys,
                                                   broken_extension):
     monkeypatch.chdir(tmp_path)
@@ -600,7 +590,6 @@ def test_force_replaces_only_results_of_the_same_kind(verified_run, tmp_path, ca
     assert _files(tmp_path / "report") == before
 
 
-@pytest.mark.slow
 def test_compare_never_writes_through_a_symlink_where_a_run_would_go(tmp_path, capsys):
     cfg, out, victim = _short(tmp_path, 0.05), tmp_path / "cmp", tmp_path / "victim"
     assert main(["compare", "--config", str(cfg), "--controllers", "paper", "--out", str(out),
@@ -630,7 +619,6 @@ def test_sweep_never_writes_through_a_cases_symlink(tmp_path):
 # --------------------------------------------------------------------------- what --force clears
 
 
-@pytest.mark.slow
 def test_force_keeps_a_copy_of_a_run_that_the_manifest_did_not_register(old_run, tmp_path,
                                                                         capsys):
     backup = old_run / "my_backup_of_last_week"
@@ -851,7 +839,6 @@ def test_a_missing_mesh_is_refused_before_any_folder_exists(tmp_path, monkeypatc
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # no runs/
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", ["metrics.json", "fig03_s1.png"])
 def test_force_refuses_to_overwrite_a_kept_file_under_a_name_it_writes(old_run, tmp_path,
                                                                         capsys, name):

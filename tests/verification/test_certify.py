@@ -319,7 +319,6 @@ def test_certify_command_certifies_a_small_box(tmp_path):
     assert cert["status"] == "certified" and cert["boxes"]["undecided"] == 0
 
 
-@pytest.mark.slow
 def test_certify_command_writes_a_certificate(tmp_path):
     out = tmp_path / "c"
     code, stdout, _ = run_cli("certify", "--check", "V2", "--region", "2", "--exclude-band",
@@ -347,7 +346,6 @@ def test_certify_command_writes_a_certificate(tmp_path):
     assert json.loads((out / "certificate.json").read_text())["check"] == "V1"
 
 
-@pytest.mark.slow
 def test_certify_command_refutes_and_exits_3_when_undecided(tmp_path):
     code, stdout, _ = run_cli("certify", "--check", "V1", "--delta-u", "1",
                               "--region=0.3:0.5,0.01:0.05", "--exclude-ball", "0",
