@@ -220,7 +220,7 @@ def decrease_figure(check: DecreaseCheck) -> Any:
     # lazy: matplotlib only when drawing
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6), layout="constrained")
     a0, a1 = fig.subplots(2, 1, sharex=True)
     eq = check.name.split(":")[1].strip()
     V = np.asarray(check.V, float)

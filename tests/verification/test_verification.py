@@ -451,6 +451,15 @@ def test_decrease_figures_draw_every_legend_entry_inside_the_frame(short):
     assert np.all(checks[2].rhs > 0) and checks[2].V.max() > 1e15
     for c in checks:
         fig = decrease_figure(c)
+        # everything inside the page with a margin: the files have no tight bounding box
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        page = fig.bbox
+        ink = fig.get_tightbbox(canvas.get_renderer()).transformed(fig.dpi_scale_trans)
+        assert ink.x0 >= page.x0 + 2 and ink.y0 >= page.y0 + 2, (ink, page)
+        assert ink.x1 <= page.x1 - 2 and ink.y1 <= page.y1 - 2, (ink, page)
         for ax in fig.axes:
             drawn = _drawn(ax)
             legend = ax.get_legend()
