@@ -232,17 +232,52 @@ def test_register_files_adds_to_the_manifest(tmp_path):
 # --------------------------------------------------------------------------- verify
 
 
+def _fake_verify(written, interrupt=False):
+    def verify(res, out, **options):
+        for name in written:
+            (Path(out) / name).write_text(name)
+        if interrupt:
+            raise KeyboardInterrupt
+        return {"figures": []}
+    return verify
+
+
 @pytest.fixture(scope="module")
-def verified_run(tmp_path_factory):
-    d = tmp_path_factory.mktemp("verify")
-    out = d / "run"
-    assert main(["simulate", "--config", str(_short(d, 0.2)), "--out", str(out),
+def run_folder(tmp_path_factory):
+    """A 0.2 s run's folder, without figures; copy it to change it."""
+    out = tmp_path_factory.mktemp("run") / "run"
+    assert main(["simulate", "--config", str(_short(out.parent, 0.2)), "--out", str(out),
                  "--quiet"]) == EXIT_OK
-    rc = main(["verify", "--run", str(out), "--samples", "100", "--sweep-points", "1",
-               "--quiet"])
+    return out
+
+
+def _verified(run_folder, tmp_path_factory, fake: bool):
+    out = tmp_path_factory.mktemp("verified") / "run"
+    shutil.copytree(run_folder, out)
+    with pytest.MonkeyPatch.context() as mp:
+        if fake:
+            import drake_fxt.verification.report as report
+
+            mp.setattr(report, "verify", _fake_verify(["verification.json", "verification.md"]))
+        rc = main(["verify", "--run", str(out), "--samples", "100", "--sweep-points", "1",
+                   "--quiet"])
     return rc, out
 
 
+@pytest.fixture(scope="module")
+def verified_run(run_folder, tmp_path_factory):
+    """The run folder with its real verification report (the report costs about 8 s)."""
+    return _verified(run_folder, tmp_path_factory, fake=False)
+
+
+@pytest.fixture(scope="module")
+def reported_run(run_folder, tmp_path_factory):
+    """The run folder with a report that the command line registered as a real one's, but
+    whose files a stand-in for ``verify`` wrote: for the folder rule, which reads no report."""
+    return _verified(run_folder, tmp_path_factory, fake=True)
+
+
+@pytest.mark.slow
 def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
     rc, out = verified_run
     assert rc == EXIT_OK
@@ -258,8 +293,8 @@ def test_verify_adds_its_folder_to_the_runs_manifest(verified_run):
     assert json.loads((out / "verification" / "verification.json").read_text())["figures"] == []
 
 
-def test_verify_into_an_earlier_report_is_refused(verified_run, capsys):
-    _, out = verified_run
+def test_verify_into_an_earlier_report_is_refused(reported_run, capsys):
+    _, out = reported_run
     rc = main(["verify", "--run", str(out), "--samples", "100", "--quiet"])
     err = capsys.readouterr().err
     assert rc == EXIT_USAGE and "--force" in err and "--out" in err
@@ -268,20 +303,10 @@ def test_verify_into_an_earlier_report_is_refused(verified_run, capsys):
     assert _manifest(out)["status"] == "complete"  # the run was not touched
 
 
-def _fake_verify(written, interrupt=False):
-    def verify(res, out, **options):
-        for name in written:
-            (Path(out) / name).write_text(name)
-        if interrupt:
-            raise KeyboardInterrupt
-        return {"figures": []}
-    return verify
-
-
-def test_verify_force_replaces_only_its_own_report(verified_run, tmp_path, monkeypatch):
+def test_verify_force_replaces_only_its_own_report(reported_run, tmp_path, monkeypatch):
     import drake_fxt.verification.report as report
 
-    _, out = verified_run
+    _, out = reported_run
     run = tmp_path / "run"
     import shutil
 
@@ -295,12 +320,12 @@ def test_verify_force_replaces_only_its_own_report(verified_run, tmp_path, monke
     assert (run / "trajectory.npz").exists()
 
 
-def test_interrupted_verify_lists_what_it_wrote(verified_run, tmp_path, monkeypatch):
+def test_interrupted_verify_lists_what_it_wrote(reported_run, tmp_path, monkeypatch):
     import shutil
 
     import drake_fxt.verification.report as report
 
-    _, out = verified_run
+    _, out = reported_run
     run = tmp_path / "run"
     shutil.copytree(out, run, ignore=shutil.ignore_patterns("verification"))
     monkeypatch.setattr(report, "verify", _fake_verify(["fig_a.png"], interrupt=True))
@@ -545,8 +570,8 @@ def _files(folder):
             for p in sorted(Path(folder).rglob("*")) if p.is_file()}
 
 
-def test_verify_never_deletes_or_writes_through_a_symlink(verified_run, tmp_path, capsys):
-    _, src = verified_run
+def test_verify_never_deletes_or_writes_through_a_symlink(reported_run, tmp_path, capsys):
+    _, src = reported_run
     run, other = tmp_path / "run", tmp_path / "other"
     shutil.copytree(src, run, ignore=shutil.ignore_patterns("verification"))
     shutil.copytree(src, other)
@@ -569,8 +594,8 @@ def test_verify_never_deletes_or_writes_through_a_symlink(verified_run, tmp_path
     assert _manifest(run) == listed
 
 
-def test_force_replaces_only_results_of_the_same_kind(verified_run, tmp_path, capsys):
-    _, src = verified_run
+def test_force_replaces_only_results_of_the_same_kind(reported_run, tmp_path, capsys):
+    _, src = reported_run
     run, rep = tmp_path / "run", tmp_path / "rep"
     shutil.copytree(src, run, ignore=shutil.ignore_patterns("verification"))
     shutil.copytree(src, rep, ignore=shutil.ignore_patterns("verification"))
@@ -751,11 +776,11 @@ def test_ctrl_c_while_the_files_are_written_leaves_an_incomplete_manifest(tmp_pa
     assert man["status"] == "incomplete" and "writing its files was interrupted" in man["reason"]
 
 
-def test_a_full_disk_during_verify_is_one_line_and_a_failed_manifest(verified_run, tmp_path,
+def test_a_full_disk_during_verify_is_one_line_and_a_failed_manifest(reported_run, tmp_path,
                                                                     monkeypatch, capsys):
     import drake_fxt.verification.report as report
 
-    _, src = verified_run
+    _, src = reported_run
     run = tmp_path / "run"
     shutil.copytree(src, run, ignore=shutil.ignore_patterns("verification"))
 
