@@ -17,7 +17,7 @@ from drake_fxt.config import ConfigError, choose_implementation, load_config, wi
 from drake_fxt.math.auxiliary import hbar_dot
 from drake_fxt.run import simulate
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "my_pd" / "my_pd.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "my_pd" / "my_pd.py"
 
 
 def _cfg(**keys):
@@ -387,7 +387,7 @@ def test_the_shipped_sampling_studies_sweep_the_keys_of_the_issue(name):
     """The grid: the three controllers, T from 0.1 to 5 ms, encoder or not, delay 0 or 1."""
     from drake_fxt.sweep.spec import parse_spec
 
-    path = Path(__file__).resolve().parents[1] / "studies" / name
+    path = Path(__file__).resolve().parents[2] / "studies" / name
     spec = parse_spec(path.read_text(), path)
     assert spec.grid["controller.kind"] == ["paper", "computed_torque", "pd_gravity"]
     assert min(spec.grid["controller.sample_period"]) == 1e-4
@@ -402,7 +402,7 @@ def test_the_shipped_sampling_studies_are_valid_sweeps(name):
     """Every case of the studies validates: 3 kinds x 5 periods x 2 sensors x 2 delays."""
     from drake_fxt.sweep.spec import build_cases, parse_spec
 
-    path = Path(__file__).resolve().parents[1] / "studies" / name
+    path = Path(__file__).resolve().parents[2] / "studies" / name
     cases = build_cases(parse_spec(path.read_text(), path))
     assert len(cases) == 60
     assert {c.values["controller.sample_period"] for c in cases} == {1e-4, 5e-4, 1e-3, 2e-3,
