@@ -810,10 +810,15 @@ def test_a_workers_memory_stays_flat_over_many_cases(tmp_path, client):
     from drake_fxt.sweep.engine import _run_tasks
 
     # 30 cases, 5 to a case process: each of the 2 workers replaces its case process
-    # about twice (the default, CASES_PER_PROCESS = 10, would need 50 cases for as many)
+    # about twice (the default, CASES_PER_PROCESS = 10, would need 50 cases for as many).
+    # Each case builds the arm's diagram and runs 10 ms (0.36 s; 1.2 s for 50 ms).
     count, per = 30, 5
-    _, warm = spec_of(tmp_path, DRAWS.format(base="three_link", count=4), "warm.yaml")
-    _, spec = spec_of(tmp_path, DRAWS.format(base="three_link", count=count))
+
+    def draws(n):
+        return DRAWS.format(base="three_link", count=n).replace("t_final: 0.05", "t_final: 0.01")
+
+    _, warm = spec_of(tmp_path, draws(4), "warm.yaml")
+    _, spec = spec_of(tmp_path, draws(count))
     outcomes: list = []
 
     def done(case, res, err):
