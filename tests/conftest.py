@@ -1,6 +1,9 @@
 """Shared fixtures: the paper's parameters, a random generator and a short paper run."""
 
+import copy
 import os
+import pickle
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -20,6 +23,36 @@ def pytest_configure(config: pytest.Config) -> None:
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def verify_sweeps_shared_in_this_process() -> Iterator[dict]:
+    """``verify``'s fixed-time sweeps, computed once per gains and settings in a process.
+
+    A sweep reads only the controller's gains, never the run, and most ``verify``
+    calls of the suite (run in this process through the Python API or ``main``)
+    have the paper's gains: each sweep took about 7 s.  The first call with given
+    arguments runs the real :func:`~drake_fxt.verification.sweeps.aux_sweep` or
+    :func:`~drake_fxt.verification.sweeps.surface_sweep`; later ones get a deep
+    copy of its result.  A test that calls the sweeps module itself runs it; a
+    subprocess runs its own.
+    """
+    from drake_fxt.verification import report
+
+    done: dict = {}
+
+    def shared(fn):
+        def call(*args, **kwargs):
+            key = (fn.__name__, pickle.dumps((args, sorted(kwargs.items()))))
+            if key not in done:
+                done[key] = fn(*args, **kwargs)
+            return copy.deepcopy(done[key])
+        return call
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(report, "aux_sweep", shared(report.aux_sweep))
+        mp.setattr(report, "surface_sweep", shared(report.surface_sweep))
+        yield done
 
 
 @pytest.fixture(scope="session")
