@@ -18,7 +18,7 @@ BASE = "scenario:\n  t_final: {t}\ncontroller:\n  kind: {kind}\n  implementation
 REUSABLE = {
     "paper-compiled": ("paper", "compiled", "    kN: 50.0\n    K1: [10.0, 12.0]\n"
                        "    rbf:\n      form: scaled\n", 0.2),
-    "paper-reference": ("paper", "reference", "    kN: 50.0\n    Lambda1: [2.0, 3.0]\n", 0.05),
+    "paper-reference": ("paper", "reference", "    kN: 50.0\n    Lambda1: [2.0, 3.0]\n", 0.02),
     "smc_boundary_layer": ("smc_boundary_layer", "auto",
                            "    K: [12.0, 14.0]\n    boundary_layer: 0.05\n", 0.2),
     "rbf_smc": ("rbf_smc", "auto", "    Kv: [25.0, 20.0]\n    eta: [2.0, 4.0]\n", 0.05),

@@ -91,10 +91,12 @@ def _metrics(implementation: str, t_final: float) -> dict:
         f"scenario:\n  t_final: {t_final}\ncontroller:\n  implementation: {implementation}\n")))
 
 
-#: The horizon of the comparison: 5 s, the transient and the metrics window [2.5, 5].  The
-#: whole 20 s run took 19 s compiled (its MultibodyPlant costs about 80 us an evaluation) and
-#: more per-equation; benchmarks/metrics_before.py compares every implementation's 20 s run.
-HORIZON = 5.0
+#: The horizon of the comparison: 3 s, the transient, the saturated phase and the settling
+#: below 0.05 and 0.02 (by 2.2 s), with the window [1.5, 3] of a short run.  The whole 20 s
+#: run took 19 s compiled (its MultibodyPlant costs about 80 us an evaluation), and 3 s
+#: take 12 s per-equation; benchmarks/metrics_before.py compares every implementation's
+#: 20 s run.
+HORIZON = 3.0
 
 
 @pytest.mark.slow

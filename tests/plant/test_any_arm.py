@@ -86,13 +86,17 @@ def test_a_run_folder_of_the_previous_version_still_loads(tmp_path):
 @pytest.mark.parametrize("implementation",
                          ["compiled", pytest.param("reference", marks=pytest.mark.slow)])
 def test_every_implementation_runs_the_three_link_arm_with_one_interface(three, implementation):
-    cfg = dataclasses.replace(three, controller=dataclasses.replace(
-        three.controller, implementation=implementation))
+    # the per-equation reference runs 0.1 s of the 0.3 s: its start alone took 15 s
+    t_final = {"compiled": 0.3, "reference": 0.1}[implementation]
+    cfg = dataclasses.replace(
+        three, controller=dataclasses.replace(three.controller, implementation=implementation),
+        scenario=dataclasses.replace(three.scenario, t_final=t_final))
     loop = make_closed_loop(cfg)
     assert loop.n == 3 and loop.implementation == implementation
     res = simulate(cfg, loop=loop)
     assert res.status == "complete", res.reason
-    assert res.signals["q"].shape == (301, 3) and res.signals["hbar"].shape == (301, 3)
+    samples = round(t_final / cfg.output.log_period) + 1
+    assert res.signals["q"].shape == (samples, 3) and res.signals["hbar"].shape == (samples, 3)
     u, v = res.signals["u"], res.signals["v"]
     np.testing.assert_array_equal(u, np.clip(v, -cfg.u_max(), cfg.u_max()))
 

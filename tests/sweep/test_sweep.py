@@ -568,7 +568,7 @@ def test_a_case_that_stops_early_is_a_row_with_its_reason(tmp_path, client):
 def test_kill_midway_then_resume_runs_only_the_missing_cases(tmp_path, client):
     from drake_fxt.sweep.engine import run_sweep
 
-    n = 40
+    n = 20  # killed after 4: the other 16 take seconds, the watch below polls every 20 ms
     path, spec = spec_of(tmp_path, f"""base: paper
 overrides: {{scenario.t_final: 1.0}}
 random:
