@@ -176,7 +176,7 @@ def test_a_hostile_config_is_one_line_and_exit_2(tmp_path, capsys, kind):
 @pytest.mark.slow
 def test_run_leaving_the_envelope_is_incomplete(tmp_path, capsys):
     cfg = tmp_path / "weak.yaml"
-    cfg.write_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\n")
+    cfg.write_text("scenario:\n  t_final: 3.0\n  u_max: 1.0\noutput:\n  figure_formats: []\n")
     out = tmp_path / "r"
     rc = main(["simulate", "--config", str(cfg), "--out", str(out), "--quiet"])
     assert rc == EXIT_INCOMPLETE
@@ -340,6 +340,7 @@ def test_the_force_rule_reads_the_same_in_the_readme_and_every_help(capsys):
 def test_set_overrides_config_keys_in_either_form(tmp_path):
     out = tmp_path / "run"
     assert main(["simulate", "--set", "scenario.t_final=0.2", "--set", "controller.kN=4",
+                 "--set", "output.figure_formats=[]",
                  "--set", "scenario.envelope.k1=[1.0, 0.9]", "--out", str(out),
                  "--quiet"]) == EXIT_OK
     from drake_fxt.config import load_config
@@ -373,7 +374,8 @@ def test_verify_of_a_run_folder_refuses_set(short_run_dir, capsys):
 def test_simulate_wall_budget_stops_the_run_as_incomplete(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "--set", "scenario.t_final=5", "--wall-budget", "0.05",
-                 "--out", str(out), "--quiet"]) == EXIT_INCOMPLETE
+                 "--set", "output.figure_formats=[]", "--out", str(out),
+                 "--quiet"]) == EXIT_INCOMPLETE
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "incomplete" and "wall-time budget of 0.05 s" in man["reason"]
     assert main(["simulate", "--wall-budget", "0", "--out", str(tmp_path / "x")]) == EXIT_USAGE

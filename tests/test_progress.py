@@ -41,7 +41,8 @@ def test_progress_is_plain_off_a_terminal():
 @pytest.mark.slow
 def test_simulate_off_a_terminal_writes_whole_lines(tmp_path):
     r = subprocess.run([sys.executable, "-m", "drake_fxt.cli", "simulate", "--set",
-                        "scenario.t_final=2", "--out", str(tmp_path / "r")],
+                        "scenario.t_final=2", "--set", "output.figure_formats=[]",
+                        "--out", str(tmp_path / "r")],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "\r" not in r.stderr

@@ -54,7 +54,7 @@ def test_a_bad_budget_is_an_error_naming_it(paper_config, bad):
 def test_compare_wall_budget_rows_are_incomplete_with_the_reason(tmp_path, capsys):
     out = tmp_path / "cmp"
     main(["compare", "--controllers", "paper,pd_gravity", "--wall-budget", "0.05",
-          "--out", str(out), "--quiet"])
+          "--set", "output.figure_formats=[]", "--out", str(out), "--quiet"])
     with open(out / "comparison.csv", newline="") as f:
         rows = {r["controller"]: r for r in csv.DictReader(f)}
     assert set(rows) == {"paper", "pd_gravity"}
@@ -85,7 +85,8 @@ def test_ctrl_c_during_compare_stops_it_after_that_controller(tmp_path, monkeypa
 
     monkeypatch.setattr(run, "_advance", interrupt_midway)
     out = tmp_path / "cmp"
-    rc = main(["compare", "--controllers", "paper,pd_gravity", "--out", str(out), "--quiet"])
+    rc = main(["compare", "--controllers", "paper,pd_gravity", "--set",
+               "output.figure_formats=[]", "--out", str(out), "--quiet"])
     assert rc == EXIT_INCOMPLETE
     with open(out / "comparison.csv", newline="") as f:
         rows = {r["controller"]: r for r in csv.DictReader(f)}
@@ -110,7 +111,8 @@ def test_a_crawling_run_warns_once_whatever_quiet_says(tmp_path, monkeypatch, ca
     monkeypatch.setattr(run_module, "CRAWL_RATE", math.inf)
     monkeypatch.setattr(run_module, "CRAWL_WINDOW", 0.0)
     out = tmp_path / "r"
-    code = main(["simulate", "--set", "scenario.t_final=0.3", "--out", str(out), "--quiet"])
+    code = main(["simulate", "--set", "scenario.t_final=0.3", "--set", "output.figure_formats=[]",
+                 "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert code == 0
     lines = [x for x in err.splitlines() if "the run crawls at t = " in x]
@@ -144,7 +146,7 @@ def test_a_run_at_speed_does_not_warn(monkeypatch):
 def test_compare_shows_row_k_of_n_and_an_eta(tmp_path, capsys):
     out = tmp_path / "cmp"
     main(["compare", "--controllers", "paper,pd_gravity,computed_torque", "--wall-budget",
-          "0.05", "--out", str(out)])
+          "0.05", "--set", "output.figure_formats=[]", "--out", str(out)])
     lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("compare: row")]
     assert [x.split(",")[0] for x in lines] == ["compare: row 1 of 3", "compare: row 2 of 3",
                                                 "compare: row 3 of 3"]
