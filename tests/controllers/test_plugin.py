@@ -94,7 +94,7 @@ def test_replay_and_verify_work_on_the_plugin_run(site, plugin_run):
 def test_compare_takes_the_plugin_kind(site, tmp_path):
     (tmp_path / "my.yaml").write_text(SHORT)
     r = _cli(site, tmp_path, "compare", "--config", "my.yaml", "--controllers", "paper,my_pd",
-             "--out", "cmp", "--quiet")
+             "--set", "output.figure_formats=[]", "--out", "cmp", "--quiet")
     assert r.returncode == 0, r.stderr
     with (tmp_path / "cmp" / "comparison.csv").open() as f:
         rows = list(csv.DictReader(f))
