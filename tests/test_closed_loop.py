@@ -100,7 +100,8 @@ def test_auxiliary_state_only_moves_while_saturated(short_run):
     assert np.abs(sg["hbar"][sat]).max() > 0.1
 
 
-@pytest.mark.parametrize("implementation", IMPLEMENTATIONS)
+@pytest.mark.parametrize("implementation", [  # the per-equation reference takes 1-2.5 s
+    *IMPLEMENTATIONS[:2], pytest.param("reference", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("simulator", [
     "",  # default: error control shrinks the step at the boundary, where (20) is singular
     "simulator:\n  use_error_control: false\n  max_step_size: 4.0e-4\n",  # stage leaves (16)

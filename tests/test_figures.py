@@ -333,6 +333,7 @@ def test_parallel_figures_are_the_same_files(computed_torque, tmp_path):
         assert (one / name).read_bytes() == (early / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_figures_are_drawn_here_when_the_workers_died(computed_torque, tmp_path):
     cfg = computed_torque.config
     with fg.FigureWorkers(cfg, 2) as pool:

@@ -741,6 +741,7 @@ def _no_temp_files(folder):
     return not [p for p in Path(folder).rglob(".*.tmp")]
 
 
+@pytest.mark.slow
 def test_a_full_disk_during_simulate_is_one_line_and_a_failed_manifest(tmp_path, monkeypatch,
                                                                       capsys):
     import drake_fxt.figures as figures

@@ -216,6 +216,7 @@ def test_a_shipped_name_is_found_beside_a_folder_of_that_name(tmp_path, monkeypa
     assert find_config("paper2").resolve() == tmp_path / "paper2"  # a file wins
 
 
+@pytest.mark.slow
 def test_short_runs_are_judged_on_their_second_half(three):
     from drake_fxt.metrics import compute_metrics, window_start
 
