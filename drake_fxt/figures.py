@@ -444,39 +444,35 @@ def figure_files(name: str, output: object) -> list[str]:
 
 
 def write_in_formats(make: Callable[[], Figure | None], name: str, out_dir: Path,
-                     output: object) -> list[str]:
+                     output: object, parent: int | None = None) -> list[str]:
     """Draw ``make()`` and write it as ``name`` in every ``output.figure_formats``.
 
     The files written, named by :func:`figure_files`.  With no formats, or when
-    ``make`` returns None, nothing is drawn and nothing written.
+    ``make`` returns None, nothing is drawn and nothing written.  In a helper
+    process, ``parent`` is its parent's pid: each file is written only while the
+    parent lives (:func:`~drake_fxt.lifeline.while_parent_lives`).
     """
     files = figure_files(name, output)
     fig = make() if files else None
     if fig is None:
         return []
     for file in files:
-        write_bytes(Path(out_dir) / file, render(fig, file.rsplit(".", 1)[1], output.dpi))
+        data = render(fig, file.rsplit(".", 1)[1], output.dpi)
+        with while_parent_lives(parent):
+            write_bytes(Path(out_dir) / file, data)
     return files
 
 
 def _write_all(res: RunResult, out_dir: Path, names: Sequence[str],
                parent: int | None = None) -> list[str]:
-    """Draw and write the figures ``names`` of ``res`` here; return the names.
+    """Draw and write the figures ``names`` of ``res`` here; return the file names.
 
-    In a helper process, ``parent`` is its parent's pid: each file is written
-    only while the parent lives (:func:`~drake_fxt.lifeline.while_parent_lives`).
+    ``parent`` as in :func:`write_in_formats`.
     """
     makers = dict(figure_plan(res))
-    out = res.config.output
-    written = []
-    for name in names:
-        fig = makers[name](res)
-        for file in figure_files(name, out):
-            data = render(fig, file.rsplit(".", 1)[1], out.dpi)
-            with while_parent_lives(parent):
-                write_bytes(Path(out_dir) / file, data)
-            written.append(file)
-    return written
+    return [file for name in names
+            for file in write_in_formats(lambda m=makers[name]: m(res), name, out_dir,
+                                         res.config.output, parent)]
 
 
 def _warm_up() -> None:
@@ -678,8 +674,6 @@ def write_figures(res: RunResult, out_dir: Path, *, workers: int | FigureWorkers
     this process.  Each file is written atomically; the files are the same
     whichever way they are drawn.
     """
-    if not res.config.output.figure_formats:  # no figures asked for: none drawn
-        return []
     if isinstance(workers, FigureWorkers):
         return workers.submit(res, out_dir).result()
     if workers is not None and workers < 1:
