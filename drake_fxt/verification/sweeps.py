@@ -47,10 +47,18 @@ def settled(x: np.ndarray, tol: float) -> bool:
 
 
 def aux_settling_time_drake(P: ControlParams, x0: float, tol: float = 1e-6,
-                            t_max: float = 5.0, accuracy: float = 1e-6) -> float:
+                            t_max: float = 5.0, accuracy: float = 1e-6,
+                            accuracy_above_1: float = 1e-4) -> float:
     """First time ``||hbar|| <= tol`` (:func:`settled`) for the Drake auxiliary system, u = v = 0.
 
-    Infinite if it does not settle by ``t_max``.
+    Infinite if it does not settle by ``t_max``.  The error-controlled RK3 runs
+    at ``accuracy`` while ``||hbar|| <= 1`` and at ``accuracy_above_1`` above
+    it (the monitor switches after every step).  Below 1 the integrator's error
+    is absolute, so it must be well under ``tol``; above 1 it is relative to
+    the state, and 1e-6 there made the levels of |x0| = 1e5 and 1e6 three
+    quarters of the sweep's steps, at no gain: with 1e-4 above 1 the sweep of
+    ``verify`` is 4x faster and its times are as close to the exact ones as
+    with 1e-6 (docs/records/bench_aux_sweep.json, docs/verification.md, section 5).
     """
     sys = AuxiliarySystem(P)
     ctx = sys.CreateDefaultContext()
@@ -59,16 +67,21 @@ def aux_settling_time_drake(P: ControlParams, x0: float, tol: float = 1e-6,
     ctx.SetContinuousState(x0 * _direction(P.n))
     sim = Simulator(sys, ctx)
     integ = sim.get_mutable_integrator()
-    integ.set_target_accuracy(accuracy)
     integ.set_maximum_step_size(0.01)
     hit: dict[str, float] = {}
 
+    def set_accuracy(x: np.ndarray) -> None:
+        integ.set_target_accuracy(accuracy_above_1 if np.linalg.norm(x) > 1.0 else accuracy)
+
     def monitor(c) -> EventStatus:
-        if settled(c.get_continuous_state_vector().CopyToVector(), tol):
+        x = c.get_continuous_state_vector().CopyToVector()
+        if settled(x, tol):
             hit["t"] = c.get_time()
             return EventStatus.ReachedTermination(sys, "settled")
+        set_accuracy(x)
         return EventStatus.Succeeded()
 
+    set_accuracy(ctx.get_continuous_state_vector().CopyToVector())
     sim.set_monitor(monitor)
     sim.AdvanceTo(t_max)
     return hit.get("t", float("inf"))

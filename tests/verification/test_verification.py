@@ -289,6 +289,21 @@ def test_aux_sweep_levels_off_below_the_tight_bound(P):
     assert times[2] - times[1] < 0.5 * (times[1] - times[0])  # levelling off
 
 
+@pytest.mark.slow
+def test_the_looser_accuracy_above_1_is_used_and_costs_no_accuracy(P):
+    # from x0 = 1e4 the state spends its first decades above 1: the accuracy there
+    # changes the time (it is used), by far less than the time's own error to the exact one
+    loose = aux_settling_time_drake(P, 1e4)
+    tight = aux_settling_time_drake(P, 1e4, accuracy_above_1=1e-6)
+    exact = aux_settling_time_exact(P, 1e4)
+    assert loose != tight
+    assert abs(loose - tight) < 0.25 * max(abs(loose - exact), abs(tight - exact), 1e-4 * exact)
+    assert loose == pytest.approx(exact, rel=6e-3)
+    # below 1 the accuracy is the absolute one the tolerance needs: a start below 1 is unchanged
+    assert aux_settling_time_drake(P, 0.5) == aux_settling_time_drake(P, 0.5,
+                                                                      accuracy_above_1=1e-2)
+
+
 def test_surface_sweep_levels_off(P):
     t_small, t_mid, t_big = (surface_settling_time(P, x) for x in (1e-4, 1.0, 100.0))
     assert t_small < t_mid < t_big
