@@ -413,18 +413,32 @@ def test_markup_in_every_field_of_the_page_stays_text(paper_run, tmp_path):
 
 # --- in a browser ----------------------------------------------------------------------
 
-def _screenshot(page: Path, out: Path, fragment: str = "") -> np.ndarray:
-    """A headless Chromium screenshot (RGB, 0..1) of ``page`` opened from disk."""
+def _screenshots(out: Path, *views: tuple[Path, str]) -> list[np.ndarray]:
+    """Headless Chromium screenshots (RGB, 0..1) of pages opened from disk, one per view.
+
+    A view is a page and its fragment (``"#t=0.9"``).  The views are frames side
+    by side in one 640 x 480 window each, in one Chromium run: a Chromium run
+    takes 2-4 s, and each frame is the same pixels as the page in its own run.
+    """
     import matplotlib.image
 
-    profile = out.parent / f"profile-{out.stem}"
+    width, height = 640, 480
+    frames = "".join(
+        f'<iframe src="{html.escape(page.resolve().as_uri() + fragment)}" style="position:'
+        f'absolute; left:{k * width}px; top:0; width:{width}px; height:{height}px; '
+        f'border:0"></iframe>' for k, (page, fragment) in enumerate(views))
+    wrapper = out.with_suffix(".html")
+    wrapper.write_text(f'<html><body style="margin:0; overflow:hidden">{frames}</body></html>')
     cmd = [CHROMIUM, "--headless=new", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
            "--no-sandbox", "--disable-background-networking", "--no-first-run",
-           "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
-           "--virtual-time-budget=10000", "--window-size=640,480", f"--screenshot={out}",
-           page.resolve().as_uri() + fragment]
+           "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={out.parent / f'profile-{out.stem}'}",
+           "--virtual-time-budget=10000", f"--window-size={len(views) * width},{height}",
+           f"--screenshot={out}", wrapper.resolve().as_uri()]
     subprocess.run(cmd, check=True, capture_output=True, timeout=120)
-    return matplotlib.image.imread(out)[..., :3]
+    img = matplotlib.image.imread(out)[..., :3]
+    assert img.shape[:2] == (height, len(views) * width), img.shape
+    return [img[:, k * width:(k + 1) * width] for k in range(len(views))]
 
 
 def _centre(img: np.ndarray) -> np.ndarray:
@@ -467,9 +481,9 @@ def empty_scene(paper_run, tmp_path_factory) -> Path:
 @pytest.mark.slow
 @needs_chromium
 def test_browser_draws_the_arm_and_seeks(paper_run, empty_scene, tmp_path):
-    empty = _screenshot(empty_scene, tmp_path / "empty.png")
-    early = _screenshot(paper_run / "replay.html", tmp_path / "early.png", "#t=0.1")
-    late = _screenshot(paper_run / "replay.html", tmp_path / "late.png", "#t=0.9")
+    page = paper_run / "replay.html"
+    empty, early, late = _screenshots(tmp_path / "shots.png", (empty_scene, ""),
+                                      (page, "#t=0.1"), (page, "#t=0.9"))
     assert _differing(early, empty) > 0.02  # the arm is drawn where the empty scene has none
     assert _differing(late, empty) > 0.02
     assert _differing(early, late) > 0.01  # another moment: the arm has moved
@@ -481,8 +495,8 @@ def test_browser_draws_the_arm_and_seeks(paper_run, empty_scene, tmp_path):
 def test_browser_shows_the_stop(stopped_run, tmp_path):
     page = write_replay(stopped_run)
     t_end = read_run(stopped_run).t_end
-    before = _screenshot(page, tmp_path / "before.png", f"#t={t_end / 2:.3f}")
-    after = _screenshot(page, tmp_path / "after.png", f"#t={t_end + 0.5:.3f}")
+    before, after = _screenshots(tmp_path / "shots.png", (page, f"#t={t_end / 2:.3f}"),
+                                 (page, f"#t={t_end + 0.5:.3f}"))
     assert _red(before) < 1e-3
     assert _red(after) > 0.01  # the arm is red from the stop on
 
@@ -493,8 +507,8 @@ def test_browser_shows_the_stop_of_a_run_named_with_markup(hostile_run, tmp_path
     _, run = hostile_run
     page = run / "replay.html"
     t_end = read_run(run).t_end
-    before = _screenshot(page, tmp_path / "before.png", f"#t={t_end / 2:.3f}")
-    after = _screenshot(page, tmp_path / "after.png", f"#t={t_end + 0.5:.3f}")
+    before, after = _screenshots(tmp_path / "shots.png", (page, f"#t={t_end / 2:.3f}"),
+                                 (page, f"#t={t_end + 0.5:.3f}"))
     assert _red(before) < 1e-3 and _banner(before) < 1e-3
     assert _red(after) > 0.01 and _banner(after) > 0.01  # red arm and the banner
 
