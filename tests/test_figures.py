@@ -519,8 +519,9 @@ def test_figure_formats_and_dpi_for_publication(tmp_path, capsys):
 
     from drake_fxt.cli import main
 
-    def run(out, *sets):
-        args = ["simulate", "--set", "scenario.t_final=0.3", "--out", str(out), "--quiet"]
+    def run(out, *sets):  # pd_gravity: 6 figures (the paper controller's run has 12)
+        args = ["simulate", "--set", "scenario.t_final=0.3", "--set", "controller.kind=pd_gravity",
+                "--out", str(out), "--quiet"]
         for s in sets:
             args += ["--set", s]
         return main(args)
