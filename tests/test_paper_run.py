@@ -82,13 +82,19 @@ def test_paper_run_layout(paper_run):
 
 
 @functools.cache
-def _metrics(implementation: str, t_final: float) -> dict:
+def _run(implementation: str, t_final: float):
     from drake_fxt.config import config_from_yaml_text
-    from drake_fxt.metrics import compute_metrics
     from drake_fxt.run import simulate
 
-    return compute_metrics(simulate(config_from_yaml_text(
-        f"scenario:\n  t_final: {t_final}\ncontroller:\n  implementation: {implementation}\n")))
+    return simulate(config_from_yaml_text(
+        f"scenario:\n  t_final: {t_final}\ncontroller:\n  implementation: {implementation}\n"))
+
+
+@functools.cache
+def _metrics(implementation: str, t_final: float) -> dict:
+    from drake_fxt.metrics import compute_metrics
+
+    return compute_metrics(_run(implementation, t_final))
 
 
 #: The horizon of the comparison: 3 s, the transient, the saturated phase and the settling
@@ -115,3 +121,24 @@ def test_every_implementation_gives_the_paper_run(implementation):
     np.testing.assert_allclose(other["tau_hat_final"], fused["tau_hat_final"], rtol=0.01)
     np.testing.assert_allclose(other["saturated_fraction"], fused["saturated_fraction"],
                                atol=1e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("implementation", ["fused", "compiled"])
+def test_implementations_give_the_same_run(implementation):
+    """The traces over the first 1.5 s, against the reference implementation's."""
+    ref, res = _run("reference", HORIZON), _run(implementation, HORIZON)
+    assert res.status == ref.status == "complete"
+    np.testing.assert_array_equal(res.t, ref.t)
+    assert set(res.signals) == set(ref.signals)
+    rows = res.t <= 1.5
+    # Same equations and integrator; the error-controlled steps differ only by
+    # rounding, so the runs agree to the integrator's accuracy.
+    for key, atol in (("q", 1e-5), ("z1", 1e-5), ("hbar", 1e-3), ("theta_hat", 1e-3),
+                      ("tau_hat", 1e-3), ("q_des", 0.0), ("sigma", 0.0)):
+        np.testing.assert_allclose(res.signals[key][rows], ref.signals[key][rows], rtol=0,
+                                   atol=atol, err_msg=key)
+    # v amplifies z1's differences by the high gains of (41) and chatters through
+    # sign(s): compare it in the median, relative to its size
+    dv = np.abs(res.signals["v"][rows] - ref.signals["v"][rows])
+    assert np.median(dv) < 1e-3 * np.median(np.abs(ref.signals["v"][rows]))

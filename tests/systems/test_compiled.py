@@ -721,39 +721,6 @@ def test_fused_loop_needs_the_two_link_arm(paper_config):
         CompiledClosedLoop(P3, _traj(paper_config), pack_plant(PAPER_P, PAPER_G, 0.0, [50.0]))
 
 
-@pytest.fixture(scope="module")
-def runs_by_implementation():
-    from drake_fxt.config import config_from_yaml_text
-    from drake_fxt.run import simulate
-
-    out = {}
-    for impl in ("fused", "compiled", "reference"):
-        cfg = config_from_yaml_text(
-            f"scenario:\n  t_final: 1.5\ncontroller:\n  implementation: {impl}\n")
-        out[impl] = simulate(cfg)
-    return out
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("implementation", ["fused", "compiled"])
-def test_implementations_give_the_same_run(runs_by_implementation, implementation):
-    ref = runs_by_implementation["reference"]
-    res = runs_by_implementation[implementation]
-    assert res.status == ref.status == "complete"
-    np.testing.assert_array_equal(res.t, ref.t)
-    assert set(res.signals) == set(ref.signals)
-    # Same equations and integrator; the error-controlled steps differ only by
-    # rounding, so the runs agree to the integrator's accuracy.
-    for key, atol in (("q", 1e-5), ("z1", 1e-5), ("hbar", 1e-3), ("theta_hat", 1e-3),
-                      ("tau_hat", 1e-3), ("q_des", 0.0), ("sigma", 0.0)):
-        np.testing.assert_allclose(res.signals[key], ref.signals[key], rtol=0, atol=atol,
-                                   err_msg=key)
-    # v amplifies z1's differences by the high gains of (41) and chatters through
-    # sign(s): compare it in the median, relative to its size
-    dv = np.abs(res.signals["v"] - ref.signals["v"])
-    assert np.median(dv) < 1e-3 * np.median(np.abs(ref.signals["v"]))
-
-
 def test_nan_torque_stays_nan_through_the_saturation(paper_config):
     """sat(NaN) is NaN in Drake's Saturation and in np.clip: the compiled law agrees."""
     # m2 < n2: |S1|^((m2-n2)/n2) at S1 = 0 is inf, times 0
