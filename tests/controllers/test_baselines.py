@@ -466,8 +466,8 @@ def test_ablations_switch_their_part_off(short_cfg, implementation):
     def run(name):
         cfg = variant(short_cfg, name)
         cfg.controller.implementation = implementation
-        # 60 ms covers every row compared below (the first 50 samples of the 1 ms log)
-        cfg.scenario = dataclasses.replace(cfg.scenario, t_final=0.06)
+        # 50 ms covers every row compared below (the first 50 samples of the 1 ms log)
+        cfg.scenario = dataclasses.replace(cfg.scenario, t_final=0.05)
         return simulate(cfg)
 
     rows = range(10, 50, 7)

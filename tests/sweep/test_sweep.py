@@ -568,9 +568,9 @@ def test_a_case_that_stops_early_is_a_row_with_its_reason(tmp_path, client):
 def test_kill_midway_then_resume_runs_only_the_missing_cases(tmp_path, client):
     from drake_fxt.sweep.engine import run_sweep
 
-    n = 20  # killed after 4: the other 16 take seconds, the watch below polls every 20 ms
+    n = 12  # killed after 4: the other 8 take seconds, the watch below polls every 20 ms
     path, spec = spec_of(tmp_path, f"""base: paper
-overrides: {{scenario.t_final: 1.0}}
+overrides: {{scenario.t_final: 0.5}}
 random:
   count: {n}
   seed: 11
@@ -809,10 +809,10 @@ def test_a_workers_memory_stays_flat_over_many_cases(tmp_path, client):
     from drake_fxt.sweep.caseproc import rss_mb
     from drake_fxt.sweep.engine import _run_tasks
 
-    # 30 cases, 5 to a case process: each of the 2 workers replaces its case process
-    # about twice (the default, CASES_PER_PROCESS = 10, would need 50 cases for as many).
+    # 18 cases, 3 to a case process: each of the 2 workers replaces its case process
+    # about twice (the default, CASES_PER_PROCESS = 10, would need 60 cases for as many).
     # Each case builds the arm's diagram and runs 10 ms (0.36 s; 1.2 s for 50 ms).
-    count, per = 30, 5
+    count, per = 18, 3
 
     def draws(n):
         return DRAWS.format(base="three_link", count=n).replace("t_final: 0.05", "t_final: 0.01")
