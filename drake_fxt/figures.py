@@ -447,7 +447,8 @@ def write_in_formats(make: Callable[[], Figure | None], name: str, out_dir: Path
                      output: object, parent: int | None = None) -> list[str]:
     """Draw ``make()`` and write it as ``name`` in every ``output.figure_formats``.
 
-    The files written, named by :func:`figure_files`.  With no formats, or when
+    The files written, named by :func:`figure_files`.  A figure with a layout
+    engine is laid out once, at the first format's draw.  With no formats, or when
     ``make`` returns None, nothing is drawn and nothing written.  In a helper
     process, ``parent`` is its parent's pid: each file is written only while the
     parent lives (:func:`~drake_fxt.lifeline.while_parent_lives`).
@@ -458,6 +459,9 @@ def write_in_formats(make: Callable[[], Figure | None], name: str, out_dir: Path
         return []
     for file in files:
         data = render(fig, file.rsplit(".", 1)[1], output.dpi)
+        # a layout engine (constrained layout) ran at the first format's draw: its
+        # positions serve the other formats, which then skip it (half their time)
+        fig.set_layout_engine("none")
         with while_parent_lives(parent):
             write_bytes(Path(out_dir) / file, data)
     return files
