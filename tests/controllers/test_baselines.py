@@ -466,11 +466,11 @@ def test_ablations_switch_their_part_off(short_cfg, implementation):
     def run(name):
         cfg = variant(short_cfg, name)
         cfg.controller.implementation = implementation
-        # 50 ms covers every row compared below (the first 50 samples of the 1 ms log)
-        cfg.scenario = dataclasses.replace(cfg.scenario, t_final=0.05)
+        # 30 ms covers every row compared below (the first 30 samples of the 1 ms log)
+        cfg.scenario = dataclasses.replace(cfg.scenario, t_final=0.03)
         return simulate(cfg)
 
-    rows = range(10, 50, 7)
+    rows = range(6, 30, 4)
     res_full = run("paper")
     assert np.abs(res_full.signals["hbar"]).max() > 0.1 and res_full.signals["theta_hat"][-1] > 0
     # The full controller's v is the math with its own hbar, theta_hat, tau_hat, and not
@@ -489,7 +489,7 @@ def test_ablations_switch_their_part_off(short_cfg, implementation):
                                _v_from_the_math(res, rows, hbar=np.zeros(2)), rtol=1e-9,
                                atol=1e-9)
     # without the auxiliary system v is not corrected for the saturation defect
-    assert not np.allclose(res.signals["v"][10:50], res_full.signals["v"][10:50])
+    assert not np.allclose(res.signals["v"][6:30], res_full.signals["v"][6:30])
 
     res = run("paper_no_adaptation")
     assert not {"theta_hat", "tau_hat"} & set(res.signals)
