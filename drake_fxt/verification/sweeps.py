@@ -55,10 +55,11 @@ def aux_settling_time_drake(P: ControlParams, x0: float, tol: float = 1e-6,
     at ``accuracy`` while ``||hbar|| <= 1`` and at ``accuracy_above_1`` above
     it (the monitor switches after every step).  Below 1 the integrator's error
     is absolute, so it must be well under ``tol``; above 1 it is relative to
-    the state, and 1e-6 there made the levels of |x0| = 1e5 and 1e6 three
-    quarters of the sweep's steps, at no gain: with 1e-4 above 1 the sweep of
-    ``verify`` is 4x faster and its times are as close to the exact ones as
-    with 1e-6 (docs/records/bench_aux_sweep.json, docs/verification.md, section 5).
+    the state, and 1e-6 there made the starts from |x0| = 1e5 to 1e6 about 70 %
+    of the sweep's steps: with 1e-4 above 1 the sweep of ``verify`` is 4x
+    faster, its largest error to the exact times is unchanged, and from x0 >= 1
+    it is the same on the paper's gains and 3.6e-3 against 2.6e-3 on the 3-link
+    arm's (docs/records/bench_aux_sweep.json, docs/verification.md, section 5).
     """
     sys = AuxiliarySystem(P)
     ctx = sys.CreateDefaultContext()
