@@ -457,11 +457,10 @@ def write_in_formats(make: Callable[[], Figure | None], name: str, out_dir: Path
     fig = make() if files else None
     if fig is None:
         return []
-    for file in files:
+    for k, file in enumerate(files):
         data = render(fig, file.rsplit(".", 1)[1], output.dpi)
-        # a layout engine (constrained layout) ran at the first format's draw: its
-        # positions serve the other formats, which then skip it (half their time)
-        fig.set_layout_engine("none")
+        if k == 0:  # a layout engine ran at this draw: its positions serve the other formats
+            fig.set_layout_engine("none")
         with while_parent_lives(parent):
             write_bytes(Path(out_dir) / file, data)
     return files

@@ -465,11 +465,11 @@ def test_decrease_figures_draw_every_legend_entry_inside_the_frame(short):
     # where the old figure showed no curve and a legend entry without a line
     checks = (check_v1(res), check_v2(res), check_v3(res, d, 1.4e8, 0.42, 270.0))
     assert np.all(checks[2].rhs > 0) and checks[2].V.max() > 1e15
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     for c in checks:
         fig = decrease_figure(c)
         # everything inside the page with a margin: the files have no tight bounding box
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
         canvas = FigureCanvasAgg(fig)
         canvas.draw()
         page = fig.bbox
